@@ -1,0 +1,16 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>uav_agent</name>
+  <version>0.1.0</version>
+  <description>Decentralized per-UAV Q-network actor (pure torch) and the agent node that flies it on local observations only.</description>
+  <maintainer email="maintainers@uav-relay-marl.org">uav-relay-marl maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,37 @@
+# One environment step of every world, everything the centralized learner needs:
+# (s, {o_i}, {a_i}, R, {r_i}, s', {o'_i}, terminated, truncated). sim -> /transition.
+# Arrays are flattened row-major; their lengths must equal the products stated below.
+
+# stamp: simulated time at which s' was observed.
+std_msgs/Header header
+# Tick id of s (the observations the actions answered); s' belongs to tick + 1.
+uint64 tick
+# Number of worlds B, of agents N, and the sizes of one state, observation and mask.
+uint32 num_worlds
+uint32 num_agents
+uint32 state_dim
+uint32 obs_dim
+uint32 num_actions
+# Global state s_t, shape (num_worlds, state_dim), un-normalised world units.
+float32[] state
+# Local observations o_{i,t}, shape (num_worlds, num_agents, obs_dim).
+float32[] observations
+# Actions a_{i,t} applied after the safety mask, shape (num_worlds, num_agents).
+uint8[] actions
+# Global reward R_t, shape (num_worlds,), dimensionless (weighted sum, see the world model).
+float32[] global_reward
+# Individual rewards r_{i,t}, shape (num_worlds, num_agents), dimensionless.
+float32[] individual_rewards
+# Next global state s_{t+1}, shape (num_worlds, state_dim). For a world whose episode ended
+# this is the final state of that episode, not the first state of the next one.
+float32[] next_state
+# Next local observations o_{i,t+1}, shape (num_worlds, num_agents, obs_dim), same rule.
+float32[] next_observations
+# Safety mask at s_{t+1}, shape (num_worlds, num_agents, num_actions): true where allowed.
+bool[] next_action_mask
+# Per world: the episode ended in a terminal state (no bootstrapping from s_{t+1}).
+bool[] terminated
+# Per world: the episode was cut by the time limit (bootstrapping from s_{t+1} is valid).
+bool[] truncated
+# Policy version each agent used for its actions, shape (num_agents,).
+uint64[] policy_versions

@@ -1,0 +1,31 @@
+# The global state of every world at one tick: sim -> /world_state (trainer, recorder only).
+# Agents never subscribe to it: global information is for centralized training (CTDE).
+# Arrays are flattened row-major; their lengths must equal the products stated below.
+
+# stamp: simulated time of the tick; frame_id: frame of all positions (ENU, metres).
+std_msgs/Header header
+# Tick counter of the mission, the same id as the observations of this tick.
+uint64 tick
+# Number of worlds B, UAVs N_U, ground user pairs N_C and jammers J.
+uint32 num_worlds
+uint32 num_uavs
+uint32 num_pairs
+uint32 num_jammers
+# Episode step of each world, shape (num_worlds,), in steps since that world's reset.
+uint32[] episode_step
+# UAV positions (x, y, z), shape (num_worlds, num_uavs, 3), in m.
+float32[] uav_positions
+# Remaining UAV battery energy, shape (num_worlds, num_uavs), in J.
+float32[] uav_energy
+# Stationary time tau_stay of each UAV, shape (num_worlds, num_uavs), in steps.
+float32[] uav_tau_stay
+# Transmit power each UAV used in the last step, shape (num_worlds, num_uavs), in W.
+float32[] uav_tx_power
+# Source user positions S_n, shape (num_worlds, num_pairs, 3), in m.
+float32[] source_positions
+# Destination user positions D_n, shape (num_worlds, num_pairs, 3), in m.
+float32[] destination_positions
+# Jammer positions, one per jammer (static), in m.
+geometry_msgs/Point[] jammer_positions
+# Jammer transmit power, one per jammer, in W.
+float32[] jammer_power

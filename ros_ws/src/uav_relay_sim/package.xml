@@ -1,0 +1,16 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>uav_relay_sim</name>
+  <version>0.1.0</version>
+  <description>Batched world model of the UAV relay network under jamming (pure numpy), the heuristic baselines, and the simulator node.</description>
+  <maintainer email="maintainers@uav-relay-marl.org">uav-relay-marl maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

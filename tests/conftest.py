@@ -1,0 +1,125 @@
+"""
+Shared fixtures: an isolated ROS domain per test, real node processes, a test node.
+
+Tests that need the graph start real processes with the venv's interpreter on a
+``ROS_DOMAIN_ID`` reserved for that test alone (``domain_coordinator``, the reservation
+ROS's own launch_testing uses) and with localhost-only discovery, so test runs side by side
+never see each other's topics. Every process started here is stopped at teardown, its
+whole process group, and its output is shown when a test fails.
+"""
+
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+import domain_coordinator
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture
+def ros_domain():
+    """Reserve a ROS_DOMAIN_ID in [1, 100] for this test; yields the id."""
+    with domain_coordinator.domain_id() as domain_id:
+        yield domain_id
+
+
+def ros_environment(domain_id, **overrides):
+    """Return ``os.environ`` for a node process on ``domain_id``, localhost only."""
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONUNBUFFERED='1')
+    env.update(overrides)
+    return env
+
+
+class ProcessGroup:
+    """Processes started for one test, each in its own session, stopped together."""
+
+    def __init__(self, log_dir):
+        self._log_dir = log_dir
+        self.processes = []
+
+    def start(self, args, domain_id, name, **env_overrides):
+        """Start ``args`` on ``domain_id``; stdout and stderr go to ``<name>.log``."""
+        log_path = self._log_dir / f'{name}.log'
+        log = open(log_path, 'wb')
+        process = subprocess.Popen(
+            [str(a) for a in args], env=ros_environment(domain_id, **env_overrides),
+            stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+            start_new_session=True, cwd=REPO_ROOT)
+        process.log_path = log_path
+        self.processes.append(process)
+        return process
+
+    def python(self, script, *args, domain_id, name):
+        """Start a Python script of this repo with the venv's interpreter."""
+        return self.start([sys.executable, REPO_ROOT / script, *args], domain_id, name)
+
+    def stop(self, timeout=10.0):
+        """SIGINT every group, then SIGKILL what is left after ``timeout`` seconds."""
+        for process in self.processes:
+            if process.poll() is None:
+                os.killpg(process.pid, signal.SIGINT)
+        deadline = time.monotonic() + timeout
+        for process in self.processes:
+            try:
+                process.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait()
+
+    def logs(self):
+        """Return the output of every process, for a failure report."""
+        return '\n'.join(f'--- {p.log_path.name} (rc={p.returncode})\n'
+                         f'{p.log_path.read_text(errors="replace")}' for p in self.processes)
+
+
+@pytest.fixture
+def processes(tmp_path, request):
+    """Start real processes for this test; all are stopped (and shown on failure) after."""
+    group = ProcessGroup(tmp_path)
+    yield group
+    group.stop()
+    report = getattr(request.node, 'rep_call', None)
+    if report is not None and report.failed:
+        print(group.logs())
+
+
+@pytest.hookimpl(hookwrapper=True, tryfirst=True)
+def pytest_runtest_makereport(item, call):
+    """Keep each phase's report on the test item, so fixtures can see a failure."""
+    outcome = yield
+    report = outcome.get_result()
+    setattr(item, f'rep_{report.when}', report)
+
+
+@pytest.fixture
+def ros_node(ros_domain):
+    """Return a factory of rclpy nodes of this test process, on the test's domain."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=ros_domain)
+    executor = SingleThreadedExecutor(context=context)
+    nodes = []
+
+    def make(name):
+        node = rclpy.create_node(name, context=context)
+        executor.add_node(node)
+        nodes.append(node)
+        return node
+
+    make.executor = executor
+    yield make
+    for node in nodes:
+        executor.remove_node(node)
+        node.destroy_node()
+    executor.shutdown()
+    rclpy.try_shutdown(context=context)
