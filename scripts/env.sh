@@ -23,6 +23,13 @@ case $- in *u*) _uav_nounset=1; set +u ;; *) _uav_nounset=0 ;; esac
 source "$_uav_root/ros_ws/install/setup.bash"
 [ "$_uav_nounset" = 1 ] && set -u
 
+# There is no `ros2 run` here: put each package's executables (lib/<pkg>) on PATH instead.
+for _uav_bin in "$_uav_root"/ros_ws/install/*/lib/*/; do
+  case ":$PATH:" in *":${_uav_bin%/}:"*) ;; *) PATH="${_uav_bin%/}:$PATH" ;; esac
+done
+export PATH
+unset _uav_bin
+
 export UAV_RELAY_MARL_ROOT="$_uav_root"
 # The only middleware installed; say so, rather than leave rclpy to guess.
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"

@@ -13,10 +13,12 @@ from workspace import python_modules, PYTHON_PACKAGES, SRC
 ROSDEP_KEYS = {
     'builtin_interfaces': 'builtin_interfaces',
     'geometry_msgs': 'geometry_msgs',
+    'gymnasium': 'python3-gymnasium-pip',
     'matplotlib': 'python3-matplotlib',
     'mcap': 'python3-mcap-pip',
     'mcap_ros2': 'python3-mcap-ros2-support-pip',
     'numpy': 'python3-numpy',
+    'pettingzoo': 'python3-pettingzoo-pip',
     'rclpy': 'rclpy',
     'rosbags': 'python3-rosbags-pip',
     'rosgraph_msgs': 'rosgraph_msgs',

@@ -7,7 +7,6 @@
   <maintainer email="maintainers@uav-relay-marl.org">uav-relay-marl maintainers</maintainer>
   <license>Apache-2.0</license>
 
-
   <test_depend>python3-pytest</test_depend>
 
   <export>

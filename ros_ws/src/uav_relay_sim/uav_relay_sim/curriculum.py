@@ -1,0 +1,108 @@
+"""
+The homeostatic curriculum: reward weights that shift from safety to performance.
+
+Before ``enable_step`` the weights stay at their initial, safety-heavy values. From then on
+the controller watches an exponential moving average of the collision-risk penalty P_col
+and keeps it near a set point: while the swarm is safer than the set point it lowers the
+safety weights (w_col, alpha_col) and raises the throughput weight w_thr, and the other way
+round, multiplicatively, within bounds. The world reads the weights from ``weights()``.
+"""
+
+import dataclasses
+import math
+
+from uav_relay_sim.params import build_config, check
+
+WEIGHT_NAMES = ('w_thr', 'w_coop', 'w_col', 'w_fly', 'alpha_thr', 'alpha_assign', 'alpha_col')
+
+
+@dataclasses.dataclass(frozen=True)
+class CurriculumConfig:
+    """Parameters of the homeostatic reward-weight controller."""
+
+    enabled: bool = True
+    """Run the controller at all (off: the world's initial weights throughout)."""
+    enable_fraction: float = 0.8
+    """*paper*: fraction of the training steps after which the controller starts."""
+    set_point: float = 0.05
+    """Target of the moving average of P_col per step (risk the swarm may keep taking)."""
+    gain: float = 0.5
+    """Log-weight change per step per unit of relative error (a small integral gain)."""
+    ema_decay: float = 0.99
+    """Decay of the moving average of P_col (about 100 steps of memory)."""
+    min_scale: float = 0.25
+    """Lowest factor the safety weights may fall to, relative to their initial values."""
+    max_scale: float = 4.0
+    """Highest factor the safety and throughput weights may rise to."""
+
+    def __post_init__(self):
+        """Check ranges; a bad value is a ConfigError naming the field."""
+        check(0.0 <= self.enable_fraction <= 1.0, 'enable_fraction', 'must be in [0, 1]')
+        check(self.set_point > 0, 'set_point', 'must be > 0')
+        check(self.gain >= 0, 'gain', 'must be >= 0')
+        check(0.0 <= self.ema_decay < 1.0, 'ema_decay', 'must be in [0, 1)')
+        check(0 < self.min_scale <= 1.0, 'min_scale', 'must be in (0, 1]')
+        check(self.max_scale >= 1.0, 'max_scale', 'must be >= 1')
+
+
+def load_curriculum_config(values):
+    """Build a CurriculumConfig from the ``curriculum:`` mapping of a parameter file."""
+    return build_config(CurriculumConfig, values, 'curriculum')
+
+
+class HomeostaticController:
+    """Adapts reward weights from the observed collision-risk penalty; pure and picklable."""
+
+    def __init__(self, config, initial_weights, total_steps):
+        """
+        Start at ``initial_weights``, enabled after ``enable_fraction * total_steps``.
+
+        :param config: a CurriculumConfig.
+        :param initial_weights: mapping with every name of WEIGHT_NAMES.
+        :param total_steps: the training budget in environment steps.
+        """
+        self.config = config
+        self.initial = {k: float(initial_weights[k]) for k in WEIGHT_NAMES}
+        self.enable_step = int(math.ceil(config.enable_fraction * total_steps))
+        self.log_scale = 0.0
+        self.ema = None
+
+    def update(self, step, collision_penalty):
+        """
+        Feed the mean P_col of one step; return the weights to use from now on.
+
+        :param step: environment steps taken so far.
+        :param collision_penalty: mean P_col over the worlds of this step.
+        """
+        if not math.isfinite(collision_penalty):
+            raise ValueError(f'curriculum: collision penalty is not finite: {collision_penalty}')
+        decay = self.config.ema_decay
+        self.ema = (collision_penalty if self.ema is None
+                    else decay * self.ema + (1.0 - decay) * collision_penalty)
+        if self.config.enabled and step >= self.enable_step:
+            error = (self.config.set_point - self.ema) / self.config.set_point
+            self.log_scale += self.config.gain * 0.01 * max(-1.0, min(1.0, error))
+            low = math.log(self.config.min_scale)
+            high = math.log(self.config.max_scale)
+            self.log_scale = max(-high, min(-low, self.log_scale))
+        return self.weights()
+
+    def weights(self):
+        """Return the current weights: safety scaled by 1/s, throughput by s (s = scale)."""
+        scale = math.exp(self.log_scale)
+        weights = dict(self.initial)
+        for key in ('w_col', 'alpha_col'):
+            weights[key] = self.initial[key] / scale
+        for key in ('w_thr', 'alpha_thr'):
+            weights[key] = self.initial[key] * min(scale, self.config.max_scale)
+        return weights
+
+    def state_dict(self):
+        """Return the controller's state as plain values (for checkpoints)."""
+        return {'log_scale': self.log_scale, 'ema': self.ema, 'enable_step': self.enable_step}
+
+    def load_state_dict(self, state):
+        """Restore the state saved by ``state_dict``."""
+        self.log_scale = float(state['log_scale'])
+        self.ema = None if state['ema'] is None else float(state['ema'])
+        self.enable_step = int(state['enable_step'])

@@ -1,0 +1,40 @@
+"""
+The default parameter sections of the world, and the tool that writes config/world.yaml.
+
+    python -m uav_relay_sim.default_config ros_ws/src/uav_relay_sim/config/world.yaml
+
+The shipped YAML is generated from the dataclass defaults (a test checks they agree), so
+the file and the code cannot drift apart.
+"""
+
+import argparse
+import sys
+
+from uav_relay_sim.baselines import BaselineConfig
+from uav_relay_sim.curriculum import CurriculumConfig
+from uav_relay_sim.params import dump_params
+from uav_relay_sim.world_config import WorldConfig
+
+HEADER = """The world of uav-relay-marl: every node and offline tool reads this file.
+Values marked *paper* are fixed by the paper; all others are our choices (see README).
+Regenerate from the dataclass defaults: python -m uav_relay_sim.default_config"""
+
+
+def default_sections():
+    """Return ``{section: default config}`` for every section of config/world.yaml."""
+    return {'world': WorldConfig(), 'baselines': BaselineConfig(),
+            'curriculum': CurriculumConfig()}
+
+
+def main(argv=None):
+    """Write the default parameter file to the path given."""
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser.add_argument('path', help='where to write the YAML')
+    args = parser.parse_args(argv)
+    dump_params(default_sections(), args.path, header=HEADER)
+    print(f'default_config: wrote {args.path}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,60 @@
+"""
+Fly a policy for whole episodes over batched worlds and report the SPEC metrics.
+
+Episode e of an evaluation is world ``e`` of seed ``seed`` (``RelayWorld.reset(seed,
+world_ids)``), so every policy evaluated with the same seed meets the same starting
+positions and the same ground-user trajectories (users do not react to UAVs).
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+from uav_relay_sim.episode_metrics import EpisodeAccumulator, summarize
+from uav_relay_sim.world import RelayWorld
+
+
+class PolicyView(NamedTuple):
+    """What a policy is called with; each policy documents which parts it reads."""
+
+    observations: np.ndarray
+    """``(B, N, obs_dim)`` local observations (all a CTDE actor may read)."""
+    action_mask: np.ndarray
+    """``(B, N, num_actions)`` bool safety mask."""
+    snapshot: dict
+    """``RelayWorld.snapshot()``: global positions (for heuristic baselines)."""
+
+
+def evaluate(policy, world_config, episodes, seed, num_worlds=32, progress=None):
+    """
+    Fly ``episodes`` episodes with ``policy``; return per-episode records and the summary.
+
+    :param policy: callable ``PolicyView -> (B, N) int actions``.
+    :param world_config: the WorldConfig.
+    :param episodes: number of episodes E (>= 1).
+    :param seed: evaluation seed; episode e is world e of this seed.
+    :param num_worlds: episodes flown side by side in one batch.
+    :param progress: optional callable ``(episodes_done)`` called after each batch.
+    :return: ``(records, summary)``: a list of per-episode metric dicts (in episode order,
+        each with ``episode``) and ``{metric: {'mean', 'ci95'}}``.
+    """
+    if episodes < 1:
+        raise ValueError(f'episodes must be >= 1, got {episodes}')
+    records = []
+    for start in range(0, episodes, num_worlds):
+        ids = np.arange(start, min(start + num_worlds, episodes))
+        world = RelayWorld(world_config, len(ids))
+        current = world.reset(seed, world_ids=ids)
+        observations, mask = current.observations, current.action_mask
+        accumulator = EpisodeAccumulator(len(ids))
+        finished = {}
+        while len(finished) < len(ids):
+            actions = policy(PolicyView(observations, mask, world.snapshot()))
+            step = world.step(np.asarray(actions))
+            for record in accumulator.add(step):
+                finished.setdefault(record.pop('world'), record)
+            observations, mask = step.observations, step.action_mask
+        for index, episode in enumerate(ids):
+            records.append({'episode': int(episode), **finished[index]})
+        if progress is not None:
+            progress(len(records))
+    return records, summarize(records)

@@ -1,0 +1,102 @@
+"""
+uav_evaluate: fly a policy for E episodes and report the paper's metrics.
+
+    uav_evaluate --policy safe_greedy --episodes 20 --seed 7 --json out.json
+    uav_evaluate --policy all --episodes 20 --seed 7 --json all.json
+
+Prints a table (mean +- 95 % CI half-width per metric); the JSON holds, per policy,
+``{"policy", "episodes", "seed", "<metric>": {"mean": x, "ci95": y}, ...}`` (a list of
+those for ``--policy all``). Every policy flies the same episodes (same seed).
+"""
+
+import argparse
+import json
+from pathlib import Path
+import sys
+
+from tqdm import tqdm
+from uav_relay_sim.baselines import BASELINES, load_baseline_config, make_baseline
+from uav_relay_sim.episode_metrics import METRIC_KEYS
+from uav_relay_sim.evaluation import evaluate
+from uav_relay_sim.params import ConfigError, load_params
+from uav_relay_sim.world_config import load_world_config
+
+TABLE_KEYS = ('throughput_mbps', 'collision_rate', 'collision_penalty', 'jammer_distance_m',
+              'global_reward')
+
+
+def parse_args(argv):
+    """Parse the command line."""
+    parser = argparse.ArgumentParser(prog='uav_evaluate', description=__doc__.splitlines()[1])
+    parser.add_argument('--policy', required=True,
+                        help=f'a baseline ({", ".join(BASELINES)}) or "all"')
+    parser.add_argument('--episodes', type=int, default=20, help='episodes per policy')
+    parser.add_argument('--seed', type=int, default=0, help='evaluation seed')
+    parser.add_argument('--config', type=Path, help='ROS 2 parameter YAML (world, baselines)')
+    parser.add_argument('--worlds', type=int, default=32, help='episodes flown side by side')
+    parser.add_argument('--json', type=Path, help='write the results here')
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error('--episodes must be >= 1')
+    if args.worlds < 1:
+        parser.error('--worlds must be >= 1')
+    if args.seed < 0:
+        parser.error('--seed must be >= 0')
+    if args.policy != 'all' and args.policy not in BASELINES:
+        parser.error(f'unknown policy {args.policy!r} (known: {", ".join(BASELINES)}, all)')
+    return args
+
+
+def format_table(results):
+    """Return a plain-text table of results (one row per policy)."""
+    header = ['policy'] + list(TABLE_KEYS)
+    rows = []
+    for result in results:
+        cells = [result['policy']]
+        for key in TABLE_KEYS:
+            mean, ci95 = result[key]['mean'], result[key]['ci95']
+            cells.append(f'{mean:.4g}' + (f' +- {ci95:.2g}' if ci95 is not None else ''))
+        rows.append(cells)
+    widths = [max(len(r[i]) for r in [header] + rows) for i in range(len(header))]
+    lines = ['  '.join(c.ljust(w) for c, w in zip(r, widths)) for r in [header] + rows]
+    lines.insert(1, '  '.join('-' * w for w in widths))
+    return '\n'.join(lines)
+
+
+def main(argv=None):
+    """Evaluate the requested policies; print the table; write the JSON."""
+    args = parse_args(argv)
+    try:
+        world_config = load_world_config(args.config)
+        params = load_params(args.config) if args.config else {}
+        baseline_config = load_baseline_config(params.get('baselines'))
+    except ConfigError as error:
+        print(f'uav_evaluate: error: {error}', file=sys.stderr)
+        return 2
+    names = list(BASELINES) if args.policy == 'all' else [args.policy]
+    results = []
+    with tqdm(total=args.episodes * len(names), desc='episodes', unit='ep',
+              file=sys.stderr, disable=None) as bar:
+        for name in names:
+            policy = make_baseline(name, world_config, baseline_config, seed=args.seed)
+            done = [0]
+
+            def advance(total, done=done):
+                bar.update(total - done[0])
+                done[0] = total
+            _, summary = evaluate(policy, world_config, args.episodes, args.seed,
+                                  num_worlds=args.worlds, progress=advance)
+            results.append({'policy': name, 'episodes': args.episodes, 'seed': args.seed,
+                            **{k: summary[k] for k in METRIC_KEYS}})
+    print(format_table(results))
+    if args.json:
+        payload = results if args.policy == 'all' else results[0]
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        tmp = args.json.with_name(args.json.name + '.tmp')
+        tmp.write_text(json.dumps(payload, indent=2) + '\n')
+        tmp.replace(args.json)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,181 @@
+"""
+The world's parameters: the paper's values as defaults, and every choice it leaves open.
+
+Fields marked *paper* are fixed by the paper (``shared/docs/SPEC.md`` section 1); all
+others are choices the paper leaves open (section 2), each with its rationale. Values live
+in ``config/world.yaml`` under ``world:``; load them with ``load_world_config``.
+"""
+
+import dataclasses
+import math
+
+from uav_relay_sim.params import build_config, check, load_params
+
+MOVE_NAMES = ('stay', 'north', 'south', 'east', 'west', 'up', 'down')
+
+
+@dataclasses.dataclass(frozen=True)
+class WorldConfig:
+    """Geometry, radio, mobility, energy, safety and reward shaping of the relay world."""
+
+    area_size_m: float = 120.0
+    """*paper*: side of the square ground area, in m; x and y lie in [0, area_size_m]."""
+    altitude_min_m: float = 15.0
+    """*paper*: lowest UAV altitude, in m."""
+    altitude_max_m: float = 35.0
+    """*paper*: highest UAV altitude, in m."""
+    num_uavs: int = 5
+    """*paper*: number of UAV relays N_U."""
+    num_pairs: int = 5
+    """*paper*: number of ground user pairs N_C (a source S_n and a destination D_n each)."""
+    jammer_positions_m: tuple[float, ...] = (2.0, 2.0, 1.5, 8.0, 8.0, 1.5)
+    """*paper*: static jammer positions, flattened (x, y, z) per jammer, in m."""
+    jammer_power_w: float = 0.5
+    """*paper*: transmit power of every jammer (always on), in W."""
+    path_loss_exponent: float = 2.0
+    """*paper*: alpha in G = d^-alpha (deterministic path loss, no fading)."""
+    bandwidth_hz: float = 1.23e6
+    """*paper*: bandwidth W of the relay band, in Hz."""
+    power_levels_w: tuple[float, ...] = (0.05, 0.12, 0.25)
+    """*paper*: the UAV transmit power levels, in W (3 levels x 7 moves = 21 actions)."""
+
+    noise_power_w: float = 4.0e-14
+    """sigma^2, in W: kTB at 290 K over 1.23 MHz (-113 dBm) plus a 9 dB receiver noise figure."""
+    user_tx_power_w: float = 0.1
+    """Uplink power of every source user, in W: a handheld/vehicle radio below the UAVs' max."""
+    user_height_m: float = 1.5
+    """Antenna height of ground users, in m: the jammers' height, a vehicle-mounted antenna."""
+    min_link_distance_m: float = 1.0
+    """Distances below this count as this in the path loss, in m: keeps d^-alpha finite."""
+    max_pairs_per_uav: int = 5
+    """Most pairs one UAV relays at once; it shares W equally among them (FDMA)."""
+
+    move_step_m: float = 4.0
+    """Horizontal distance of one N/S/E/W move, in m: about 4 m/s at 1 s per step."""
+    climb_step_m: float = 2.0
+    """Vertical distance of one up/down move, in m: multirotor climb rates are below cruise."""
+    step_duration_s: float = 1.0
+    """Simulated time of one step, in s (sets energy per step and /clock)."""
+    user_speed_m_per_step: float = 1.0
+    """GCV speed, in m per step, moving by random waypoint (uniform waypoints in the area)."""
+    episode_length: int = 100
+    """Steps per episode; an episode that reaches it is truncated (bootstrapping is valid)."""
+
+    battery_capacity_j: float = 20000.0
+    """UAV battery energy at reset, in J: enough for one episode of continuous climbing."""
+    hover_power_w: float = 100.0
+    """Power drawn when hovering, in W (every step costs at least this times the step)."""
+    move_power_w: float = 40.0
+    """Extra power of a horizontal move, in W."""
+    climb_power_w: float = 80.0
+    """Extra power of a climb, in W (a descent costs only hover power)."""
+
+    collision_distance_m: float = 5.0
+    """Two UAVs closer than this, in m, have collided; the safety mask never lets that happen."""
+    risk_distance_m: float = 15.0
+    """UAV pairs closer than this, in m, pay a collision-risk penalty rising to 1 at contact."""
+    safety_mask: bool = True
+    """Apply the safety mask to every policy's actions (the paper's setting); off for study."""
+
+    obs_num_users: int = 4
+    """K: ground users (sources and destinations) in each UAV's local observation."""
+    ideal_spacing_m: float = 30.0
+    """Inter-UAV distance at which the spacing part of R_coop saturates, in m."""
+
+    w_thr: float = 1.0
+    """Weight of total throughput (per Mbit/s) in the global reward R_t (initial value)."""
+    w_coop: float = 0.5
+    """Weight of the cooperation bonus R_coop in R_t (initial value)."""
+    w_col: float = 2.0
+    """Weight of the collision-risk penalty P_col in R_t (initial value, curriculum-driven)."""
+    w_fly: float = 0.1
+    """Weight of the flight-energy penalty P_fly in R_t (initial value)."""
+    alpha_thr: float = 1.0
+    """Weight of the UAV's own relayed throughput (per Mbit/s) in its individual reward r_i."""
+    alpha_assign: float = 0.2
+    """Weight of the assignment bonus B_assign in r_i."""
+    alpha_col: float = 1.0
+    """Weight of the shared collision-risk penalty in r_i."""
+
+    def __post_init__(self):
+        """Check ranges; a bad value is a ConfigError naming the field."""
+        positive = ('area_size_m', 'jammer_power_w', 'path_loss_exponent', 'bandwidth_hz',
+                    'noise_power_w', 'user_tx_power_w', 'min_link_distance_m', 'move_step_m',
+                    'climb_step_m', 'step_duration_s', 'battery_capacity_j',
+                    'collision_distance_m', 'ideal_spacing_m')
+        for key in positive:
+            check(getattr(self, key) > 0, key, f'must be > 0, got {getattr(self, key)}')
+        non_negative = ('user_height_m', 'user_speed_m_per_step', 'hover_power_w',
+                        'move_power_w', 'climb_power_w', 'w_thr', 'w_coop', 'w_col', 'w_fly',
+                        'alpha_thr', 'alpha_assign', 'alpha_col')
+        for key in non_negative:
+            check(getattr(self, key) >= 0, key, f'must be >= 0, got {getattr(self, key)}')
+        check(0 <= self.altitude_min_m, 'altitude_min_m', 'must be >= 0')
+        check(self.altitude_min_m < self.altitude_max_m, 'altitude_max_m',
+              f'altitude range upside down: {self.altitude_min_m} .. {self.altitude_max_m}')
+        for key in ('num_uavs', 'num_pairs', 'episode_length', 'obs_num_users',
+                    'max_pairs_per_uav'):
+            check(getattr(self, key) >= 1, key, f'must be >= 1, got {getattr(self, key)}')
+        check(self.num_uavs <= 64, 'num_uavs', 'at most 64 UAVs')
+        check(self.obs_num_users <= 2 * self.num_pairs, 'obs_num_users',
+              f'K = {self.obs_num_users} exceeds the {2 * self.num_pairs} ground users')
+        check(len(self.power_levels_w) >= 1 and all(p > 0 for p in self.power_levels_w),
+              'power_levels_w', 'needs at least one level, all > 0')
+        check(list(self.power_levels_w) == sorted(self.power_levels_w), 'power_levels_w',
+              'levels must be in increasing order')
+        check(len(self.jammer_positions_m) % 3 == 0, 'jammer_positions_m',
+              f'needs (x, y, z) per jammer, got {len(self.jammer_positions_m)} numbers')
+        for j, (x, y, z) in enumerate(self.jammers()):
+            check(0 <= x <= self.area_size_m and 0 <= y <= self.area_size_m and z >= 0,
+                  'jammer_positions_m', f'jammer {j} at ({x}, {y}, {z}) is outside the area')
+        check(self.user_height_m < self.altitude_min_m, 'user_height_m',
+              'ground users must be below the lowest UAV altitude')
+        check(self.risk_distance_m > self.collision_distance_m, 'risk_distance_m',
+              'must be larger than collision_distance_m')
+        cell = self.area_size_m / self.grid_cells()
+        check(cell > 2 * self.collision_distance_m, 'collision_distance_m',
+              f'too large to start {self.num_uavs} UAVs apart in a {self.area_size_m} m area')
+
+    # Derived quantities, used by the world and documented here once.
+    @property
+    def num_jammers(self):
+        """Return the number of jammers J."""
+        return len(self.jammer_positions_m) // 3
+
+    def jammers(self):
+        """Return jammer positions as a list of (x, y, z) tuples, in m."""
+        p = self.jammer_positions_m
+        return [tuple(p[i:i + 3]) for i in range(0, len(p), 3)]
+
+    @property
+    def num_actions(self):
+        """7 moves x the power levels."""
+        return len(MOVE_NAMES) * len(self.power_levels_w)
+
+    @property
+    def obs_dim(self):
+        """Own x, y, z, energy, tau_stay; then dx, dy, dz, gain_db per observed user."""
+        return 5 + 4 * self.obs_num_users
+
+    @property
+    def state_dim(self):
+        """UAV x, y, z, energy, tau_stay for every UAV; x, y, z of every ground user."""
+        return 5 * self.num_uavs + 6 * self.num_pairs
+
+    def grid_cells(self):
+        """Return the side of the start grid: UAVs start one per cell of it."""
+        return math.ceil(math.sqrt(self.num_uavs))
+
+
+def load_world_config(path=None, node_name=None, overrides=None):
+    """
+    Return the WorldConfig of a parameter file's ``world:`` section (defaults without one).
+
+    :param path: a ROS 2 parameter YAML file, or None for the defaults.
+    :param node_name: merge this node's block over ``/**``.
+    :param overrides: mapping of field values applied last (e.g. from a command line).
+    """
+    values = load_params(path, node_name).get('world', {}) if path else {}
+    if overrides and isinstance(values, dict):
+        values = {**values, **overrides}
+    return build_config(WorldConfig, values, 'world')
