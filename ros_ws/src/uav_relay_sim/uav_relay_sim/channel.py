@@ -3,54 +3,81 @@ The radio channel of the paper (Section II-B) as pure functions on numpy arrays.
 
 Deterministic path loss G = max(d, d_min)^-alpha, SINR with thermal noise, co-channel and
 jamming interference, Shannon rates and the two-hop relay rate min(UL, DL). Every function
-broadcasts over leading batch axes, so one call serves all worlds, pairs and UAVs at once.
-Units: positions in m, powers in W, bandwidth in Hz, rates in bit/s.
+broadcasts over batch axes, so one call serves all worlds, pairs and UAVs at once; position
+arrays hold their (x, y, z) on ``axis`` (the last by default, the first in the world's
+batch-last layout). Units: positions in m, powers in W, bandwidth in Hz, rates in bit/s.
 """
 
 import numpy as np
 
 
-def distance(a, b):
+def squared_norm(v, axis=-1):
     """
-    Euclidean distance between points, broadcasting over leading axes.
+    Squared length of 3-vectors (explicit sums: faster than a reduce over 3 items).
 
-    :param a: positions ``(..., 3)`` in m.
-    :param b: positions ``(..., 3)`` in m, broadcastable against ``a``.
-    :return: distances ``(...)`` in m.
+    :param v: vectors with their 3 components on ``axis``.
+    :return: the squared lengths, ``v``'s shape without ``axis``.
     """
-    return np.sqrt(squared_norm(a - b))
+    x, y, z = _components(v, axis)
+    return x * x + y * y + z * z
 
 
-def squared_norm(v):
-    """Squared length of 3-vectors ``(..., 3)``; explicit sums beat a reduce over 3 items."""
-    return v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1] + v[..., 2] * v[..., 2]
+def _components(v, axis):
+    """Return the x, y, z views of ``v`` along ``axis`` (no copy)."""
+    if axis == 0:
+        return v[0], v[1], v[2]
+    if axis in (-1, v.ndim - 1):
+        return v[..., 0], v[..., 1], v[..., 2]
+    return tuple(np.moveaxis(v, axis, 0))
 
 
-def channel_gain(a, b, alpha, min_distance=1.0):
+def distance(a, b, axis=-1):
+    """
+    Euclidean distance between points, broadcasting ``a`` against ``b``.
+
+    :param a: positions with (x, y, z) on ``axis``, in m.
+    :param b: positions broadcastable against ``a``, in m.
+    :return: distances in m.
+    """
+    return np.sqrt(squared_norm(a - b, axis))
+
+
+def gain_from_squared_distance(d2, alpha, min_distance=1.0):
+    """Path-loss gain from squared distances: max(d^2, d_min^2)^(-alpha / 2)."""
+    return np.maximum(d2, min_distance * min_distance) ** (-0.5 * alpha)
+
+
+def channel_gain(a, b, alpha, min_distance=1.0, axis=-1):
     """
     Path-loss channel gain G_ab = ||a - b||^-alpha, the distance floored at min_distance.
 
-    :param a: transmitter positions ``(..., 3)`` in m.
-    :param b: receiver positions ``(..., 3)`` in m.
+    :param a: transmitter positions (x, y, z on ``axis``), in m.
+    :param b: receiver positions, broadcastable against ``a``, in m.
     :param alpha: path-loss exponent (the paper: 2.0).
     :param min_distance: distance floor in m, so co-located nodes get a finite gain.
-    :return: linear power gains ``(...)``, dimensionless.
+    :return: linear power gains, dimensionless.
     """
-    return np.maximum(squared_norm(a - b), min_distance ** 2) ** (-alpha / 2.0)
+    return gain_from_squared_distance(squared_norm(a - b, axis), alpha, min_distance)
 
 
-def jamming_interference(receivers, jammers, jammer_power, alpha, min_distance=1.0):
+def jamming_interference(receivers, jammers, jammer_power, alpha, min_distance=1.0, axis=-1):
     """
     I_jam(y) = sum_j P_jam G_jy: the jamming power received at each receiver.
 
-    :param receivers: positions ``(..., 3)`` in m.
+    :param receivers: positions with (x, y, z) on ``axis``, in m.
     :param jammers: jammer positions ``(J, 3)`` in m.
     :param jammer_power: power of each jammer, scalar or ``(J,)``, in W.
-    :return: received jamming power ``(...)`` in W (0 when there are no jammers).
+    :return: received jamming power in W, ``receivers``' shape without ``axis`` (0 when
+        there are no jammers).
     """
     jammers = np.asarray(jammers, dtype=float).reshape(-1, 3)
-    gains = channel_gain(receivers[..., None, :], jammers, alpha, min_distance)
-    return np.sum(np.broadcast_to(jammer_power, gains.shape[-1:]) * gains, axis=-1)
+    powers = np.broadcast_to(np.asarray(jammer_power, dtype=float), (len(jammers),))
+    x, y, z = _components(np.asarray(receivers, dtype=float), axis)
+    total = np.zeros(np.shape(x))
+    for (jx, jy, jz), power in zip(jammers, powers):  # J is small: one pass per jammer
+        d2 = (x - jx) ** 2 + (y - jy) ** 2 + (z - jz) ** 2
+        total = total + power * gain_from_squared_distance(d2, alpha, min_distance)
+    return total
 
 
 def sinr(signal_power, interference_power, noise_power):

@@ -113,6 +113,9 @@ class RelayWorld:
         self._uav_index = np.arange(c.num_uavs)[:, None, None]
         self._upper = np.triu_indices(c.num_uavs, 1)
         self._diagonal = np.arange(c.num_uavs)
+        # Flat index of (UAV i, user 0, world b) in an (N, 2C, B) array; + user * B selects.
+        self._gather_base = (np.arange(c.num_uavs)[:, None, None] * (2 * c.num_pairs)
+                             * num_worlds + np.arange(num_worlds)[None, :, None])
         self._seed = None
 
     # ------------------------------------------------------------------ reset
@@ -135,6 +138,7 @@ class RelayWorld:
         self._seed = int(seed)
         self.world_ids = ids.astype(np.uint64)
         self.episode = np.zeros(self.num_worlds, dtype=np.uint64)
+        self._keys = np.zeros(self.num_worlds, dtype=np.uint64)
         b, n, users = self.num_worlds, self.num_uavs, 2 * self.num_pairs
         self._pos = np.zeros((3, n, b))
         self._users = np.zeros((3, users, b))
@@ -167,6 +171,7 @@ class RelayWorld:
         idx = np.flatnonzero(which)
         if idx.size:
             keys = derive_keys(self._seed, self.world_ids[idx], self.episode[idx])
+            self._keys[idx] = keys
             n, users, g = c.num_uavs, 2 * c.num_pairs, c.grid_cells()
             draw = uniform(keys, _INIT_STREAM, (g * g + 3 * n + 4 * users,)).T  # (D, b)
             cells = np.argsort(draw[:g * g], axis=0)[:n]  # (n, b): a random cell per UAV
@@ -299,8 +304,7 @@ class RelayWorld:
         scale = np.where(reached, 1.0, speed / np.maximum(dist, 1e-12))
         self._users[:2] += delta * scale
         if reached.any():
-            keys = derive_keys(self._seed, self.world_ids, self.episode)
-            fresh = uniform(keys, _WAYPOINT_STREAM + self.step_count,
+            fresh = uniform(self._keys, _WAYPOINT_STREAM + self.step_count,
                             (2, 2 * self.num_pairs)).transpose(1, 2, 0)
             self._waypoints = np.where(reached, fresh * self.config.area_size_m,
                                        self._waypoints)
@@ -364,34 +368,32 @@ class RelayWorld:
         d2_uu[self._diagonal, self._diagonal] = np.inf
         self._d2_uu = d2_uu
         rel = users[:, None, :, :] - pos[:, :, None, :]  # (3, N, 2C, B)
-        d2 = rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]
-        self._gain_uw = (np.maximum(d2, c.min_link_distance_m ** 2)
-                         ** (-c.path_loss_exponent / 2.0))
+        d2 = channel.squared_norm(rel, axis=0)  # (N, 2C, B)
         alpha, dmin = c.path_loss_exponent, c.min_link_distance_m
+        self._gain_uw = channel.gain_from_squared_distance(d2, alpha, dmin)
         self._jam_uav = channel.jamming_interference(
-            pos.transpose(1, 2, 0), self.jammers, c.jammer_power_w, alpha, dmin)  # (N, B)
+            pos, self.jammers, c.jammer_power_w, alpha, dmin, axis=0)  # (N, B)
         self._jam_dst = channel.jamming_interference(
-            users[:, self.num_pairs:].transpose(1, 2, 0), self.jammers, c.jammer_power_w,
-            alpha, dmin)  # (N_C, B)
+            users[:, self.num_pairs:], self.jammers, c.jammer_power_w, alpha, dmin,
+            axis=0)  # (N_C, B)
         alive = self._energy > 0
         moves = move_mask(pos, alive, self.moves, c.area_size_m, c.altitude_min_m,
                           c.altitude_max_m, c.collision_distance_m, enabled=c.safety_mask)
         self._mask = action_mask(moves, self.num_power_levels)
 
-        # K nearest users per UAV, sorted by distance: sort along a contiguous last axis,
-        # then gather whole feature rows (dx, dy, dz, gain_db) by flat index.
-        users_n = 2 * self.num_pairs
+        # K nearest users per UAV, sorted by distance (a sort along a contiguous last axis),
+        # then gathered straight from the batch-last arrays by flat index.
         order = np.argsort(d2.transpose(0, 2, 1), axis=2, kind='stable')[:, :, :k]  # (N, B, K)
-        features = np.empty((n, b, users_n, 4))
-        features[..., :3] = rel.transpose(1, 3, 2, 0)
-        features[..., 3] = channel.to_db(self._gain_uw).transpose(0, 2, 1)
-        rows = (np.arange(n * b) * users_n).reshape(n, b, 1) + order
-        nearest = features.reshape(-1, 4)[rows.reshape(-1)].reshape(n, b, k, 4)
+        flat = self._gather_base + order * b  # index into one (N, 2C, B) slab
+        rel_k = rel.reshape(3, -1)[:, flat]  # (3, N, B, K)
+        gain_db = channel.to_db(self._gain_uw.reshape(-1)[flat])  # (N, B, K)
         obs = np.empty((b, n, self.obs_dim), dtype=np.float32)
         obs[..., :3] = pos.transpose(2, 1, 0)
         obs[..., 3] = self._energy.T
         obs[..., 4] = self._tau_stay.T
-        obs[..., 5:] = nearest.transpose(1, 0, 2, 3).reshape(b, n, 4 * k)
+        per_user = obs[..., 5:].reshape(b, n, k, 4)
+        per_user[..., :3] = rel_k.transpose(2, 1, 3, 0)
+        per_user[..., 3] = gain_db.transpose(1, 0, 2)
         state = np.empty((b, self.state_dim), dtype=np.float32)
         state[:, :3 * n] = pos.transpose(2, 1, 0).reshape(b, -1)
         state[:, 3 * n:4 * n] = self._energy.T
@@ -407,10 +409,11 @@ class RelayWorld:
     def jammer_distance(self):
         """Return each UAV's distance to its nearest jammer ``(B, N_U)`` in m."""
         self._require_reset()
-        if len(self.jammers) == 0:
-            return np.full((self.num_worlds, self.num_uavs), np.inf)
-        return channel.distance(self._pos.transpose(2, 1, 0)[:, :, None],
-                                self.jammers).min(axis=2)
+        nearest = np.full((self.num_uavs, self.num_worlds), np.inf)
+        for jammer in self.jammers:
+            nearest = np.minimum(nearest, channel.distance(
+                self._pos, jammer[:, None, None], axis=0))
+        return nearest.T
 
     def snapshot(self):
         """Return positions and resources as batch-first arrays (for WorldState, plots)."""
