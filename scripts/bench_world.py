@@ -57,9 +57,9 @@ def main(argv=None):
     """Measure, print a table, write the JSON."""
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--sizes', type=int, nargs='+', default=[1, 16, 256, 1024])
-    parser.add_argument('--env-steps', type=int, default=60000,
+    parser.add_argument('--env-steps', type=int, default=30000,
                         help='env-steps per measurement of the batched world (B x T)')
-    parser.add_argument('--naive-env-steps', type=int, default=6000,
+    parser.add_argument('--naive-env-steps', type=int, default=3000,
                         help='env-steps per measurement of the naive loop')
     parser.add_argument('--repeats', type=int, default=3, help='best of this many')
     parser.add_argument('--json', type=Path)

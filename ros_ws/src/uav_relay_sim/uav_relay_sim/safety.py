@@ -27,7 +27,8 @@ def move_mask(positions, alive, moves, area_size, altitude_min, altitude_max,
 
     :param positions: UAV positions ``(3, N, B)`` in m.
     :param alive: ``(N, B)`` bool, False for a UAV whose battery is empty.
-    :param moves: move displacements ``(7, 3)`` from ``move_vectors`` (axis-aligned).
+    :param moves: move displacements ``(7, 3)`` from ``move_vectors``: stay first, then
+        moves along one axis each.
     :param enabled: False keeps only the area/altitude bounds (no collision rule).
     :return: ``(7, N, B)`` bool, True where allowed.
     """
@@ -44,14 +45,17 @@ def move_mask(positions, alive, moves, area_size, altitude_min, altitude_max,
     allowed[6] = z - step[2] >= altitude_min - tolerance
     n = positions.shape[1]
     if enabled and n > 1:
-        clearance = collision_distance + np.sqrt((moves ** 2).sum(-1)).max()
-        # |p_i + m - p_j|^2 = |p_i - p_j|^2 + 2 m.(p_i - p_j) + |m|^2, for all i, j, m at once.
+        clearance = collision_distance + np.abs(moves).max()
+        # After move m (along axis a by v): |p_i + m - p_j|^2 = d_ij^2 + v^2 + 2 v (p_i - p_j)_a.
         diff = positions[:, :, None, :] - positions[:, None, :, :]  # (3, N, N, B)
         d2 = diff[0] * diff[0] + diff[1] * diff[1] + diff[2] * diff[2]
         d2[np.arange(n), np.arange(n)] = np.inf
-        moved = (np.tensordot(2.0 * moves, diff, axes=(1, 0)) + d2
-                 + (moves ** 2).sum(-1)[:, None, None, None])  # (7, N, N, B)
-        allowed &= moved.min(axis=2) >= clearance ** 2
+        moved = np.empty((6,) + d2.shape)
+        for index, move in enumerate(moves[1:]):
+            axis = int(np.flatnonzero(move)[0])
+            np.multiply(diff[axis], 2.0 * move[axis], out=moved[index])
+            moved[index] += d2 + move[axis] ** 2
+        allowed[1:] &= moved.min(axis=2) >= clearance ** 2
     allowed[1:] &= alive
     allowed[0] = True
     return allowed

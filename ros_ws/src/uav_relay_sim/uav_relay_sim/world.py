@@ -75,6 +75,24 @@ class Step(NamedTuple):
     """Per-world diagnostics; see ``RelayWorld.step``."""
 
 
+def nearest_indices(squared_distances, k):
+    """
+    Return the indices of the k smallest values along the last axis, smallest first.
+
+    Sorting plain numbers is much faster than argsort, so each non-negative float64 is
+    packed with its index in its lowest mantissa bits (their bit patterns sort like the
+    values) and the packed keys are sorted. Values closer than 2^-46 relative (about 1e-14)
+    are ordered by index, as a stable argsort orders exact ties.
+    """
+    count = squared_distances.shape[-1]
+    bits = max(1, (count - 1).bit_length())
+    low = np.int64((1 << bits) - 1)
+    packed = np.ascontiguousarray(squared_distances, dtype=np.float64).view(np.int64) & ~low
+    packed |= np.arange(count, dtype=np.int64)
+    packed.sort(axis=-1)
+    return packed[..., :k] & low
+
+
 class RelayWorld:
     """
     B independent worlds of N_U UAV relays, N_C ground pairs and J static jammers.
@@ -383,7 +401,7 @@ class RelayWorld:
 
         # K nearest users per UAV, sorted by distance (a sort along a contiguous last axis),
         # then gathered straight from the batch-last arrays by flat index.
-        order = np.argsort(d2.transpose(0, 2, 1), axis=2, kind='stable')[:, :, :k]  # (N, B, K)
+        order = nearest_indices(d2.transpose(0, 2, 1), k)  # (N, B, K)
         flat = self._gather_base + order * b  # index into one (N, 2C, B) slab
         rel_k = rel.reshape(3, -1)[:, flat]  # (3, N, B, K)
         gain_db = channel.to_db(self._gain_uw.reshape(-1)[flat])  # (N, B, K)
