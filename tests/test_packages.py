@@ -33,6 +33,10 @@ ROSDEP_KEYS = {
 }
 # Imported only by setup.py, which runs at build time.
 BUILD_ONLY = {'setuptools', 'glob'}
+# Needed at run time without a top-level import of their own.
+RUNTIME_EXTRAS = {
+    'uav_trainer': {'python3-tensorboard'},  # torch.utils.tensorboard needs the package
+}
 
 
 def imported_top_level(path):
@@ -84,7 +88,7 @@ def test_dependencies_are_true(package):
     imported -= set(sys.stdlib_module_names) | {package}
     unknown = imported - set(ROSDEP_KEYS)
     assert not unknown, f'{package} imports {sorted(unknown)}: add them to ROSDEP_KEYS'
-    needed = {ROSDEP_KEYS[name] for name in imported}
+    needed = {ROSDEP_KEYS[name] for name in imported} | RUNTIME_EXTRAS.get(package, set())
     assert needed - declared == set(), f'{package}/package.xml misses <exec_depend>s'
     assert declared - needed == set(), f'{package}/package.xml declares unused <exec_depend>s'
     setup_imports = imported_top_level(SRC / package / 'setup.py')

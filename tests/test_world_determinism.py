@@ -68,3 +68,25 @@ def test_batched_equals_independent(batch):
                 for key, value in joint.info.items():
                     np.testing.assert_array_equal(value[b:b + 1], single.info[key],
                                                   err_msg=key)
+
+
+def test_state_dict_restores_the_future():
+    """A world restored from state_dict steps exactly like the original."""
+    c = config(episode_length=15)
+    actions = random_actions(30, 3, seed=8)
+    original = RelayWorld(c, 3)
+    fly(original, actions[:10], seed=2)
+    original.set_reward_weights({'w_col': 0.7})
+    clone = RelayWorld(c, 3)
+    clone.load_state_dict(original.state_dict())
+    np.testing.assert_array_equal(clone.current().observations, original.current().observations)
+    for step_actions in actions[10:]:
+        a, b = original.step(step_actions), clone.step(step_actions)
+        np.testing.assert_array_equal(a.state, b.state)
+        np.testing.assert_array_equal(a.global_reward, b.global_reward)
+        done = a.terminated | a.truncated
+        if done.any():
+            original.reset_worlds(done)
+            clone.reset_worlds(done)
+    with pytest.raises(ValueError, match='world state world_ids: expected shape'):
+        RelayWorld(c, 2).load_state_dict(original.state_dict())

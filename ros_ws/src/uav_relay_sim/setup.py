@@ -23,8 +23,6 @@ setup(
     license='Apache-2.0',
     entry_points={
         # One executable per node or tool; module stem = executable name = node name.
-        'console_scripts': [
-            'uav_evaluate = uav_relay_sim.uav_evaluate:main',
-        ],
+        'console_scripts': [],
     },
 )

@@ -18,8 +18,14 @@ def squared_norm(v, axis=-1):
     :param v: vectors with their 3 components on ``axis``.
     :return: the squared lengths, ``v``'s shape without ``axis``.
     """
-    x, y, z = _components(v, axis)
-    return x * x + y * y + z * z
+    x, y, z = _components(np.asarray(v), axis)
+    if np.ndim(x) == 0:  # a single vector
+        return x * x + y * y + z * z
+    total = x * x
+    square = y * y  # one scratch array for the y and z squares: less memory traffic
+    total += square
+    total += np.multiply(z, z, out=square)
+    return total
 
 
 def _components(v, axis):
@@ -73,10 +79,32 @@ def jamming_interference(receivers, jammers, jammer_power, alpha, min_distance=1
     jammers = np.asarray(jammers, dtype=float).reshape(-1, 3)
     powers = np.broadcast_to(np.asarray(jammer_power, dtype=float), (len(jammers),))
     x, y, z = _components(np.asarray(receivers, dtype=float), axis)
-    total = np.zeros(np.shape(x))
-    for (jx, jy, jz), power in zip(jammers, powers):  # J is small: one pass per jammer
-        d2 = (x - jx) ** 2 + (y - jy) ** 2 + (z - jz) ** 2
-        total = total + power * gain_from_squared_distance(d2, alpha, min_distance)
+    shape = np.shape(x)
+    d2 = np.empty((len(jammers),) + shape)
+    for j, (jx, jy, jz) in enumerate(jammers):  # J is small: one pass per jammer
+        d2[j] = (x - jx) ** 2 + (y - jy) ** 2 + (z - jz) ** 2
+    gains = gain_from_squared_distance(d2, alpha, min_distance)
+    return received_jamming(gains, powers.reshape((-1,) + (1,) * len(shape)))
+
+
+def received_jamming(gains, jammer_power):
+    """
+    I_jam = sum_j P_jam G_jy from the jammer-receiver gains (jammers on axis 0).
+
+    For callers that hold the gains already (the world computes them with its other links).
+
+    :param gains: path-loss gains ``(J, ...)``, one row per jammer.
+    :param jammer_power: power of each jammer in W, a scalar or broadcastable against
+        ``gains`` (``(J, 1, ...)``).
+    :return: received jamming power in W, ``gains``' shape without its first axis (0 when
+        there are no jammers).
+    """
+    if len(gains) == 0:
+        return np.zeros(np.shape(gains)[1:])
+    received = gains * jammer_power
+    total = received[0]
+    for row in received[1:]:  # jammer by jammer, the order of the sum
+        total = total + row
     return total
 
 

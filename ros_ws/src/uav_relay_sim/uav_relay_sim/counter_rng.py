@@ -49,7 +49,32 @@ def uniform(keys, counter, shape):
     """
     size = int(np.prod(shape))
     with np.errstate(over='ignore'):
-        stream = splitmix64(np.asarray(keys, dtype=np.uint64)
-                            ^ splitmix64(np.asarray(counter, dtype=np.uint64)))
-        bits = splitmix64(stream[:, None] + np.arange(size, dtype=np.uint64))
-    return ((bits >> _S11).astype(np.float64) * (1.0 / 2**53)).reshape(len(keys), *shape)
+        bits = splitmix64(_streams(keys, counter)[:, None] + np.arange(size, dtype=np.uint64))
+    return _to_unit(bits).reshape(len(keys), *shape)
+
+
+def uniform_at(keys, counter, slots):
+    """
+    Return the floats ``uniform(keys, counter, shape)`` holds at some flat slots only.
+
+    Every slot is hashed on its own, so a few slots cost a few hashes, not whole blocks.
+
+    :param keys: uint64 world keys, broadcastable against ``slots``.
+    :param counter: the draw's counter, broadcastable against ``keys``.
+    :param slots: flat indices into a world's block of ``shape`` (C order).
+    :return: float64 in [0, 1), the broadcast shape of the arguments.
+    """
+    with np.errstate(over='ignore'):
+        bits = splitmix64(_streams(keys, counter) + np.asarray(slots, dtype=np.uint64))
+    return _to_unit(bits)
+
+
+def _streams(keys, counter):
+    """Hash each world key with the draw's counter: the base of that draw's block."""
+    return splitmix64(np.asarray(keys, dtype=np.uint64)
+                      ^ splitmix64(np.asarray(counter, dtype=np.uint64)))
+
+
+def _to_unit(bits):
+    """Turn the top 53 bits of uint64 hashes into floats in [0, 1)."""
+    return (bits >> _S11).astype(np.float64) * (1.0 / 2**53)

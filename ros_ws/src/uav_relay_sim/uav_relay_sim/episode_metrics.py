@@ -56,6 +56,16 @@ class EpisodeAccumulator:
             self._steps[world] = 0
         return records
 
+    def state_dict(self):
+        """Return the running sums (for checkpoints)."""
+        return {'sums': {k: v.copy() for k, v in self._sums.items()},
+                'steps': self._steps.copy()}
+
+    def load_state_dict(self, state):
+        """Restore what ``state_dict`` returned."""
+        self._sums = {k: np.array(state['sums'][k], dtype=float) for k in METRIC_KEYS}
+        self._steps = np.array(state['steps'], dtype=float)
+
 
 def summarize(records):
     """

@@ -32,33 +32,74 @@ def move_mask(positions, alive, moves, area_size, altitude_min, altitude_max,
     :param enabled: False keeps only the area/altitude bounds (no collision rule).
     :return: ``(7, N, B)`` bool, True where allowed.
     """
-    tolerance = 1e-9
-    x, y, z = positions
-    step = np.abs(moves).max(axis=0)  # (3,): the move length along each axis
     allowed = np.empty((7,) + positions.shape[1:], dtype=bool)
     allowed[0] = True
-    allowed[1] = y + step[1] <= area_size + tolerance
-    allowed[2] = y - step[1] >= -tolerance
-    allowed[3] = x + step[0] <= area_size + tolerance
-    allowed[4] = x - step[0] >= -tolerance
-    allowed[5] = z + step[2] <= altitude_max + tolerance
-    allowed[6] = z - step[2] >= altitude_min - tolerance
-    n = positions.shape[1]
-    if enabled and n > 1:
-        clearance = collision_distance + np.abs(moves).max()
-        # After move m (along axis a by v): |p_i + m - p_j|^2 = d_ij^2 + v^2 + 2 v (p_i - p_j)_a.
-        diff = positions[:, :, None, :] - positions[:, None, :, :]  # (3, N, N, B)
-        d2 = diff[0] * diff[0] + diff[1] * diff[1] + diff[2] * diff[2]
-        d2[np.arange(n), np.arange(n)] = np.inf
-        moved = np.empty((6,) + d2.shape)
-        for index, move in enumerate(moves[1:]):
-            axis = int(np.flatnonzero(move)[0])
-            np.multiply(diff[axis], 2.0 * move[axis], out=moved[index])
-            moved[index] += d2 + move[axis] ** 2
-        allowed[1:] &= moved.min(axis=2) >= clearance ** 2
-    allowed[1:] &= alive
-    allowed[0] = True
+    rule = MoveRule(moves, area_size, altitude_min, altitude_max, collision_distance, enabled)
+    allowed[1:] = rule.allowed_moves(positions, alive)
     return allowed
+
+
+class MoveRule:
+    """
+    The rule of ``move_mask`` with its per-move constants worked out once.
+
+    The world keeps one and steps it every step, handing it the UAV-UAV geometry it has
+    computed anyway; ``move_mask`` builds one per call.
+    """
+
+    def __init__(self, moves, area_size, altitude_min, altitude_max, collision_distance,
+                 enabled=True):
+        """Take the arguments of ``move_mask`` that do not change from step to step."""
+        tolerance = 1e-9
+        step = np.abs(moves).max(axis=0)  # (3,): the move length along each axis
+        # Bounds: north, south, east, west, up, down test y, y, x, x, z, z. A step down
+        # (p - s >= low - tol) is tested negated, s - p <= -(low - tol): negation is exact,
+        # so one comparison per move gives the same booleans as the two-sided form.
+        self._bound_axis = np.array([1, 1, 0, 0, 2, 2])
+        self._bound_sign = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])[:, None, None]
+        self._bound_step = step[self._bound_axis][:, None, None]
+        self._bound_limit = np.array([
+            area_size + tolerance, -(0.0 - tolerance), area_size + tolerance,
+            -(0.0 - tolerance), altitude_max + tolerance, -(altitude_min - tolerance),
+        ])[:, None, None]
+        self._enabled = enabled
+        # Collision: after move m (along axis a by v),
+        # |p_i + m - p_j|^2 = d_ij^2 + v^2 + 2 v (p_i - p_j)_a, for each of the 6 moves at once.
+        axis = [int(np.flatnonzero(move)[0]) for move in moves[1:]]
+        value = np.array([move[a] for move, a in zip(moves[1:], axis)])
+        self._move_axis = np.array(axis)
+        # The offsets handed in are p_j - p_i: -2v times them is 2v (p_i - p_j), exactly.
+        self._offset_factor = (-2.0 * value)[:, None, None, None]
+        self._move_squared = (value ** 2)[:, None, None, None]
+        self._clearance_squared = (collision_distance + np.abs(moves).max()) ** 2
+
+    def allowed_moves(self, positions, alive, offsets=None, squared=None):
+        """
+        Return which of the 6 moves (all but Stay, which is always allowed) each UAV may take.
+
+        :param positions: UAV positions ``(3, N, B)`` in m.
+        :param alive: ``(N, B)`` bool, False for a UAV whose battery is empty.
+        :param offsets: ``(3, N, N, B)`` p_j - p_i, computed here when not given.
+        :param squared: ``(N, N, B)`` squared distances |p_i - p_j|^2 with infinity on the
+            diagonal, computed here when not given.
+        :return: ``(6, N, B)`` bool, True where allowed.
+        """
+        allowed = positions[self._bound_axis] * self._bound_sign
+        allowed += self._bound_step
+        allowed = allowed <= self._bound_limit
+        n = positions.shape[1]
+        if self._enabled and n > 1:
+            if offsets is None:
+                offsets = positions[:, None, :, :] - positions[:, :, None, :]
+                squared = offsets[0] * offsets[0] + offsets[1] * offsets[1]
+                squared += offsets[2] * offsets[2]
+                squared[np.arange(n), np.arange(n)] = np.inf
+            moved = offsets[self._move_axis]  # (6, N, N, B)
+            moved *= self._offset_factor
+            moved += squared + self._move_squared
+            allowed &= moved.min(axis=2) >= self._clearance_squared
+        allowed &= alive
+        return allowed
 
 
 def action_mask(move_allowed, num_power_levels):

@@ -30,14 +30,15 @@ Choices the paper leaves open, all set in ``WorldConfig``:
   ceil(N_C / N_U).
 """
 
+import functools
 import math
 from typing import NamedTuple
 
 import numpy as np
 from uav_relay_sim import channel
-from uav_relay_sim.counter_rng import derive_keys, uniform
+from uav_relay_sim.counter_rng import derive_keys, uniform, uniform_at
 from uav_relay_sim.curriculum import WEIGHT_NAMES
-from uav_relay_sim.safety import action_mask, apply_mask, move_mask, move_vectors
+from uav_relay_sim.safety import move_vectors, MoveRule
 
 _INIT_STREAM = 0
 _WAYPOINT_STREAM = 1 << 32
@@ -75,7 +76,7 @@ class Step(NamedTuple):
     """Per-world diagnostics; see ``RelayWorld.step``."""
 
 
-def nearest_indices(squared_distances, k):
+def nearest_indices(squared_distances, k, out=None):
     """
     Return the indices of the k smallest values along the last axis, smallest first.
 
@@ -83,14 +84,27 @@ def nearest_indices(squared_distances, k):
     packed with its index in its lowest mantissa bits (their bit patterns sort like the
     values) and the packed keys are sorted. Values closer than 2^-46 relative (about 1e-14)
     are ordered by index, as a stable argsort orders exact ties.
+
+    :param out: optional C-contiguous int64 scratch array of ``squared_distances``' shape
+        for the packed keys (its content is overwritten).
     """
-    count = squared_distances.shape[-1]
-    bits = max(1, (count - 1).bit_length())
-    low = np.int64((1 << bits) - 1)
-    packed = np.ascontiguousarray(squared_distances, dtype=np.float64).view(np.int64) & ~low
-    packed |= np.arange(count, dtype=np.int64)
+    low, high, index = _packing(squared_distances.shape[-1])
+    if out is None:
+        out = np.empty(squared_distances.shape, dtype=np.int64)
+    # Reading the floats' bits in place packs straight into ``out``, in its (C) order.
+    packed = np.bitwise_and(np.asarray(squared_distances, dtype=np.float64).view(np.int64),
+                            high, out=out)
+    packed |= index
     packed.sort(axis=-1)
     return packed[..., :k] & low
+
+
+@functools.lru_cache(maxsize=None)
+def _packing(count):
+    """Index mask, value mask and indices for packing ``count`` indices into float bits."""
+    bits = max(1, (count - 1).bit_length())
+    low = np.int64((1 << bits) - 1)
+    return low, ~low, np.arange(count, dtype=np.int64)
 
 
 class RelayWorld:
@@ -126,15 +140,51 @@ class RelayWorld:
         extra[5] = c.climb_power_w
         self._extra_energy = extra * c.step_duration_s
         self._hover_energy = c.hover_power_w * c.step_duration_s
+        # Hover plus move energy of each move, the same sum a step would do.
+        self._move_cost = self._hover_energy + self._extra_energy
         self._max_extra = max(float(extra.max()) * c.step_duration_s, 1e-12)
+        self._move_table = np.ascontiguousarray(self.moves.T)  # (3, 7)
+        self._move_rule = MoveRule(self.moves, c.area_size_m, c.altitude_min_m,
+                                   c.altitude_max_m, c.collision_distance_m, c.safety_mask)
         self._fair_share = math.ceil(c.num_pairs / c.num_uavs)
         self._uav_index = np.arange(c.num_uavs)[:, None, None]
-        self._upper = np.triu_indices(c.num_uavs, 1)
-        self._diagonal = np.arange(c.num_uavs)
-        # Flat index of (UAV i, user 0, world b) in an (N, 2C, B) array; + user * B selects.
-        self._gather_base = (np.arange(c.num_uavs)[:, None, None] * (2 * c.num_pairs)
-                             * num_worlds + np.arange(num_worlds)[None, :, None])
+        # The jammers' positions in every world, (3, J, B): origins of links like the UAVs.
+        self._jammer_origins = np.repeat(self.jammers.T[:, :, None], num_worlds, axis=2)
+        self._jammer_power = np.broadcast_to(np.asarray(c.jammer_power_w, dtype=float),
+                                             (len(self.jammers),))[:, None, None].copy()
+        self._init_indices(num_worlds)
         self._seed = None
+
+    def _init_indices(self, b):
+        """
+        Precompute the flat indices the refresh and the step gather with.
+
+        The geometry is one C-contiguous ``(3, O, M, B)`` array of offsets from each origin
+        (the N_U UAVs, then the J jammers) to every node (the 2 N_C ground users, then the
+        UAVs); flat indices into it and into its ``(O, M, B)`` squared distances and gains
+        replace multi-array fancy indexing.
+        """
+        n, users = self.num_uavs, 2 * self.num_pairs
+        m, origins = users + n, n + len(self.jammers)
+        uav, world = np.arange(n), np.arange(b)
+        # (i, node i of the UAVs, b): a UAV's distance to itself, set to infinity.
+        self._self_flat = ((uav * m + users + uav)[:, None] * b + world).reshape(-1)
+        upper_i, upper_j = np.triu_indices(n, 1)
+        # (i, UAV j, b) for every UAV pair i < j, (pairs, B).
+        self._pair_flat = (upper_i * m + users + upper_j)[:, None] * b + world
+        # (component, UAV i, user 0, b) for the K nearest, (3, B, N, K); + user * B selects
+        # a user. Component 0 is also the index into the (O, M, B) gains. Component first
+        # and full size, so that adding the user offsets is one plain contiguous pass.
+        base = (np.arange(3)[:, None] * origins + uav) * m * b  # (3, N)
+        base = base[:, None, :, None] + world[None, :, None, None]
+        self._rel_base = np.repeat(base, self.config.obs_num_users, axis=3)
+        # Action mask (B, N, A) from the move mask (7, N, B): action a is move a // P.
+        bb, nn, aa = np.meshgrid(world, uav, np.arange(self.num_actions), indexing='ij')
+        self._mask_index = ((aa // self.num_power_levels) * n + nn) * b + bb
+        self._stay_allowed = np.ones((1, n, b), dtype=bool)
+        # (b, i) -> b * N * A + i * A: where world b's UAV i's actions start in the mask.
+        self._mask_base = np.arange(b * n).reshape(b, n) * self.num_actions
+        self._packed = np.empty((b, n, users), dtype=np.int64)
 
     # ------------------------------------------------------------------ reset
     def reset(self, seed, world_ids=None):
@@ -158,11 +208,13 @@ class RelayWorld:
         self.episode = np.zeros(self.num_worlds, dtype=np.uint64)
         self._keys = np.zeros(self.num_worlds, dtype=np.uint64)
         b, n, users = self.num_worlds, self.num_uavs, 2 * self.num_pairs
-        self._pos = np.zeros((3, n, b))
+        # Position, energy and tau_stay of each UAV in one (5, N, B) array, the first five
+        # entries of its observation, so that they go into it in one copy; all updates are
+        # in place.
+        self._uav = np.zeros((5, n, b))
+        self._pos, self._energy, self._tau_stay = self._uav[:3], self._uav[3], self._uav[4]
         self._users = np.zeros((3, users, b))
         self._waypoints = np.zeros((2, users, b))
-        self._energy = np.zeros((n, b))
-        self._tau_stay = np.zeros((n, b))
         self._tx_power = np.zeros((n, b))
         self.step_count = np.zeros(b, dtype=np.int64)
         self._start_episodes(np.ones(b, dtype=bool))
@@ -234,35 +286,44 @@ class RelayWorld:
         self._require_reset()
         actions = self._check_actions(actions)
         c = self.config
-        safe, masked = apply_mask(actions, self._mask, self.num_power_levels)
-        move = (safe // self.num_power_levels).T  # (N, B)
-        power = self.power_levels[safe.T % self.num_power_levels]
+        alive = self._alive  # at the start of the step, as the mask was computed
+        # The safety mask (safety.apply_mask on precomputed flat indices): a masked action
+        # becomes Stay at the chosen power level.
+        allowed = self._mask.reshape(-1)[self._mask_base + actions]
+        move, level = np.divmod(actions, self.num_power_levels)
+        safe = np.where(allowed, actions, level)
+        # (N, B). The mask only lets a UAV with an empty battery stay, so no alive test here.
+        move = (move * allowed).T
+        power = self.power_levels[level.T]
 
-        alive = self._energy > 0
-        move = np.where(alive, move, 0)
-        self._pos = self._pos + self.moves.T[:, move]
-        extra = np.where(alive, self._extra_energy[move], 0.0)
-        cost = np.where(alive, self._hover_energy, 0.0) + extra
-        flight_penalty = extra.mean(axis=0) / self._max_extra
-        self._energy = np.maximum(self._energy - cost, 0.0)
-        self._tau_stay = np.where(move == 0, self._tau_stay + 1.0, 0.0)
+        np.add(self._pos, self._move_table[:, move], out=self._pos)
+        extra = self._extra_energy[move]
+        flight_penalty = extra.sum(axis=0) / self.num_uavs / self._max_extra  # mean over UAVs
+        # An empty battery stays empty: max(0 - cost, 0) = 0, as the cost is >= 0.
+        np.subtract(self._energy, self._move_cost[move], out=self._energy)
+        np.maximum(self._energy, 0.0, out=self._energy)
+        self._tau_stay += 1.0
+        self._tau_stay *= move == 0  # 0 after any move
         self._tx_power = np.where(alive, power, 0.0)
         self.step_count = self.step_count + 1
+        any_alive = self._any_alive
         self._move_users()
         self._refresh()
-        radio = self._radio(alive)
+        radio = self._radio(alive, any_alive)
 
-        pair_dist = np.sqrt(self._d2_uu[self._upper])  # (pairs, B)
+        pair_dist = np.sqrt(self._d2.reshape(-1)[self._pair_flat])  # (pairs, B)
         collision = (pair_dist < c.collision_distance_m).any(axis=0)
-        risk = np.clip((c.risk_distance_m - pair_dist)
-                       / (c.risk_distance_m - c.collision_distance_m), 0.0, 1.0)
+        risk = (c.risk_distance_m - pair_dist) / (c.risk_distance_m - c.collision_distance_m)
+        np.maximum(risk, 0.0, out=risk)  # clip to [0, 1] (np.clip costs more calls)
+        np.minimum(risk, 1.0, out=risk)
         collision_penalty = risk.sum(axis=0)
         if self.num_uavs > 1:
-            spacing = np.tanh(np.sqrt(self._d2_uu.min(axis=1)) / c.ideal_spacing_m).mean(axis=0)
+            nearest = np.sqrt(self._d2_uu.min(axis=1))
+            spacing = np.tanh(nearest / c.ideal_spacing_m).sum(axis=0) / self.num_uavs
         else:
             spacing = np.ones(self.num_worlds)
         load = radio['pairs_per_uav']
-        balance = (load > 0).sum(axis=0) / min(self.num_uavs, self.num_pairs)
+        balance = radio['relaying'].sum(axis=0) / min(self.num_uavs, self.num_pairs)
         cooperation = 0.5 * (balance + spacing)
 
         w = self.reward_weights
@@ -279,8 +340,8 @@ class RelayWorld:
                       + w['alpha_assign'] * assign_bonus
                       - w['alpha_col'] * collision_penalty)
 
-        terminated = ~(self._energy > 0).any(axis=0)
-        truncated = (self.step_count >= c.episode_length) & ~terminated
+        terminated = ~self._any_alive
+        truncated = (self.step_count >= c.episode_length) & self._any_alive
         info = {
             'uplink_rate_bps': radio['uplink'].T, 'downlink_rate_bps': radio['downlink'].T,
             'pair_rate_bps': radio['pair_rate'].T, 'throughput_mbps': radio['throughput_mbps'],
@@ -289,7 +350,7 @@ class RelayWorld:
             'collision': collision, 'collision_penalty': collision_penalty,
             'flight_penalty': flight_penalty, 'cooperation': cooperation,
             'jammer_distance_m': self.jammer_distance(), 'energy_j': self._energy.T.copy(),
-            'applied_actions': safe, 'masked': masked, **terms,
+            'applied_actions': safe, 'masked': ~allowed, **terms,
         }
         return Step(self._obs, self._state, self._mask, global_reward, individual.T,
                     terminated, truncated, info)
@@ -300,67 +361,78 @@ class RelayWorld:
         if actions.shape != want:
             raise ValueError(f'actions must have shape {want} (worlds, UAVs), '
                              f'got {actions.shape}')
-        if not np.issubdtype(actions.dtype, np.integer):
+        if actions.dtype.kind not in 'iu':  # np.issubdtype(dtype, np.integer), faster
             if np.issubdtype(actions.dtype, np.floating) and np.isnan(actions).any():
                 raise ValueError('actions contain NaN')
             raise ValueError(f'actions must be integers, got dtype {actions.dtype}')
-        bad = (actions < 0) | (actions >= self.num_actions)
-        if bad.any():
+        checked = actions.astype(np.int64)
+        # One pass for both bounds: a negative int64 read as uint64 is >= 2^63.
+        if checked.view(np.uint64).max() >= self.num_actions:
+            bad = (actions < 0) | (actions >= self.num_actions)
             world, uav = np.argwhere(bad)[0]
             raise ValueError(f'action {actions[world, uav]} of UAV {uav} in world {world} is '
                              f'outside [0, {self.num_actions})')
-        return actions.astype(np.int64)
+        return checked
 
     def _move_users(self):
         """Random waypoint: move toward the waypoint; draw a new one on arrival."""
         speed = self.config.user_speed_m_per_step
         if speed <= 0:
             return
-        delta = self._waypoints - self._users[:2]  # (2, 2C, B)
-        dist = np.sqrt(delta[0] * delta[0] + delta[1] * delta[1])
+        xy = self._users[:2]
+        delta = self._waypoints - xy  # (2, 2C, B)
+        squared = delta * delta
+        dist = np.sqrt(squared[0] + squared[1])
         reached = dist <= speed
-        scale = np.where(reached, 1.0, speed / np.maximum(dist, 1e-12))
-        self._users[:2] += delta * scale
+        delta *= np.where(reached, 1.0, speed / np.maximum(dist, 1e-12))
+        xy += delta
         if reached.any():
-            fresh = uniform(self._keys, _WAYPOINT_STREAM + self.step_count,
-                            (2, 2 * self.num_pairs)).transpose(1, 2, 0)
-            self._waypoints = np.where(reached, fresh * self.config.area_size_m,
-                                       self._waypoints)
+            # Only the new waypoints are drawn: uniform(keys, counter, (2, 2C)) at the slots
+            # of the users that arrived (x at slot user, y at slot 2C + user).
+            user, world = np.divmod(np.flatnonzero(reached), self.num_worlds)
+            slots = user + np.array([[0], [2 * self.num_pairs]])
+            fresh = uniform_at(self._keys[world], _WAYPOINT_STREAM + self.step_count[world],
+                               slots)
+            self._waypoints[:, user, world] = fresh * self.config.area_size_m
 
-    def _radio(self, alive):
+    def _radio(self, alive, any_alive):
         """Associate pairs with UAVs and compute every hop's rate (batch-last arrays)."""
         c = self.config
         n_pairs = self.num_pairs
-        g_su, g_ud = self._gain_uw[:, :n_pairs], self._gain_uw[:, n_pairs:]  # (N_U, N_C, B)
-        ul_signal = c.user_tx_power_w * g_su
-        dl_signal = self._tx_power[:, None, :] * g_ud
+        n = self.num_uavs
+        g_su, g_ud = self._gain[:n, :n_pairs], self._gain[:n, n_pairs:2 * n_pairs]  # (N_U, N_C, B)
+        # Uplink and downlink side by side, (2, N_U, N_C, B): one call per rate step for both.
+        signal = np.empty((2,) + g_su.shape)
+        ul_signal, dl_signal = signal
+        np.multiply(c.user_tx_power_w, g_su, out=ul_signal)
+        np.multiply(self._tx_power[:, None, :], g_ud, out=dl_signal)
         score = np.where(alive[:, None, :], np.minimum(ul_signal, dl_signal), -np.inf)
         if c.max_pairs_per_uav >= n_pairs:
-            assignment = np.where(alive.any(axis=0), score.argmax(axis=0), -1)  # (N_C, B)
+            assignment = np.where(any_alive, score.argmax(axis=0), -1)  # (N_C, B)
         else:
             assignment = self._assign_with_capacity(score)
         relays = assignment == self._uav_index  # (N_U, N_C, B) one-hot, none if unserved
         load = relays.sum(axis=1)  # (N_U, B)
+        relaying = load > 0
 
+        interference = np.empty_like(signal)
         # Uplink: every other source is a co-channel interferer at the UAV.
-        ul_interference = (ul_signal.sum(axis=1, keepdims=True) - ul_signal
-                           + self._jam_uav[:, None, :])
-        # Downlink: every other relaying UAV is a co-channel interferer at D_n.
-        heard = np.where(load > 0, self._tx_power, 0.0)[:, None, :] * g_ud
-        dl_interference = (heard.sum(axis=0, keepdims=True) - dl_signal * relays
-                           + self._jam_dst[None])
+        np.subtract(ul_signal.sum(axis=1, keepdims=True), ul_signal, out=interference[0])
+        interference[0] += self._jam_uav[:, None, :]
+        # Downlink: every other relaying UAV is a co-channel interferer at D_n (a UAV that
+        # relays nothing is silent: its signal times False is 0).
+        heard = dl_signal * relaying[:, None, :]
+        np.subtract(heard.sum(axis=0, keepdims=True), dl_signal * relays, out=interference[1])
+        interference[1] += self._jam_dst
         share = c.bandwidth_hz / np.maximum(load, 1)[:, None, :]
-        ul_rate = channel.shannon_rate(
-            share, channel.sinr(ul_signal, np.maximum(ul_interference, 0.0), c.noise_power_w))
-        dl_rate = channel.shannon_rate(
-            share, channel.sinr(dl_signal, np.maximum(dl_interference, 0.0), c.noise_power_w))
-        uplink = (ul_rate * relays).sum(axis=0)  # (N_C, B); 0 where unserved
-        downlink = (dl_rate * relays).sum(axis=0)
+        rate = channel.shannon_rate(
+            share, channel.sinr(signal, np.maximum(interference, 0.0), c.noise_power_w))
+        uplink, downlink = (rate * relays).sum(axis=1)  # (N_C, B) each; 0 where unserved
         pair_rate = channel.two_hop_rate(uplink, downlink)
         return {'uplink': uplink, 'downlink': downlink, 'pair_rate': pair_rate,
                 'throughput_mbps': pair_rate.sum(axis=0) / 1e6,
                 'uav_throughput_mbps': (pair_rate * relays).sum(axis=1) / 1e6,
-                'assignment': assignment, 'pairs_per_uav': load}
+                'assignment': assignment, 'pairs_per_uav': load, 'relaying': relaying}
 
     def _assign_with_capacity(self, score):
         """Pairs in index order each take their best UAV that still has capacity."""
@@ -380,43 +452,46 @@ class RelayWorld:
         """Recompute geometry, observations, state and mask at the current positions."""
         c = self.config
         b, n, k = self.num_worlds, self.num_uavs, c.obs_num_users
-        pos, users = self._pos, self._users
-        diff = pos[:, :, None, :] - pos[:, None, :, :]  # (3, N, N, B)
-        d2_uu = diff[0] * diff[0] + diff[1] * diff[1] + diff[2] * diff[2]
-        d2_uu[self._diagonal, self._diagonal] = np.inf
-        self._d2_uu = d2_uu
-        rel = users[:, None, :, :] - pos[:, :, None, :]  # (3, N, 2C, B)
-        d2 = channel.squared_norm(rel, axis=0)  # (N, 2C, B)
+        p, users = self.num_pairs, 2 * self.num_pairs
+        pos = self._pos
+        # Offsets from each origin (the UAVs, then the jammers) to every node (the ground
+        # users, then the UAVs): (3, N + J, 2C + N, B). One pass gives the user links, the
+        # UAV-UAV geometry and the jamming links.
+        nodes = np.concatenate((self._users, pos), axis=1)
+        origins = np.concatenate((pos, self._jammer_origins), axis=1)
+        offsets = nodes[:, None, :, :] - origins[:, :, None, :]
+        d2 = channel.squared_norm(offsets, axis=0)  # (N + J, 2C + N, B)
+        d2.reshape(-1)[self._self_flat] = np.inf  # a UAV is not its own neighbour
+        self._d2, self._d2_uu = d2, d2[:n, users:]
+        self._jam_d2_uav = d2[n:, users:]  # (J, N, B) for jammer_distance
         alpha, dmin = c.path_loss_exponent, c.min_link_distance_m
-        self._gain_uw = channel.gain_from_squared_distance(d2, alpha, dmin)
-        self._jam_uav = channel.jamming_interference(
-            pos, self.jammers, c.jammer_power_w, alpha, dmin, axis=0)  # (N, B)
-        self._jam_dst = channel.jamming_interference(
-            users[:, self.num_pairs:], self.jammers, c.jammer_power_w, alpha, dmin,
-            axis=0)  # (N_C, B)
+        gain = channel.gain_from_squared_distance(d2, alpha, dmin)
+        self._gain = gain
+        # Jamming at the destinations and the UAVs (nodes C on), (C + N, B).
+        jam = channel.received_jamming(gain[n:, p:], self._jammer_power)
+        self._jam_dst, self._jam_uav = jam[:p], jam[p:]
         alive = self._energy > 0
-        moves = move_mask(pos, alive, self.moves, c.area_size_m, c.altitude_min_m,
-                          c.altitude_max_m, c.collision_distance_m, enabled=c.safety_mask)
-        self._mask = action_mask(moves, self.num_power_levels)
+        self._alive, self._any_alive = alive, alive.any(axis=0)
+        moves = self._move_rule.allowed_moves(pos, alive, offsets[:, :n, users:], self._d2_uu)
+        moves = np.concatenate((self._stay_allowed, moves))  # Stay, at any power
+        self._mask = moves.reshape(-1)[self._mask_index]
 
         # K nearest users per UAV, sorted by distance (a sort along a contiguous last axis),
-        # then gathered straight from the batch-last arrays by flat index.
-        order = nearest_indices(d2.transpose(0, 2, 1), k)  # (N, B, K)
-        flat = self._gather_base + order * b  # index into one (N, 2C, B) slab
-        rel_k = rel.reshape(3, -1)[:, flat]  # (3, N, B, K)
-        gain_db = channel.to_db(self._gain_uw.reshape(-1)[flat])  # (N, B, K)
+        # then gathered by flat index straight into the observation's (B, N, K, .) layout.
+        order = nearest_indices(d2[:n, :users].transpose(2, 0, 1), k, out=self._packed)
+        at = order * b
+        at = at[None] + self._rel_base  # (3, B, N, K)
+        rel_k = offsets.reshape(-1)[at]
+        gain_k = gain.reshape(-1)[at[0]]  # (B, N, K)
         obs = np.empty((b, n, self.obs_dim), dtype=np.float32)
-        obs[..., :3] = pos.transpose(2, 1, 0)
-        obs[..., 3] = self._energy.T
-        obs[..., 4] = self._tau_stay.T
+        obs[..., :5] = self._uav.transpose(2, 1, 0)  # position, energy, tau_stay
         per_user = obs[..., 5:].reshape(b, n, k, 4)
-        per_user[..., :3] = rel_k.transpose(2, 1, 3, 0)
-        per_user[..., 3] = gain_db.transpose(1, 0, 2)
+        per_user[..., :3] = rel_k.transpose(1, 2, 3, 0)
+        per_user[..., 3] = channel.to_db(gain_k)
         state = np.empty((b, self.state_dim), dtype=np.float32)
-        state[:, :3 * n] = pos.transpose(2, 1, 0).reshape(b, -1)
-        state[:, 3 * n:4 * n] = self._energy.T
-        state[:, 4 * n:5 * n] = self._tau_stay.T
-        state[:, 5 * n:] = users.transpose(2, 1, 0).reshape(b, -1)
+        state[:, :3 * n].reshape(b, n, 3)[...] = pos.transpose(2, 1, 0)
+        state[:, 3 * n:5 * n].reshape(b, 2, n)[...] = self._uav[3:].transpose(2, 0, 1)
+        state[:, 5 * n:].reshape(b, users, 3)[...] = self._users.transpose(2, 1, 0)
         self._obs, self._state = obs, state
 
     def current(self):
@@ -427,11 +502,12 @@ class RelayWorld:
     def jammer_distance(self):
         """Return each UAV's distance to its nearest jammer ``(B, N_U)`` in m."""
         self._require_reset()
-        nearest = np.full((self.num_uavs, self.num_worlds), np.inf)
-        for jammer in self.jammers:
-            nearest = np.minimum(nearest, channel.distance(
-                self._pos, jammer[:, None, None], axis=0))
-        return nearest.T
+        if not len(self.jammers):
+            return np.full((self.num_worlds, self.num_uavs), np.inf)
+        nearest = self._jam_d2_uav[0]  # squared distances from the last refresh
+        for squared in self._jam_d2_uav[1:]:
+            nearest = np.minimum(nearest, squared)
+        return np.sqrt(nearest).T  # the square root keeps the minimum
 
     def snapshot(self):
         """Return positions and resources as batch-first arrays (for WorldState, plots)."""
@@ -482,7 +558,7 @@ class RelayWorld:
                                  f'[{c.altitude_min_m}, {c.altitude_max_m}] m')
             checked[name] = value.transpose(2, 1, 0)
         if 'uav_positions' in checked:
-            self._pos = checked['uav_positions'].copy()
+            self._pos[...] = checked['uav_positions']
         for name, users in (('source_positions', slice(0, p)),
                             ('destination_positions', slice(p, 2 * p))):
             if name in checked:
@@ -491,6 +567,36 @@ class RelayWorld:
                 self._waypoints[:, users] = checked[name][:2]
         self._refresh()
         return self.current()
+
+    _STATE_ARRAYS = ('world_ids', 'episode', '_keys', '_uav', '_users', '_waypoints',
+                     '_tx_power', 'step_count')
+
+    def state_dict(self):
+        """Return everything that determines the worlds' future, as arrays and plain values."""
+        self._require_reset()
+        state = {name.lstrip('_'): getattr(self, name).copy() for name in self._STATE_ARRAYS}
+        state.update(seed=self._seed, reward_weights=dict(self.reward_weights))
+        return state
+
+    def load_state_dict(self, state):
+        """
+        Restore what ``state_dict`` returned (for a world of the same config and size).
+
+        :raises ValueError: if an array is missing or of another shape.
+        """
+        if self._seed is None:
+            self.reset(int(state['seed']))
+        for name in self._STATE_ARRAYS:
+            key = name.lstrip('_')
+            current = getattr(self, name)
+            value = np.asarray(state[key]) if key in state else None
+            if value is None or value.shape != current.shape:
+                raise ValueError(f'world state {key}: expected shape {current.shape}, got '
+                                 f'{None if value is None else value.shape}')
+            current[...] = value  # in place: position, energy and tau_stay are views
+        self._seed = int(state['seed'])
+        self.set_reward_weights(state['reward_weights'])
+        self._refresh()
 
     def set_reward_weights(self, weights):
         """Take reward weights (e.g. from the curriculum); unknown or bad values are errors."""

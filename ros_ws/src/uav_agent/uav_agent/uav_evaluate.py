@@ -3,10 +3,13 @@ uav_evaluate: fly a policy for E episodes and report the paper's metrics.
 
     uav_evaluate --policy safe_greedy --episodes 20 --seed 7 --json out.json
     uav_evaluate --policy all --episodes 20 --seed 7 --json all.json
+    uav_evaluate --checkpoint models/ctde_default.pt --episodes 20 --seed 7 --json ctde.json
 
 Prints a table (mean +- 95 % CI half-width per metric); the JSON holds, per policy,
 ``{"policy", "episodes", "seed", "<metric>": {"mean": x, "ci95": y}, ...}`` (a list of
-those for ``--policy all``). Every policy flies the same episodes (same seed).
+those for ``--policy all``). Every policy flies the same episodes (same seed). A
+checkpoint (a policy file or a training checkpoint) is flown greedily in the world it was
+trained in, unless ``--config`` names another.
 """
 
 import argparse
@@ -15,11 +18,12 @@ from pathlib import Path
 import sys
 
 from tqdm import tqdm
+from uav_agent.policy_file import GreedyActorPolicy, load_actors
 from uav_relay_sim.baselines import BASELINES, load_baseline_config, make_baseline
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
 from uav_relay_sim.params import ConfigError, load_params
-from uav_relay_sim.world_config import load_world_config
+from uav_relay_sim.world_config import load_world_config, WorldConfig
 
 TABLE_KEYS = ('throughput_mbps', 'collision_rate', 'collision_penalty', 'jammer_distance_m',
               'global_reward')
@@ -28,8 +32,9 @@ TABLE_KEYS = ('throughput_mbps', 'collision_rate', 'collision_penalty', 'jammer_
 def parse_args(argv):
     """Parse the command line."""
     parser = argparse.ArgumentParser(prog='uav_evaluate', description=__doc__.splitlines()[1])
-    parser.add_argument('--policy', required=True,
-                        help=f'a baseline ({", ".join(BASELINES)}) or "all"')
+    parser.add_argument('--policy', help=f'a baseline ({", ".join(BASELINES)}) or "all"')
+    parser.add_argument('--checkpoint', type=Path,
+                        help='fly a trained policy (policy file or training checkpoint)')
     parser.add_argument('--episodes', type=int, default=20, help='episodes per policy')
     parser.add_argument('--seed', type=int, default=0, help='evaluation seed')
     parser.add_argument('--config', type=Path, help='ROS 2 parameter YAML (world, baselines)')
@@ -42,7 +47,9 @@ def parse_args(argv):
         parser.error('--worlds must be >= 1')
     if args.seed < 0:
         parser.error('--seed must be >= 0')
-    if args.policy != 'all' and args.policy not in BASELINES:
+    if (args.policy is None) == (args.checkpoint is None):
+        parser.error('give exactly one of --policy and --checkpoint')
+    if args.policy and args.policy != 'all' and args.policy not in BASELINES:
         parser.error(f'unknown policy {args.policy!r} (known: {", ".join(BASELINES)}, all)')
     return args
 
@@ -63,22 +70,37 @@ def format_table(results):
     return '\n'.join(lines)
 
 
+def resolve_policies(args):
+    """Return the world config and ``[(name, policy)]`` to evaluate."""
+    params = load_params(args.config) if args.config else {}
+    baseline_config = load_baseline_config(params.get('baselines'))
+    if args.checkpoint:
+        actors, trained_world = load_actors(args.checkpoint)
+        world_config = (load_world_config(args.config) if args.config
+                        else load_world_config(overrides=trained_world))
+        if (world_config.num_uavs, world_config.obs_dim, world_config.num_actions) != (
+                actors.num_agents, actors.obs_dim, actors.num_actions):
+            raise ConfigError(f'{args.checkpoint}: actors for {actors.num_agents} UAVs with '
+                              f'{actors.obs_dim} inputs do not fit this world')
+        return world_config, [('ctde', GreedyActorPolicy(actors))]
+    world_config = load_world_config(args.config) if args.config else WorldConfig()
+    names = list(BASELINES) if args.policy == 'all' else [args.policy]
+    return world_config, [(name, make_baseline(name, world_config, baseline_config,
+                                               seed=args.seed)) for name in names]
+
+
 def main(argv=None):
     """Evaluate the requested policies; print the table; write the JSON."""
     args = parse_args(argv)
     try:
-        world_config = load_world_config(args.config)
-        params = load_params(args.config) if args.config else {}
-        baseline_config = load_baseline_config(params.get('baselines'))
-    except ConfigError as error:
+        world_config, policies = resolve_policies(args)
+    except (ConfigError, ValueError) as error:
         print(f'uav_evaluate: error: {error}', file=sys.stderr)
         return 2
-    names = list(BASELINES) if args.policy == 'all' else [args.policy]
     results = []
-    with tqdm(total=args.episodes * len(names), desc='episodes', unit='ep',
+    with tqdm(total=args.episodes * len(policies), desc='episodes', unit='ep',
               file=sys.stderr, disable=None) as bar:
-        for name in names:
-            policy = make_baseline(name, world_config, baseline_config, seed=args.seed)
+        for name, policy in policies:
             done = [0]
 
             def advance(total, done=done):

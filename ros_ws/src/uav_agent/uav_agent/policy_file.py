@@ -1,0 +1,76 @@
+"""
+Trained policies on disk, and the greedy policy that flies them.
+
+A policy file (``models/ctde_default.pt``) holds only what execution needs: the stacked
+actors' tensors, their sizes, and the world config they were trained in. A full training
+checkpoint holds the same actors (plus critic, replay, ...); both load here.
+"""
+
+import torch
+from uav_agent.checkpoint_io import load_checkpoint, save_atomic
+from uav_agent.q_network import masked_argmax, StackedQNetwork
+
+POLICY_FORMAT = 'uav-relay-marl/ctde-policy'
+CHECKPOINT_FORMAT = 'uav-relay-marl/ctde-checkpoint'
+
+
+def save_policy(path, actors, world_params, extra=None):
+    """
+    Write a policy file: the actors' state and sizes, and the world's parameters.
+
+    :param actors: a StackedQNetwork.
+    :param world_params: the ``world`` section (plain dict) the actors were trained in.
+    :param extra: plain values to keep beside (e.g. the command that trained it).
+    """
+    save_atomic({'format': POLICY_FORMAT, 'num_agents': actors.num_agents,
+                 'obs_dim': actors.obs_dim, 'num_actions': actors.num_actions,
+                 'hidden': list(actors.hidden),
+                 'actors': {k: v.detach().cpu().clone() for k, v in actors.state_dict().items()},
+                 'world': dict(world_params), 'extra': dict(extra or {})}, path)
+
+
+def load_actors(path):
+    """
+    Return ``(StackedQNetwork, world_params)`` from a policy file or a training checkpoint.
+
+    :raises ValueError: naming the file, if it is not one of ours or its tensors do not fit.
+    """
+    payload = load_checkpoint(path)
+    if payload['format'] == POLICY_FORMAT:
+        meta = payload
+        state = payload['actors']
+        world = payload['world']
+    elif payload['format'] == CHECKPOINT_FORMAT:
+        meta = payload['actors_meta']
+        state = payload['learner']['actors']
+        world = payload['configs']['world']
+    else:
+        raise ValueError(f'{path}: holds no actors ({payload["format"]})')
+    actors = StackedQNetwork(int(meta['num_agents']), int(meta['obs_dim']),
+                             int(meta['num_actions']), tuple(meta['hidden']))
+    try:
+        actors.load_state_dict(state)
+    except RuntimeError as error:
+        raise ValueError(f'{path}: actor tensors do not fit: {error}') from None
+    for name, tensor in actors.state_dict().items():
+        if tensor.is_floating_point() and not torch.isfinite(tensor).all():
+            raise ValueError(f'{path}: tensor {name} has non-finite values')
+    actors.eval()
+    return actors, world
+
+
+class GreedyActorPolicy:
+    """Fly stacked actors greedily (epsilon = 0) on local observations only."""
+
+    name = 'ctde'
+
+    def __init__(self, actors):
+        """Wrap a StackedQNetwork."""
+        self.actors = actors
+
+    @torch.no_grad()
+    def __call__(self, view):
+        """Return ``(B, N)`` greedy allowed actions from ``view.observations`` and the mask."""
+        obs = torch.as_tensor(view.observations).transpose(0, 1)
+        mask = torch.as_tensor(view.action_mask).transpose(0, 1)
+        return masked_argmax(self.actors(obs), mask).t().numpy()

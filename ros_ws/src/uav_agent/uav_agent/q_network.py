@@ -1,0 +1,206 @@
+"""
+The decentralized actors: one MLP Q-network per UAV over its local observation.
+
+The N actors keep separate parameters theta_i but store them stacked, ``(N, in, out)`` per
+layer, so all actors' forward and backward run as one batched matmul in the trainer
+(``StackedQNetwork``). Each agent's slice exports alone as plain named float32 tensors in
+``torch.nn.Linear`` layout (``QNetwork`` loads it), which is all an agent node holds. Each
+actor normalises its observations with its own running statistics, stored with it.
+"""
+
+import math
+
+import torch
+from torch import nn
+
+OBS_CLIP = 10.0
+
+
+def layer_sizes(in_dim, hidden, out_dim):
+    """Return the (in, out) sizes of the MLP's layers."""
+    dims = [in_dim, *hidden, out_dim]
+    return list(zip(dims[:-1], dims[1:]))
+
+
+def architecture_name(hidden):
+    """Return the architecture tag of an MLP, e.g. ``'mlp:128-128'`` (in PolicyWeights)."""
+    return 'mlp:' + '-'.join(str(h) for h in hidden)
+
+
+class RunningNorm(nn.Module):
+    """
+    Online mean and variance of inputs (Chan et al.'s parallel merge), per group.
+
+    Buffers ``mean`` and ``var`` have shape ``(*groups, dim)``; ``normalize`` clips the
+    standardised value to +-OBS_CLIP.
+    """
+
+    def __init__(self, shape, epsilon=1e-4):
+        """Start at mean 0, variance 1, with a pseudo-count of ``epsilon``."""
+        super().__init__()
+        self.register_buffer('mean', torch.zeros(shape, dtype=torch.float64))
+        self.register_buffer('var', torch.ones(shape, dtype=torch.float64))
+        self.register_buffer('count', torch.tensor(epsilon, dtype=torch.float64))
+
+    @torch.no_grad()
+    def update(self, x):
+        """Merge a batch ``(batch, *shape)`` into the statistics."""
+        x = x.to(torch.float64).reshape(-1, *self.mean.shape)
+        batch_mean = x.mean(dim=0)
+        batch_var = x.var(dim=0, unbiased=False)
+        batch_count = x.shape[0]
+        delta = batch_mean - self.mean
+        total = self.count + batch_count
+        self.mean += delta * batch_count / total
+        m2 = self.var * self.count + batch_var * batch_count + delta ** 2 * self.count * (
+            batch_count / total)
+        self.var.copy_(m2 / total)
+        self.count.copy_(total)
+
+    def normalize(self, x):
+        """Return ``(x - mean) / sqrt(var)``, clipped, in ``x``'s dtype."""
+        scale = torch.sqrt(self.var + 1e-8)
+        return ((x - self.mean.to(x.dtype)) / scale.to(x.dtype)).clamp(-OBS_CLIP, OBS_CLIP)
+
+
+class StackedQNetwork(nn.Module):
+    """N separate MLP Q-networks, parameters stacked per layer, evaluated in one bmm."""
+
+    def __init__(self, num_agents, obs_dim, num_actions, hidden=(128, 128), generator=None):
+        """
+        Create N actors, each initialised like ``nn.Linear`` (uniform +-1/sqrt(fan_in)).
+
+        :param num_agents: N.
+        :param obs_dim: length of one local observation.
+        :param num_actions: number of discrete actions.
+        :param hidden: hidden layer widths.
+        :param generator: torch.Generator for the initial weights (reproducible runs).
+        """
+        super().__init__()
+        self.num_agents, self.obs_dim, self.num_actions = num_agents, obs_dim, num_actions
+        self.hidden = tuple(hidden)
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for fan_in, fan_out in layer_sizes(obs_dim, hidden, num_actions):
+            bound = 1.0 / math.sqrt(fan_in)
+            w = torch.empty(num_agents, fan_in, fan_out)
+            w.uniform_(-bound, bound, generator=generator)
+            b = torch.empty(num_agents, 1, fan_out).uniform_(-bound, bound, generator=generator)
+            self.weights.append(nn.Parameter(w))
+            self.biases.append(nn.Parameter(b))
+        self.obs_norm = RunningNorm((num_agents, obs_dim))
+
+    def forward(self, observations):
+        """
+        Q-values of every agent for its own observations.
+
+        :param observations: ``(N, batch, obs_dim)`` raw observations, agent-major.
+        :return: ``(N, batch, num_actions)`` Q-values.
+        """
+        x = self.obs_norm.normalize(observations.to(self.weights[0].dtype).transpose(0, 1))
+        x = x.transpose(0, 1)
+        last = len(self.weights) - 1
+        for index, (w, b) in enumerate(zip(self.weights, self.biases)):
+            x = torch.baddbmm(b, x, w)
+            if index < last:
+                x = torch.relu(x)
+        return x
+
+    def agent_tensors(self, agent):
+        """
+        Export one agent's actor as named float32 tensors in ``nn.Linear`` layout.
+
+        :param agent: index i.
+        :return: ``{'net.<k>.weight': (out, in), 'net.<k>.bias': (out,),
+            'obs_norm.mean': (obs_dim,), 'obs_norm.var': (obs_dim,)}`` (detached copies).
+        """
+        tensors = {}
+        for layer, (w, b) in enumerate(zip(self.weights, self.biases)):
+            tensors[f'net.{2 * layer}.weight'] = w[agent].detach().t().contiguous().float()
+            tensors[f'net.{2 * layer}.bias'] = b[agent, 0].detach().clone().float()
+        tensors['obs_norm.mean'] = self.obs_norm.mean[agent].float().clone()
+        tensors['obs_norm.var'] = self.obs_norm.var[agent].float().clone()
+        return tensors
+
+
+class QNetwork(nn.Module):
+    """One agent's actor, as an agent node or an evaluation holds it."""
+
+    def __init__(self, obs_dim, num_actions, hidden=(128, 128)):
+        """Create the MLP ``obs -> Q(obs, .)`` with its observation statistics."""
+        super().__init__()
+        self.obs_dim, self.num_actions, self.hidden = obs_dim, num_actions, tuple(hidden)
+        layers = []
+        for index, (fan_in, fan_out) in enumerate(layer_sizes(obs_dim, hidden, num_actions)):
+            if index:
+                layers.append(nn.ReLU())
+            layers.append(nn.Linear(fan_in, fan_out))
+        self.net = nn.Sequential(*layers)
+        self.register_buffer('obs_mean', torch.zeros(obs_dim))
+        self.register_buffer('obs_var', torch.ones(obs_dim))
+
+    def expected_shapes(self):
+        """Return ``{name: shape}`` of the tensors ``load_tensors`` accepts."""
+        shapes = {name: tuple(p.shape) for name, p in self.net.named_parameters(prefix='net')}
+        shapes['obs_norm.mean'] = (self.obs_dim,)
+        shapes['obs_norm.var'] = (self.obs_dim,)
+        return shapes
+
+    @torch.no_grad()
+    def load_tensors(self, tensors):
+        """
+        Load an exported slice (``StackedQNetwork.agent_tensors``).
+
+        :raises ValueError: if a name is missing or extra, a shape differs, or a value is
+            not finite; nothing is loaded then.
+        """
+        expected = self.expected_shapes()
+        if set(tensors) != set(expected):
+            missing = sorted(set(expected) - set(tensors))
+            extra = sorted(set(tensors) - set(expected))
+            raise ValueError(f'actor tensors do not match: missing {missing}, extra {extra}')
+        for name, shape in expected.items():
+            value = torch.as_tensor(tensors[name])
+            if tuple(value.shape) != shape:
+                raise ValueError(f'tensor {name} has shape {tuple(value.shape)}, '
+                                 f'expected {shape}')
+            if not torch.isfinite(value).all():
+                raise ValueError(f'tensor {name} has non-finite values')
+        params = dict(self.net.named_parameters(prefix='net'))
+        for name, value in tensors.items():
+            value = torch.as_tensor(value, dtype=torch.float32)
+            if name == 'obs_norm.mean':
+                self.obs_mean.copy_(value)
+            elif name == 'obs_norm.var':
+                self.obs_var.copy_(value)
+            else:
+                params[name].copy_(value)
+
+    def forward(self, observations):
+        """Q-values ``(batch, num_actions)`` for raw observations ``(batch, obs_dim)``."""
+        x = (observations.float() - self.obs_mean) / torch.sqrt(self.obs_var + 1e-8)
+        return self.net(x.clamp(-OBS_CLIP, OBS_CLIP))
+
+
+def masked_argmax(q_values, mask):
+    """Greedy action among the allowed ones: ``argmax`` of Q with masked entries at -inf."""
+    return q_values.masked_fill(~mask, float('-inf')).argmax(dim=-1)
+
+
+def epsilon_greedy(q_values, mask, epsilon, generator=None):
+    """
+    Epsilon-greedy over the allowed actions only; a masked action is never chosen.
+
+    :param q_values: ``(..., num_actions)`` Q-values.
+    :param mask: ``(..., num_actions)`` bool, True where allowed (at least one per row).
+    :param epsilon: probability of a uniformly random allowed action.
+    :param generator: torch.Generator for the exploration draws.
+    :return: ``(...)`` int64 actions.
+    """
+    greedy = masked_argmax(q_values, mask)
+    if epsilon <= 0:
+        return greedy
+    scores = torch.rand(mask.shape, generator=generator, device=mask.device)
+    random_allowed = scores.masked_fill(~mask, -1.0).argmax(dim=-1)
+    explore = torch.rand(greedy.shape, generator=generator, device=mask.device) < epsilon
+    return torch.where(explore, random_allowed, greedy)

@@ -1,0 +1,67 @@
+# Training of uav-relay-marl (uav_train, trainer_node); pairs with the world.yaml.
+# Values marked *paper* are the paper's (Table I); the others are our choices.
+# Regenerate from the dataclass defaults: python -m uav_trainer.default_config
+/**:
+  ros__parameters:
+    learner:
+      # *paper*: discount factor.
+      gamma: 0.95
+      # *paper*: Adam learning rate of the actors.
+      actor_lr: 0.0004
+      # *paper*: Adam learning rate of the critic.
+      critic_lr: 0.0003
+      # *paper*: minibatch size.
+      batch_size: 320
+      # *paper*: Polyak rate of the target networks.
+      tau: 0.01
+      # *paper*: learner updates between two Polyak steps.
+      target_update_every: 200
+      # lambda: weight of the global advantage A in the actor target (paper: a hyperparameter).
+      advantage_weight: 0.5
+      # Hidden layer widths of every actor MLP.
+      actor_hidden: [128, 128]
+      # Hidden layer widths of the critic MLP.
+      critic_hidden: [256, 256]
+      # Huber loss threshold between the quadratic and the linear part.
+      huber_delta: 1.0
+      # Gradient norm clip of each optimizer step (0: no clipping).
+      max_grad_norm: 10.0
+      # Priority exponent of the replay (Schaul et al.'s proportional variant).
+      per_alpha: 0.6
+      # Initial importance-sampling exponent, annealed linearly to per_beta_end.
+      per_beta_start: 0.4
+      # Final importance-sampling exponent (reached at the end of training).
+      per_beta_end: 1.0
+      # Added to every |TD error| so that no transition has zero priority.
+      per_epsilon: 0.001
+    training:
+      # *paper*: environment steps of the whole run (summed over worlds).
+      total_env_steps: 1200000
+      # B: worlds stepped together per iteration.
+      num_worlds: 16
+      # Learner updates per iteration (the update-to-data ratio is this / num_worlds).
+      updates_per_iteration: 1
+      # Environment steps collected before the first update.
+      learning_starts: 10000
+      # Replay capacity, in transitions.
+      buffer_size: 200000
+      # Initial exploration rate.
+      epsilon_start: 1.0
+      # *paper*: final exploration rate.
+      epsilon_end: 0.05
+      # Fraction of the run over which epsilon decays linearly.
+      epsilon_fraction: 0.5
+      # Seed of the run (world, networks, exploration, replay).
+      seed: 0
+      # Environment steps between two rows of metrics.csv.
+      log_every: 5000
+      # Environment steps between two greedy evaluations (also done at the end).
+      eval_every: 50000
+      # Episodes per greedy evaluation (the same seeds every time).
+      eval_episodes: 16
+      # Seed of the evaluation episodes (shared with the baselines' evaluation).
+      eval_seed: 1000
+      # Environment steps between two checkpoints (also one at the end).
+      checkpoint_every: 100000
+      # 'cpu', 'cuda' or 'auto' (cuda when available).
+      device: auto

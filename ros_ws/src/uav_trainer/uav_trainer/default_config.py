@@ -1,0 +1,35 @@
+"""
+The default learner and training sections, and the tool that writes config/train.yaml.
+
+    python -m uav_trainer.default_config ros_ws/src/uav_trainer/config/train.yaml
+"""
+
+import argparse
+import sys
+
+from uav_relay_sim.params import dump_params
+from uav_trainer.learner import LearnerConfig
+from uav_trainer.training import TrainConfig
+
+HEADER = """Training of uav-relay-marl (uav_train, trainer_node); pairs with the world.yaml.
+Values marked *paper* are the paper's (Table I); the others are our choices.
+Regenerate from the dataclass defaults: python -m uav_trainer.default_config"""
+
+
+def default_sections():
+    """Return ``{section: default config}`` for every section of config/train.yaml."""
+    return {'learner': LearnerConfig(), 'training': TrainConfig()}
+
+
+def main(argv=None):
+    """Write the default parameter file to the path given."""
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser.add_argument('path', help='where to write the YAML')
+    args = parser.parse_args(argv)
+    dump_params(default_sections(), args.path, header=HEADER)
+    print(f'default_config: wrote {args.path}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

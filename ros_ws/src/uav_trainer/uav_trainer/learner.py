@@ -1,0 +1,250 @@
+"""
+The CTDE learner of the paper (Section III-B): advantage-informed Double-DQN actors.
+
+For a prioritized minibatch of transitions (s, {o_i}, {a_i}, R, {r_i}, s', {o'_i}, done):
+
+* critic target   y_v = R + gamma V_phi'(s')                  (IS-weighted Huber loss)
+* advantage       A   = R + gamma V_phi'(s') - V_phi(s)
+* Double DQN      a*  = argmax_a Q_theta_i(o'_i, a) over the actions allowed at s'
+* actor target    y_q = r_i + lambda A + gamma Q_theta'_i(o'_i, a*) (IS-weighted Huber loss)
+* targets         phi' <- tau phi + (1 - tau) phi', theta'_i likewise, every
+                  ``target_update_every`` updates.
+
+A terminated transition does not bootstrap (the gamma terms vanish); a truncated one does.
+Priorities are the TD errors: (|y_v - V(s)| + mean_i |y_q,i - Q_i(o_i, a_i)|) / 2. A batch
+whose loss or gradients are not finite is skipped, counted, and never reaches the weights.
+"""
+
+import copy
+import dataclasses
+
+import torch
+from torch.nn import functional
+from uav_agent.q_network import masked_argmax, StackedQNetwork
+from uav_relay_sim.params import build_config, check
+from uav_trainer.critic import Critic
+
+
+@dataclasses.dataclass(frozen=True)
+class LearnerConfig:
+    """Hyperparameters of the CTDE update."""
+
+    gamma: float = 0.95
+    """*paper*: discount factor."""
+    actor_lr: float = 4e-4
+    """*paper*: Adam learning rate of the actors."""
+    critic_lr: float = 3e-4
+    """*paper*: Adam learning rate of the critic."""
+    batch_size: int = 320
+    """*paper*: minibatch size."""
+    tau: float = 0.01
+    """*paper*: Polyak rate of the target networks."""
+    target_update_every: int = 200
+    """*paper*: learner updates between two Polyak steps."""
+    advantage_weight: float = 0.5
+    """lambda: weight of the global advantage A in the actor target (paper: a hyperparameter)."""
+    actor_hidden: tuple[int, ...] = (128, 128)
+    """Hidden layer widths of every actor MLP."""
+    critic_hidden: tuple[int, ...] = (256, 256)
+    """Hidden layer widths of the critic MLP."""
+    huber_delta: float = 1.0
+    """Huber loss threshold between the quadratic and the linear part."""
+    max_grad_norm: float = 10.0
+    """Gradient norm clip of each optimizer step (0: no clipping)."""
+    per_alpha: float = 0.6
+    """Priority exponent of the replay (Schaul et al.'s proportional variant)."""
+    per_beta_start: float = 0.4
+    """Initial importance-sampling exponent, annealed linearly to per_beta_end."""
+    per_beta_end: float = 1.0
+    """Final importance-sampling exponent (reached at the end of training)."""
+    per_epsilon: float = 1e-3
+    """Added to every |TD error| so that no transition has zero priority."""
+
+    def __post_init__(self):
+        """Check ranges; a bad value is a ConfigError naming the field."""
+        check(0 <= self.gamma < 1, 'gamma', 'must be in [0, 1)')
+        for key in ('actor_lr', 'critic_lr', 'huber_delta'):
+            check(getattr(self, key) > 0, key, 'must be > 0')
+        check(self.batch_size >= 1, 'batch_size', 'must be >= 1')
+        check(0 < self.tau <= 1, 'tau', 'must be in (0, 1]')
+        check(self.target_update_every >= 1, 'target_update_every', 'must be >= 1')
+        check(self.advantage_weight >= 0, 'advantage_weight', 'must be >= 0')
+        for key in ('actor_hidden', 'critic_hidden'):
+            check(len(getattr(self, key)) >= 1 and min(getattr(self, key)) >= 1, key,
+                  'needs at least one layer of width >= 1')
+        check(self.max_grad_norm >= 0, 'max_grad_norm', 'must be >= 0')
+        check(self.per_alpha >= 0, 'per_alpha', 'must be >= 0')
+        check(0 <= self.per_beta_start <= 1 and 0 <= self.per_beta_end <= 1, 'per_beta_start',
+              'beta must be in [0, 1]')
+        check(self.per_epsilon > 0, 'per_epsilon', 'must be > 0')
+
+
+def load_learner_config(values):
+    """Build a LearnerConfig from the ``learner:`` mapping of a parameter file."""
+    return build_config(LearnerConfig, values, 'learner')
+
+
+def huber(error, delta):
+    """Elementwise Huber loss of ``error`` with threshold ``delta``."""
+    return functional.huber_loss(error, torch.zeros_like(error), reduction='none', delta=delta)
+
+
+@torch.no_grad()
+def polyak(target, source, tau):
+    """Polyak step theta' <- tau theta + (1 - tau) theta' (buffers are copied)."""
+    for t, s in zip(target.parameters(), source.parameters()):
+        t.mul_(1.0 - tau).add_(s, alpha=tau)
+    for t, s in zip(target.buffers(), source.buffers()):
+        t.copy_(s)
+
+
+class CTDELearner:
+    """Critic, stacked actors, their targets and optimizers, and the update."""
+
+    def __init__(self, config, num_agents, obs_dim, state_dim, num_actions, device='cpu',
+                 seed=0):
+        """
+        Create the networks (initial weights from ``seed``) on ``device``.
+
+        :param config: a LearnerConfig.
+        """
+        self.config = config
+        self.device = torch.device(device)
+        generator = torch.Generator().manual_seed(seed)
+        torch.manual_seed(seed)  # nn.Linear of the critic draws from the global generator
+        self.actors = StackedQNetwork(num_agents, obs_dim, num_actions, config.actor_hidden,
+                                      generator=generator).to(self.device)
+        self.critic = Critic(state_dim, config.critic_hidden).to(self.device)
+        self.target_actors = copy.deepcopy(self.actors)
+        self.target_critic = copy.deepcopy(self.critic)
+        for network in (self.target_actors, self.target_critic):
+            network.requires_grad_(False)
+        self.actor_optimizer = torch.optim.Adam(self.actors.parameters(), lr=config.actor_lr)
+        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr)
+        self.updates = 0
+        self.skipped_batches = 0
+
+    def observe(self, states, observations):
+        """
+        Update the online normalisation statistics with newly collected data.
+
+        :param states: ``(batch, state_dim)``.
+        :param observations: ``(batch, N, obs_dim)``.
+        """
+        states = torch.as_tensor(states, device=self.device)
+        observations = torch.as_tensor(observations, device=self.device)
+        for critic in (self.critic, self.target_critic):
+            critic.state_norm.update(states)
+        for actors in (self.actors, self.target_actors):
+            actors.obs_norm.update(observations)
+
+    def targets(self, batch):
+        """
+        Compute y_v, A, a* and y_q for a batch of tensors (no gradients).
+
+        :param batch: dict with ``state (B, S)``, ``observations (B, N, O)``,
+            ``global_reward (B,)``, ``individual_rewards (B, N)``, ``next_state``,
+            ``next_observations``, ``next_action_mask (B, N, A)`` and ``terminated (B,)``.
+        :return: dict of ``y_v (B,)``, ``advantage (B,)``, ``next_action (N, B)``,
+            ``y_q (N, B)``.
+        """
+        gamma = self.config.gamma
+        with torch.no_grad():
+            not_done = 1.0 - batch['terminated'].float()
+            bootstrap_v = self.target_critic(batch['next_state'])
+            y_v = batch['global_reward'] + gamma * not_done * bootstrap_v
+            advantage = y_v - self.critic(batch['state'])
+            next_obs = batch['next_observations'].transpose(0, 1)  # (N, B, O)
+            next_mask = batch['next_action_mask'].transpose(0, 1)
+            next_action = masked_argmax(self.actors(next_obs), next_mask)  # (N, B)
+            next_q = self.target_actors(next_obs).gather(-1, next_action[..., None])[..., 0]
+            y_q = (batch['individual_rewards'].t() + self.config.advantage_weight * advantage
+                   + gamma * not_done * next_q)
+        return {'y_v': y_v, 'advantage': advantage, 'next_action': next_action, 'y_q': y_q}
+
+    def update(self, batch, weights):
+        """
+        One critic and one actor step on a minibatch.
+
+        :param batch: dict of tensors as in ``targets`` plus ``actions (B, N)`` int64.
+        :param weights: ``(B,)`` importance-sampling weights.
+        :return: dict of ``td_errors (B,)`` (for the priorities, None if skipped) and
+            scalar diagnostics: ``critic_loss``, ``actor_loss``, ``agent_losses (N,)``,
+            ``value``, ``advantage``, ``skipped`` (bool).
+        """
+        batch = {k: torch.as_tensor(v, device=self.device) for k, v in batch.items()}
+        weights = torch.as_tensor(weights, device=self.device, dtype=torch.float32)
+        target = self.targets(batch)
+        delta = self.config.huber_delta
+
+        value = self.critic(batch['state'])
+        critic_error = target['y_v'] - value
+        critic_loss = (weights * huber(critic_error, delta)).mean()
+        observations = batch['observations'].transpose(0, 1)  # (N, B, O)
+        q = self.actors(observations).gather(-1, batch['actions'].t()[..., None].long())[..., 0]
+        actor_error = target['y_q'] - q  # (N, B)
+        agent_losses = (weights * huber(actor_error, delta)).mean(dim=1)
+        actor_loss = agent_losses.sum()  # each agent's loss touches only its own theta_i
+
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        (critic_loss + actor_loss).backward()
+        if not self._finite(critic_loss, actor_loss):
+            self.skipped_batches += 1
+            self.critic_optimizer.zero_grad(set_to_none=True)
+            self.actor_optimizer.zero_grad(set_to_none=True)
+            return {'td_errors': None, 'skipped': True, 'critic_loss': float('nan'),
+                    'actor_loss': float('nan'), 'agent_losses': None,
+                    'value': float('nan'), 'advantage': float('nan')}
+        if self.config.max_grad_norm > 0:
+            torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.config.max_grad_norm)
+            torch.nn.utils.clip_grad_norm_(self.actors.parameters(), self.config.max_grad_norm)
+        self.critic_optimizer.step()
+        self.actor_optimizer.step()
+        self.updates += 1
+        if self.updates % self.config.target_update_every == 0:
+            polyak(self.target_critic, self.critic, self.config.tau)
+            polyak(self.target_actors, self.actors, self.config.tau)
+        td = 0.5 * (critic_error.detach().abs() + actor_error.detach().abs().mean(dim=0))
+        return {'td_errors': td.cpu().numpy(), 'skipped': False,
+                'critic_loss': float(critic_loss.detach()),
+                'actor_loss': float(actor_loss.detach()),
+                'agent_losses': agent_losses.detach().cpu().numpy(),
+                'value': float(value.detach().mean()),
+                'advantage': float(target['advantage'].mean())}
+
+    def _finite(self, *losses):
+        """Return True when every loss and every gradient is finite."""
+        if not all(torch.isfinite(loss) for loss in losses):
+            return False
+        for network in (self.critic, self.actors):
+            for parameter in network.parameters():
+                if parameter.grad is not None and not torch.isfinite(parameter.grad).all():
+                    return False
+        return True
+
+    @torch.no_grad()
+    def act(self, observations):
+        """Q-values ``(B, N, A)`` of the online actors for observations ``(B, N, O)``."""
+        obs = torch.as_tensor(observations, device=self.device).transpose(0, 1)
+        return self.actors(obs).transpose(0, 1)
+
+    def state_dict(self):
+        """Everything needed to resume: networks, targets, optimizers, counters."""
+        return {'actors': self.actors.state_dict(), 'critic': self.critic.state_dict(),
+                'target_actors': self.target_actors.state_dict(),
+                'target_critic': self.target_critic.state_dict(),
+                'actor_optimizer': self.actor_optimizer.state_dict(),
+                'critic_optimizer': self.critic_optimizer.state_dict(),
+                'updates': self.updates, 'skipped_batches': self.skipped_batches}
+
+    def load_state_dict(self, state):
+        """Restore what ``state_dict`` returned."""
+        self.actors.load_state_dict(state['actors'])
+        self.critic.load_state_dict(state['critic'])
+        self.target_actors.load_state_dict(state['target_actors'])
+        self.target_critic.load_state_dict(state['target_critic'])
+        self.actor_optimizer.load_state_dict(state['actor_optimizer'])
+        self.critic_optimizer.load_state_dict(state['critic_optimizer'])
+        self.updates = int(state['updates'])
+        self.skipped_batches = int(state['skipped_batches'])

@@ -1,0 +1,389 @@
+"""
+In-process CTDE training over the batched world: collect, learn, log, evaluate, save.
+
+One iteration steps all B worlds once (B environment steps) with epsilon-greedy actors,
+stores the transitions (the actions as applied after the safety mask), updates the
+curriculum from the step's mean collision-risk penalty, and runs ``updates_per_iteration``
+learner updates once ``learning_starts`` steps are stored. Everything that shapes the
+future (networks, optimizers, replay, world, random generators, curriculum) is in the
+checkpoint, so a resumed run continues bit for bit like an uninterrupted one.
+"""
+
+import csv
+import dataclasses
+import math
+from pathlib import Path
+import time
+
+import numpy as np
+import torch
+from uav_agent.checkpoint_io import load_checkpoint, save_atomic, to_arrays, to_tensors
+from uav_agent.policy_file import CHECKPOINT_FORMAT, GreedyActorPolicy, save_policy
+from uav_agent.q_network import epsilon_greedy
+from uav_relay_sim.curriculum import HomeostaticController, WEIGHT_NAMES
+from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS
+from uav_relay_sim.evaluation import evaluate
+from uav_relay_sim.params import build_config, check, config_to_params
+from uav_relay_sim.world import RelayWorld
+from uav_trainer.learner import CTDELearner
+from uav_trainer.replay import PrioritizedReplay
+from uav_trainer.schedules import linear_schedule
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """The training loop: budget, data collection, exploration, logging, checkpoints."""
+
+    total_env_steps: int = 1_200_000
+    """*paper*: environment steps of the whole run (summed over worlds)."""
+    num_worlds: int = 16
+    """B: worlds stepped together per iteration."""
+    updates_per_iteration: int = 1
+    """Learner updates per iteration (the update-to-data ratio is this / num_worlds)."""
+    learning_starts: int = 10_000
+    """Environment steps collected before the first update."""
+    buffer_size: int = 200_000
+    """Replay capacity, in transitions."""
+    epsilon_start: float = 1.0
+    """Initial exploration rate."""
+    epsilon_end: float = 0.05
+    """*paper*: final exploration rate."""
+    epsilon_fraction: float = 0.5
+    """Fraction of the run over which epsilon decays linearly."""
+    seed: int = 0
+    """Seed of the run (world, networks, exploration, replay)."""
+    log_every: int = 5_000
+    """Environment steps between two rows of metrics.csv."""
+    eval_every: int = 50_000
+    """Environment steps between two greedy evaluations (also done at the end)."""
+    eval_episodes: int = 16
+    """Episodes per greedy evaluation (the same seeds every time)."""
+    eval_seed: int = 1000
+    """Seed of the evaluation episodes (shared with the baselines' evaluation)."""
+    checkpoint_every: int = 100_000
+    """Environment steps between two checkpoints (also one at the end)."""
+    device: str = 'auto'
+    """'cpu', 'cuda' or 'auto' (cuda when available)."""
+
+    def __post_init__(self):
+        """Check ranges; a bad value is a ConfigError naming the field."""
+        for key in ('total_env_steps', 'num_worlds', 'buffer_size', 'log_every', 'eval_every',
+                    'eval_episodes', 'checkpoint_every'):
+            check(getattr(self, key) >= 1, key, 'must be >= 1')
+        for key in ('updates_per_iteration', 'learning_starts', 'seed', 'eval_seed'):
+            check(getattr(self, key) >= 0, key, 'must be >= 0')
+        check(0 <= self.epsilon_end <= self.epsilon_start <= 1, 'epsilon_end',
+              'needs 0 <= epsilon_end <= epsilon_start <= 1')
+        check(0 <= self.epsilon_fraction <= 1, 'epsilon_fraction', 'must be in [0, 1]')
+        check(self.device in ('auto', 'cpu', 'cuda'), 'device', "must be 'auto', 'cpu' or 'cuda'")
+
+
+def load_train_config(values):
+    """Build a TrainConfig from the ``training:`` mapping of a parameter file."""
+    return build_config(TrainConfig, values, 'training')
+
+
+def resolve_device(name):
+    """Return the torch device for 'auto', 'cpu' or 'cuda' (cuda must then exist)."""
+    if name == 'auto':
+        return 'cuda' if torch.cuda.is_available() else 'cpu'
+    if name == 'cuda' and not torch.cuda.is_available():
+        raise ValueError('training.device is cuda but no CUDA device is available')
+    return name
+
+
+def metric_columns(num_agents):
+    """Return the metrics.csv columns, namespaced like 'team/throughput_mbps'."""
+    columns = ['env_steps', 'iteration', 'wall_s']
+    columns += [f'team/{k}' for k in METRIC_KEYS] + [f'eval/{k}' for k in METRIC_KEYS]
+    columns += ['losses/critic', 'losses/actor'] + [f'agent_{i}/q_loss'
+                                                    for i in range(num_agents)]
+    columns += ['train/value', 'train/advantage', 'train/epsilon', 'train/beta',
+                'train/updates', 'train/skipped_batches', 'train/episodes',
+                'train/env_steps_per_s', 'curriculum/collision_ema']
+    columns += [f'curriculum/{k}' for k in WEIGHT_NAMES]
+    return columns
+
+
+class Trainer:
+    """Owns the world, the learner, the replay and the run folder of one training run."""
+
+    def __init__(self, sections, run_dir, progress=None):
+        """
+        Set a run up from its config sections.
+
+        :param sections: ``{'world': WorldConfig, 'learner': LearnerConfig, 'training':
+            TrainConfig, 'curriculum': CurriculumConfig, 'baselines': BaselineConfig}``.
+        :param run_dir: folder of the run (created).
+        :param progress: optional callable ``(env_steps, total, status_text)``.
+        """
+        self.sections = sections
+        self.world_config = sections['world']
+        self.learner_config = sections['learner']
+        self.config = sections['training']
+        self.run_dir = Path(run_dir)
+        self.progress = progress
+        c, wc = self.config, self.world_config
+        self.device = resolve_device(c.device)
+        self.world = RelayWorld(wc, c.num_worlds)
+        self.learner = CTDELearner(self.learner_config, wc.num_uavs, wc.obs_dim, wc.state_dim,
+                                   wc.num_actions, device=self.device, seed=c.seed)
+        n, a = wc.num_uavs, wc.num_actions
+        self.replay = PrioritizedReplay(c.buffer_size, {
+            'state': ((wc.state_dim,), np.float32),
+            'observations': ((n, wc.obs_dim), np.float32),
+            'actions': ((n,), np.int64),
+            'global_reward': ((), np.float32),
+            'individual_rewards': ((n,), np.float32),
+            'next_state': ((wc.state_dim,), np.float32),
+            'next_observations': ((n, wc.obs_dim), np.float32),
+            'next_action_mask': ((n, a), bool),
+            'terminated': ((), bool),
+        }, alpha=self.learner_config.per_alpha, epsilon=self.learner_config.per_epsilon,
+            seed=c.seed + 1)
+        initial = {k: getattr(wc, k) for k in WEIGHT_NAMES}
+        self.curriculum = HomeostaticController(sections['curriculum'], initial,
+                                                c.total_env_steps)
+        self.generator = torch.Generator().manual_seed(c.seed + 2)
+        self.env_steps = 0
+        self.iteration = 0
+        self.episodes = 0
+        self.accumulator = EpisodeAccumulator(c.num_worlds)
+        self.current = self.world.reset(c.seed)
+        self._window = self._empty_window()
+        self.wall_offset = 0.0
+        self.columns = metric_columns(wc.num_uavs)
+
+    # --------------------------------------------------------------- the loop
+    def epsilon(self):
+        """Exploration rate at the current step."""
+        c = self.config
+        return linear_schedule(c.epsilon_start, c.epsilon_end,
+                               c.epsilon_fraction * c.total_env_steps, self.env_steps)
+
+    def beta(self):
+        """Importance-sampling exponent at the current step."""
+        lc = self.learner_config
+        return linear_schedule(lc.per_beta_start, lc.per_beta_end,
+                               self.config.total_env_steps, self.env_steps)
+
+    def iterate(self):
+        """Step every world once, store the transitions, learn; return finished episodes."""
+        c = self.config
+        observations, mask = self.current.observations, self.current.action_mask
+        q_values = self.learner.act(observations).cpu()
+        actions = epsilon_greedy(q_values, torch.as_tensor(mask), self.epsilon(),
+                                 self.generator).numpy()
+        state = self.current.state
+        step = self.world.step(actions)
+        self.replay.add({
+            'state': state, 'observations': observations,
+            'actions': step.info['applied_actions'], 'global_reward': step.global_reward,
+            'individual_rewards': step.individual_rewards, 'next_state': step.state,
+            'next_observations': step.observations, 'next_action_mask': step.action_mask,
+            'terminated': step.terminated,
+        })
+        self.learner.observe(step.state, step.observations)
+        weights = self.curriculum.update(self.env_steps,
+                                         float(step.info['collision_penalty'].mean()))
+        self.world.set_reward_weights(weights)
+        self.env_steps += c.num_worlds
+        self.iteration += 1
+        records = self.accumulator.add(step)
+        self.episodes += len(records)
+        self._window['records'].extend(records)
+        done = step.terminated | step.truncated
+        self.current = self.world.reset_worlds(done) if done.any() else step
+        if self.env_steps >= c.learning_starts and len(self.replay) >= 1:
+            for _ in range(c.updates_per_iteration):
+                self._learn()
+        return records
+
+    def _learn(self):
+        sample = self.replay.sample(self.learner_config.batch_size, self.beta())
+        result = self.learner.update(sample.data, sample.weights)
+        if result['skipped']:
+            return
+        self.replay.update_priorities(sample.indices, result['td_errors'])
+        window = self._window
+        window['updates'] += 1
+        for key in ('critic_loss', 'actor_loss', 'value', 'advantage'):
+            window[key] += result[key]
+        window['agent_losses'] = window['agent_losses'] + result['agent_losses']
+
+    def _empty_window(self):
+        return {'records': [], 'updates': 0, 'critic_loss': 0.0, 'actor_loss': 0.0,
+                'value': 0.0, 'advantage': 0.0,
+                'agent_losses': np.zeros(self.world_config.num_uavs)}
+
+    def evaluate_greedy(self):
+        """Fly the current actors greedily on the evaluation episodes; return the summary."""
+        policy = GreedyActorPolicy(self.learner.actors.to('cpu'))
+        try:
+            _, summary = evaluate(policy, self.world_config, self.config.eval_episodes,
+                                  self.config.eval_seed,
+                                  num_worlds=min(self.config.eval_episodes, 64))
+        finally:
+            self.learner.actors.to(self.device)
+        return summary
+
+    def run(self):
+        """Train until ``total_env_steps``; log, evaluate and checkpoint on the way."""
+        c = self.config
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        writer = self._tensorboard()
+        start = time.monotonic() - self.wall_offset
+        last_log = time.monotonic()
+        steps_at_last_log = self.env_steps
+        try:
+            while self.env_steps < c.total_env_steps:
+                before = self.env_steps
+                self.iterate()
+                due = lambda every: before // every != self.env_steps // every  # noqa: E731
+                final = self.env_steps >= c.total_env_steps
+                evaluation = self.evaluate_greedy() if (due(c.eval_every) or final) else None
+                if due(c.log_every) or final or evaluation is not None:
+                    now = time.monotonic()
+                    rate = (self.env_steps - steps_at_last_log) / max(now - last_log, 1e-9)
+                    self.wall_offset = now - start
+                    row = self._log_row(evaluation, rate)
+                    self._append_csv(row)
+                    for key, value in row.items():
+                        if key not in ('env_steps', 'iteration') and value == value:
+                            writer.add_scalar(key, value, self.env_steps)
+                    writer.flush()
+                    last_log, steps_at_last_log = now, self.env_steps
+                    if self.progress:
+                        self.progress(self.env_steps, c.total_env_steps, self._status(row))
+                if due(c.checkpoint_every) or final:
+                    self.save_checkpoint()
+        finally:
+            writer.close()
+        self.save_policy(self.run_dir / 'policy.pt')
+
+    def _status(self, row):
+        parts = [f"thr {row['team/throughput_mbps']:.2f} Mbit/s",
+                 f"R {row['team/global_reward']:.2f}", f"eps {row['train/epsilon']:.2f}"]
+        if not math.isnan(row['eval/throughput_mbps']):
+            parts.append(f"greedy thr {row['eval/throughput_mbps']:.2f}")
+        return ', '.join(parts)
+
+    def _log_row(self, evaluation, rate):
+        window = self._window
+        records = window['records']
+        row = {column: math.nan for column in self.columns}
+        row.update({'env_steps': self.env_steps, 'iteration': self.iteration,
+                    'wall_s': self.wall_offset})
+        for key in METRIC_KEYS:
+            if records:
+                row[f'team/{key}'] = float(np.mean([r[key] for r in records]))
+            if evaluation is not None:
+                row[f'eval/{key}'] = evaluation[key]['mean']
+        updates = window['updates']
+        if updates:
+            row['losses/critic'] = window['critic_loss'] / updates
+            row['losses/actor'] = window['actor_loss'] / updates
+            row['train/value'] = window['value'] / updates
+            row['train/advantage'] = window['advantage'] / updates
+            for i, loss in enumerate(window['agent_losses'] / updates):
+                row[f'agent_{i}/q_loss'] = float(loss)
+        row.update({'train/epsilon': self.epsilon(), 'train/beta': self.beta(),
+                    'train/updates': self.learner.updates,
+                    'train/skipped_batches': self.learner.skipped_batches,
+                    'train/episodes': self.episodes, 'train/env_steps_per_s': rate,
+                    'curriculum/collision_ema': (self.curriculum.ema
+                                                 if self.curriculum.ema is not None
+                                                 else math.nan)})
+        for key, value in self.curriculum.weights().items():
+            row[f'curriculum/{key}'] = value
+        self._window = self._empty_window()
+        return row
+
+    # ----------------------------------------------------------- run folder
+    def _append_csv(self, row):
+        path = self.run_dir / 'metrics.csv'
+        new = not path.exists()
+        with open(path, 'a', newline='') as f:
+            writer = csv.DictWriter(f, fieldnames=self.columns)
+            if new:
+                writer.writeheader()
+            writer.writerow(row)
+
+    def _tensorboard(self):
+        from torch.utils.tensorboard import SummaryWriter
+        return SummaryWriter(str(self.run_dir / 'tensorboard'), purge_step=self.env_steps or None)
+
+    def checkpoint_path(self):
+        """Return the path of the checkpoint of the current step."""
+        return self.run_dir / 'checkpoints' / f'step_{self.env_steps:09d}.pt'
+
+    def save_checkpoint(self):
+        """Write the full state atomically to checkpoints/step_<n>.pt and latest.pt."""
+        actors = self.learner.actors
+        payload = {
+            'format': CHECKPOINT_FORMAT,
+            'env_steps': self.env_steps, 'iteration': self.iteration,
+            'episodes': self.episodes, 'wall_s': self.wall_offset,
+            'configs': {name: config_to_params(cfg) for name, cfg in self.sections.items()},
+            'actors_meta': {'num_agents': actors.num_agents, 'obs_dim': actors.obs_dim,
+                            'num_actions': actors.num_actions, 'hidden': list(actors.hidden)},
+            'learner': self.learner.state_dict(),
+            'replay': to_tensors(self.replay.state_dict()),
+            'world': to_tensors(self.world.state_dict()),
+            'curriculum': self.curriculum.state_dict(),
+            'generator': self.generator.get_state(),
+            'accumulator': to_tensors(self.accumulator.state_dict()),
+        }
+        path = self.checkpoint_path()
+        save_atomic(payload, path)
+        save_atomic(payload, self.run_dir / 'checkpoints' / 'latest.pt')
+        return path
+
+    def load_checkpoint(self, path):
+        """
+        Restore a checkpoint of this run's configuration, to continue training from it.
+
+        :raises ValueError: if the file is not a training checkpoint or its configs differ
+            from this trainer's (other than the training budget).
+        """
+        payload = load_checkpoint(path, CHECKPOINT_FORMAT)
+        for name, cfg in self.sections.items():
+            saved = dict(payload['configs'].get(name, {}))
+            current = config_to_params(cfg)
+            if name == 'training':
+                saved.pop('total_env_steps', None)
+                current.pop('total_env_steps', None)
+            if saved != current:
+                changed = sorted(k for k in set(saved) | set(current)
+                                 if saved.get(k) != current.get(k))
+                raise ValueError(f'{path}: was trained with other {name} settings '
+                                 f'({", ".join(changed)})')
+        self.learner.load_state_dict(payload['learner'])
+        self.replay.load_state_dict(to_arrays(payload['replay']))
+        self.world.load_state_dict(to_arrays(payload['world']))
+        self.current = self.world.current()
+        self.curriculum.load_state_dict(payload['curriculum'])
+        self.generator.set_state(payload['generator'])
+        self.accumulator.load_state_dict(to_arrays(payload['accumulator']))
+        self.env_steps = int(payload['env_steps'])
+        self.iteration = int(payload['iteration'])
+        self.episodes = int(payload['episodes'])
+        self.wall_offset = float(payload['wall_s'])
+        self._truncate_csv()
+
+    def _truncate_csv(self):
+        """Drop metrics rows written after the checkpoint (a crashed run's last rows)."""
+        path = self.run_dir / 'metrics.csv'
+        if not path.exists():
+            return
+        with open(path, newline='') as f:
+            rows = [r for r in csv.DictReader(f) if int(r['env_steps']) <= self.env_steps]
+        with open(path, 'w', newline='') as f:
+            writer = csv.DictWriter(f, fieldnames=self.columns)
+            writer.writeheader()
+            writer.writerows(rows)
+
+    def save_policy(self, path):
+        """Write the actors alone (what execution needs) as a small policy file."""
+        save_policy(path, self.learner.actors, config_to_params(self.world_config),
+                    extra={'env_steps': self.env_steps, 'seed': self.config.seed})

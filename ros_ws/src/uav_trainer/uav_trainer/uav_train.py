@@ -1,0 +1,150 @@
+"""
+uav_train: train the CTDE actors and critic in-process over the batched world.
+
+    uav_train --config ros_ws/src/uav_trainer/config/train.yaml --run-dir runs/ctde
+    uav_train --set training.total_env_steps=20000 --set learner.batch_size=64
+    uav_train --resume runs/ctde/checkpoints/latest.pt --set training.total_env_steps=2e6
+
+The run folder gets the resolved config (config.yaml), metrics.csv and TensorBoard events
+with namespaced keys, the baselines' evaluation on the same episodes (baselines.json),
+checkpoints, and at the end the actors alone (policy.pt) and summary.json.
+"""
+
+import argparse
+import datetime
+import json
+from pathlib import Path
+import sys
+
+from tqdm import tqdm
+from uav_relay_sim.baselines import BaselineConfig, BASELINES, make_baseline
+from uav_relay_sim.curriculum import CurriculumConfig
+from uav_relay_sim.episode_metrics import METRIC_KEYS
+from uav_relay_sim.evaluation import evaluate
+from uav_relay_sim.params import build_config, ConfigError, dump_params, load_params
+from uav_relay_sim.world_config import WorldConfig
+from uav_trainer.learner import LearnerConfig
+from uav_trainer.training import TrainConfig, Trainer
+import yaml
+
+SECTIONS = {'world': WorldConfig, 'curriculum': CurriculumConfig, 'baselines': BaselineConfig,
+            'learner': LearnerConfig, 'training': TrainConfig}
+
+
+def default_sections():
+    """Return every section's default config."""
+    return {name: cls() for name, cls in SECTIONS.items()}
+
+
+def resolve_sections(config_paths, overrides):
+    """
+    Merge parameter files (in order) and ``section.key=value`` overrides into configs.
+
+    :raises ConfigError: naming the file or key that is wrong.
+    """
+    values = {name: {} for name in SECTIONS}
+    for path in config_paths:
+        for section, content in load_params(path).items():
+            if section not in SECTIONS:
+                raise ConfigError(f'{path}: unknown section {section!r} '
+                                  f'(known: {", ".join(SECTIONS)})')
+            if not isinstance(content, dict):
+                raise ConfigError(f'{path}: section {section} must be a mapping')
+            values[section].update(content)
+    for item in overrides:
+        key, sep, text = item.partition('=')
+        section, dot, field = key.partition('.')
+        if not sep or not dot or section not in SECTIONS:
+            raise ConfigError(f'--set {item!r}: expected section.key=value with a section of '
+                              f'{", ".join(SECTIONS)}')
+        value = yaml.safe_load(text)
+        if isinstance(value, float) and value.is_integer() and 'e' in text.lower():
+            value = int(value)  # 1.2e6 for an integer field
+        values[section][field] = value
+    return {name: build_config(cls, values[name], name) for name, cls in SECTIONS.items()}
+
+
+def evaluate_baselines(sections, path):
+    """Fly every baseline on the training run's evaluation episodes; write JSON."""
+    training = sections['training']
+    results = []
+    for name in BASELINES:
+        policy = make_baseline(name, sections['world'], sections['baselines'],
+                               seed=training.eval_seed)
+        _, summary = evaluate(policy, sections['world'], training.eval_episodes,
+                              training.eval_seed, num_worlds=min(training.eval_episodes, 64))
+        results.append({'policy': name, 'episodes': training.eval_episodes,
+                        'seed': training.eval_seed, **summary})
+    path.write_text(json.dumps(results, indent=2) + '\n')
+    return results
+
+
+def parse_args(argv):
+    """Parse the command line."""
+    parser = argparse.ArgumentParser(prog='uav_train', description=__doc__.splitlines()[1])
+    parser.add_argument('--config', type=Path, action='append', default=[],
+                        help='ROS 2 parameter YAML (repeatable; later files win)')
+    parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
+                        help='override one value, e.g. training.total_env_steps=20000')
+    parser.add_argument('--run-dir', type=Path, help='run folder (default: runs/<time>-train)')
+    parser.add_argument('--resume', type=Path, help='continue from this checkpoint')
+    return parser.parse_args(argv)
+
+
+def main(argv=None):
+    """Train; print the run folder at the end."""
+    args = parse_args(argv)
+    try:
+        if args.resume:
+            run_dir = args.run_dir or args.resume.resolve().parent.parent
+            config_paths = [run_dir / 'config.yaml', *args.config]
+        else:
+            stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
+            run_dir = args.run_dir or Path('runs') / f'{stamp}-train'
+            config_paths = args.config
+        sections = resolve_sections(config_paths, args.set)
+    except ConfigError as error:
+        print(f'uav_train: error: {error}', file=sys.stderr)
+        return 2
+    if not args.resume and (run_dir / 'metrics.csv').exists():
+        print(f'uav_train: error: {run_dir} already holds a run (use --resume)',
+              file=sys.stderr)
+        return 2
+    run_dir.mkdir(parents=True, exist_ok=True)
+    total = sections['training'].total_env_steps
+    bar = tqdm(total=total, unit='step', unit_scale=True, desc='uav_train', file=sys.stderr,
+               dynamic_ncols=True, mininterval=1.0)
+
+    def progress(env_steps, total_steps, status):
+        bar.update(env_steps - bar.n)
+        bar.set_postfix_str(status)
+        if not sys.stderr.isatty():
+            print(f'uav_train: {env_steps}/{total_steps} steps: {status}', file=sys.stderr)
+
+    trainer = Trainer(sections, run_dir, progress=progress)
+    try:
+        if args.resume:
+            trainer.load_checkpoint(args.resume)
+            bar.update(trainer.env_steps)
+        else:
+            dump_params(sections, run_dir / 'config.yaml',
+                        header='Resolved config of this training run (uav_train).')
+            evaluate_baselines(sections, run_dir / 'baselines.json')
+        trainer.run()
+    except ValueError as error:
+        print(f'uav_train: error: {error}', file=sys.stderr)
+        return 2
+    finally:
+        bar.close()
+    summary = trainer.evaluate_greedy()
+    (run_dir / 'summary.json').write_text(json.dumps(
+        {'policy': 'ctde', 'episodes': sections['training'].eval_episodes,
+         'seed': sections['training'].eval_seed, 'env_steps': trainer.env_steps,
+         'skipped_batches': trainer.learner.skipped_batches,
+         **{k: summary[k] for k in METRIC_KEYS}}, indent=2) + '\n')
+    print(f'run folder: {run_dir}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

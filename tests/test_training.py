@@ -1,0 +1,127 @@
+"""In-process training: checkpoints, exact resumption, and the uav_train/uav_evaluate CLIs."""
+
+import csv
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+import torch
+from uav_agent.checkpoint_io import load_checkpoint
+from uav_agent.policy_file import load_actors
+from uav_trainer.training import Trainer
+from uav_trainer.uav_train import resolve_sections
+
+TINY = ['training.total_env_steps=640', 'training.num_worlds=8',
+        'training.learning_starts=96', 'training.buffer_size=2000',
+        'training.log_every=160', 'training.eval_every=320', 'training.eval_episodes=2',
+        'training.checkpoint_every=320', 'learner.batch_size=32',
+        'learner.actor_hidden=[16]', 'learner.critic_hidden=[16]',
+        'learner.target_update_every=5', 'world.episode_length=20',
+        'curriculum.enable_fraction=0.5', 'curriculum.gain=50.0']
+
+
+def tiny_sections(*extra):
+    """Return the real config, shrunk (BenchMARL style) to a budget of seconds."""
+    return resolve_sections([], TINY + list(extra))
+
+
+def test_resume_continues_bit_for_bit(tmp_path):
+    """Resuming from the mid-run checkpoint ends exactly where the uninterrupted run ends."""
+    whole = Trainer(tiny_sections(), tmp_path / 'whole')
+    whole.run()
+    middle = tmp_path / 'whole' / 'checkpoints' / 'step_000000320.pt'
+    assert middle.is_file()
+    resumed = Trainer(tiny_sections(), tmp_path / 'resumed')
+    resumed.load_checkpoint(middle)
+    assert resumed.env_steps == 320
+    resumed.run()
+    for (name, a), b in zip(whole.learner.state_dict()['actors'].items(),
+                            resumed.learner.state_dict()['actors'].values()):
+        assert torch.equal(a, b), name
+    for a, b in zip(whole.learner.critic.parameters(), resumed.learner.critic.parameters()):
+        assert torch.equal(a, b)
+    for key, value in whole.replay.storage.items():
+        np.testing.assert_array_equal(value, resumed.replay.storage[key])
+    assert whole.learner.updates == resumed.learner.updates > 0
+    assert whole.curriculum.weights() == resumed.curriculum.weights()
+
+
+def test_checkpoint_holds_only_tensors_and_plain_values(tmp_path):
+    """weights_only=True loads it; a truncated file is a clear error naming it."""
+    trainer = Trainer(tiny_sections('training.total_env_steps=160'), tmp_path / 'run')
+    trainer.run()
+    path = tmp_path / 'run' / 'checkpoints' / 'latest.pt'
+    payload = torch.load(path, weights_only=True)
+    assert payload['env_steps'] == 160 and payload['format'].startswith('uav-relay-marl/')
+    broken = tmp_path / 'broken.pt'
+    broken.write_bytes(path.read_bytes()[:1000])
+    with pytest.raises(ValueError, match='broken.pt: not a readable checkpoint'):
+        load_checkpoint(broken)
+    actors, world = load_actors(tmp_path / 'run' / 'policy.pt')
+    assert actors.num_agents == 5 and world['episode_length'] == 20
+
+
+def test_resume_with_other_settings_is_refused(tmp_path):
+    """A checkpoint of another world cannot be resumed with this config."""
+    Trainer(tiny_sections('training.total_env_steps=160'), tmp_path / 'run').run()
+    other = Trainer(tiny_sections('world.move_step_m=3.0'), tmp_path / 'other')
+    with pytest.raises(ValueError, match='other world settings .*move_step_m'):
+        other.load_checkpoint(tmp_path / 'run' / 'checkpoints' / 'latest.pt')
+
+
+def test_metrics_are_logged_with_namespaced_keys(tmp_path):
+    """metrics.csv rows every log_every steps, losses once learning starts, evals."""
+    trainer = Trainer(tiny_sections(), tmp_path / 'run')
+    trainer.run()
+    with open(tmp_path / 'run' / 'metrics.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r['env_steps']) for r in rows] == [160, 320, 480, 640]
+    assert float(rows[-1]['losses/critic']) >= 0 and rows[-1]['agent_4/q_loss'] != 'nan'
+    assert rows[1]['eval/throughput_mbps'] not in ('', 'nan')
+    assert float(rows[0]['train/epsilon']) > float(rows[-1]['train/epsilon'])
+    assert any((tmp_path / 'run' / 'tensorboard').iterdir())
+
+
+def run_cli(*args):
+    """Run an installed console script."""
+    executable = shutil.which(args[0])
+    assert executable, f'{args[0]} is not on PATH: source scripts/env.sh'
+    return subprocess.run([executable, *args[1:]], capture_output=True, text=True, timeout=600)
+
+
+def test_uav_train_and_evaluate_checkpoint_smoke(tmp_path):
+    """The CLIs as a user runs them: train a tiny budget, evaluate the checkpoint."""
+    run = tmp_path / 'run'
+    args = ['uav_train', '--run-dir', str(run)]
+    for item in TINY:
+        args += ['--set', item]
+    result = run_cli(*args)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.stdout.strip().splitlines()[-1] == f'run folder: {run}'
+    for name in ('config.yaml', 'metrics.csv', 'baselines.json', 'summary.json', 'policy.pt'):
+        assert (run / name).is_file(), name
+    out = tmp_path / 'eval.json'
+    result = run_cli('uav_evaluate', '--checkpoint', str(run / 'checkpoints' / 'latest.pt'),
+                     '--episodes', '2', '--seed', '1000', '--json', str(out))
+    assert result.returncode == 0, result.stderr[-3000:]
+    data = json.loads(out.read_text())
+    summary = json.loads((run / 'summary.json').read_text())
+    assert data['policy'] == 'ctde' and data['episodes'] == 2
+    for key in ('throughput_mbps', 'collision_penalty', 'jammer_distance_m', 'global_reward'):
+        assert data[key]['mean'] == pytest.approx(summary[key]['mean'], rel=1e-9)
+    again = run_cli('uav_train', '--run-dir', str(run), '--set', 'training.num_worlds=4')
+    assert again.returncode == 2 and 'already holds a run' in again.stderr
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--set', 'learner.batch_size=0'], 'learner.batch_size: must be >= 1'),
+    (['--set', 'learner.batchsize=3'], 'unknown parameter learner.batchsize'),
+    (['--set', 'nonsense'], 'expected section.key=value'),
+])
+def test_uav_train_bad_config(tmp_path, args, message):
+    """A bad value stops uav_train before anything is written, naming the key."""
+    result = run_cli('uav_train', '--run-dir', str(tmp_path / 'run'), *args)
+    assert result.returncode == 2 and message in result.stderr
+    assert not (tmp_path / 'run').exists()
