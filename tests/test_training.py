@@ -4,6 +4,7 @@ import csv
 import json
 import shutil
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from uav_agent.checkpoint_io import load_checkpoint
 from uav_agent.policy_file import load_actors
 from uav_trainer.training import Trainer
 from uav_trainer.uav_train import resolve_sections
+from workspace import REPO_ROOT
 
 TINY = ['training.total_env_steps=640', 'training.num_worlds=8',
         'training.learning_starts=96', 'training.buffer_size=2000',
@@ -113,6 +115,17 @@ def test_uav_train_and_evaluate_checkpoint_smoke(tmp_path):
         assert data[key]['mean'] == pytest.approx(summary[key]['mean'], rel=1e-9)
     again = run_cli('uav_train', '--run-dir', str(run), '--set', 'training.num_worlds=4')
     assert again.returncode == 2 and 'already holds a run' in again.stderr
+
+    plots = subprocess.run([sys.executable, str(REPO_ROOT / 'scripts' / 'plot_results.py'),
+                            str(run), '--out', str(tmp_path / 'figures')],
+                           capture_output=True, text=True, timeout=300)
+    assert plots.returncode == 0, plots.stderr
+    for name in ('reward_training', 'throughput_training', 'collision_training',
+                 'distance_jamming'):
+        png = tmp_path / 'figures' / f'{name}.png'
+        assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n', name
+    table = (tmp_path / 'figures' / 'results.md').read_text()
+    assert table.count('\n') == 2 + 1 + 5 and '| ctde |' in table and '| safe_greedy |' in table
 
 
 @pytest.mark.parametrize('args, message', [

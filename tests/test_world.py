@@ -84,8 +84,9 @@ def test_co_channel_interference_and_bandwidth_sharing_by_hand():
     assert list(result.info['pairs_per_uav'][0]) == [2, 0]
     u = [60.0, 60.0, 20.0]
     d0 = [55.0, 65.0, c.user_height_m]
-    s0, s1 = [55.0, 55.0, c.user_height_m], [65.0, 55.0, c.user_height_m]
-    ul0 = 0.615e6 * math.log2(1 + 0.1 * gain(s0, u) / (c.noise_power_w + 0.1 * gain(s1, u)))
+    s0 = [55.0, 55.0, c.user_height_m]
+    # Its two sources are on separate sub-bands (FDMA): no co-channel interference between.
+    ul0 = 0.615e6 * math.log2(1 + 0.1 * gain(s0, u) / c.noise_power_w)
     dl0 = 0.615e6 * math.log2(1 + 0.25 * gain(u, d0) / c.noise_power_w)
     assert result.info['uplink_rate_bps'][0, 0] == pytest.approx(ul0, rel=1e-9)
     assert result.info['downlink_rate_bps'][0, 0] == pytest.approx(dl0, rel=1e-9)

@@ -93,9 +93,9 @@
       # *paper*: fraction of the training steps after which the controller starts.
       enable_fraction: 0.8
       # Target of the moving average of P_col per step (risk the swarm may keep taking).
-      set_point: 0.05
-      # Log-weight change per step per unit of relative error (a small integral gain).
-      gain: 0.5
+      set_point: 0.1
+      # Log-weight change per 100 updates per unit of relative error (an integral gain).
+      gain: 0.05
       # Decay of the moving average of P_col (about 100 steps of memory).
       ema_decay: 0.99
       # Lowest factor the safety weights may fall to, relative to their initial values.

@@ -24,10 +24,10 @@ class CurriculumConfig:
     """Run the controller at all (off: the world's initial weights throughout)."""
     enable_fraction: float = 0.8
     """*paper*: fraction of the training steps after which the controller starts."""
-    set_point: float = 0.05
+    set_point: float = 0.1
     """Target of the moving average of P_col per step (risk the swarm may keep taking)."""
-    gain: float = 0.5
-    """Log-weight change per step per unit of relative error (a small integral gain)."""
+    gain: float = 0.05
+    """Log-weight change per 100 updates per unit of relative error (an integral gain)."""
     ema_decay: float = 0.99
     """Decay of the moving average of P_col (about 100 steps of memory)."""
     min_scale: float = 0.25

@@ -13,10 +13,11 @@ Choices the paper leaves open, all set in ``WorldConfig``:
 * Association: each pair goes to the UAV with the best interference-free bottleneck signal
   ``min(P_user G(S_n, u), P_u G(u, D_n))``, pairs in index order, at most
   ``max_pairs_per_uav`` per UAV; a UAV shares W equally among its pairs (FDMA).
-* Co-channel interference: the uplinks of all sources share one band and the downlinks of
-  all relaying UAVs share another; each receiver hears every other transmitter of its band
-  at full power (a conservative bound: sub-band splits are not modelled). A UAV relaying no
-  pair does not transmit.
+* Co-channel interference: every UAV reuses the whole band (reuse factor 1), uplinks in
+  one band and downlinks in another. A UAV's own pairs are on orthogonal sub-bands (FDMA),
+  so at a UAV the interferers are the sources of pairs relayed by other UAVs, and at D_n
+  the other relaying UAVs; each is heard at full power (a conservative bound: the overlap
+  of unequal sub-bands is not modelled). A UAV relaying no pair does not transmit.
 * Energy: each step costs hover power, plus move or climb power, times the step; a UAV whose
   battery is empty stays where it is, relays nothing and draws nothing. The episode
   terminates when every battery is empty and is truncated at ``episode_length``.
@@ -416,8 +417,10 @@ class RelayWorld:
         relaying = load > 0
 
         interference = np.empty_like(signal)
-        # Uplink: every other source is a co-channel interferer at the UAV.
-        np.subtract(ul_signal.sum(axis=1, keepdims=True), ul_signal, out=interference[0])
+        # Uplink: the sources of pairs relayed by other UAVs are co-channel interferers at
+        # the UAV; its own pairs' sources are on their own sub-bands (FDMA), so not.
+        own_group = (ul_signal * relays).sum(axis=1, keepdims=True)
+        np.subtract(ul_signal.sum(axis=1, keepdims=True), own_group, out=interference[0])
         interference[0] += self._jam_uav[:, None, :]
         # Downlink: every other relaying UAV is a co-channel interferer at D_n (a UAV that
         # relays nothing is silent: its signal times False is 0).

@@ -138,13 +138,15 @@ class CTDELearner:
         for actors in (self.actors, self.target_actors):
             actors.obs_norm.update(observations)
 
-    def targets(self, batch):
+    def targets(self, batch, value=None, next_q_online=None):
         """
         Compute y_v, A, a* and y_q for a batch of tensors (no gradients).
 
         :param batch: dict with ``state (B, S)``, ``observations (B, N, O)``,
             ``global_reward (B,)``, ``individual_rewards (B, N)``, ``next_state``,
             ``next_observations``, ``next_action_mask (B, N, A)`` and ``terminated (B,)``.
+        :param value: V_phi(s) ``(B,)`` if already computed (it is detached here).
+        :param next_q_online: Q_theta(o', .) ``(N, B, A)`` if already computed.
         :return: dict of ``y_v (B,)``, ``advantage (B,)``, ``next_action (N, B)``,
             ``y_q (N, B)``.
         """
@@ -153,10 +155,14 @@ class CTDELearner:
             not_done = 1.0 - batch['terminated'].float()
             bootstrap_v = self.target_critic(batch['next_state'])
             y_v = batch['global_reward'] + gamma * not_done * bootstrap_v
-            advantage = y_v - self.critic(batch['state'])
+            if value is None:
+                value = self.critic(batch['state'])
+            advantage = y_v - value.detach()
             next_obs = batch['next_observations'].transpose(0, 1)  # (N, B, O)
             next_mask = batch['next_action_mask'].transpose(0, 1)
-            next_action = masked_argmax(self.actors(next_obs), next_mask)  # (N, B)
+            if next_q_online is None:
+                next_q_online = self.actors(next_obs)
+            next_action = masked_argmax(next_q_online.detach(), next_mask)  # (N, B)
             next_q = self.target_actors(next_obs).gather(-1, next_action[..., None])[..., 0]
             y_q = (batch['individual_rewards'].t() + self.config.advantage_weight * advantage
                    + gamma * not_done * next_q)
@@ -174,14 +180,17 @@ class CTDELearner:
         """
         batch = {k: torch.as_tensor(v, device=self.device) for k, v in batch.items()}
         weights = torch.as_tensor(weights, device=self.device, dtype=torch.float32)
-        target = self.targets(batch)
         delta = self.config.huber_delta
+        size = weights.shape[0]
 
         value = self.critic(batch['state'])
+        # One forward of the online actors over o and o' (o' only selects a*, no gradient).
+        both = torch.cat([batch['observations'], batch['next_observations']]).transpose(0, 1)
+        q_all = self.actors(both)  # (N, 2B, A)
+        target = self.targets(batch, value=value, next_q_online=q_all[:, size:])
         critic_error = target['y_v'] - value
         critic_loss = (weights * huber(critic_error, delta)).mean()
-        observations = batch['observations'].transpose(0, 1)  # (N, B, O)
-        q = self.actors(observations).gather(-1, batch['actions'].t()[..., None].long())[..., 0]
+        q = q_all[:, :size].gather(-1, batch['actions'].t()[..., None].long())[..., 0]
         actor_error = target['y_q'] - q  # (N, B)
         agent_losses = (weights * huber(actor_error, delta)).mean(dim=1)
         actor_loss = agent_losses.sum()  # each agent's loss touches only its own theta_i

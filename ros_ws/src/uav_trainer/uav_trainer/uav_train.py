@@ -113,7 +113,7 @@ def main(argv=None):
     run_dir.mkdir(parents=True, exist_ok=True)
     total = sections['training'].total_env_steps
     bar = tqdm(total=total, unit='step', unit_scale=True, desc='uav_train', file=sys.stderr,
-               dynamic_ncols=True, mininterval=1.0)
+               dynamic_ncols=True, mininterval=1.0, disable=None)  # off when not a terminal
 
     def progress(env_steps, total_steps, status):
         bar.update(env_steps - bar.n)
