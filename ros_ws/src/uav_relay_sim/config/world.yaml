@@ -60,6 +60,8 @@
       safety_mask: true
       # K: ground users (sources and destinations) in each UAV's local observation.
       obs_num_users: 4
+      # Order of the K users in o_i: 'distance' (nearest first) or 'index' (S_1..S_C, D_1..D_C).
+      obs_order: distance
       # Inter-UAV distance at which the spacing part of R_coop saturates, in m.
       ideal_spacing_m: 30.0
       # Weight of total throughput (per Mbit/s) in the global reward R_t (initial value).

@@ -482,6 +482,8 @@ class RelayWorld:
         # K nearest users per UAV, sorted by distance (a sort along a contiguous last axis),
         # then gathered by flat index straight into the observation's (B, N, K, .) layout.
         order = nearest_indices(d2[:n, :users].transpose(2, 0, 1), k, out=self._packed)
+        if c.obs_order == 'index':  # the same K users, listed S_1..S_C, D_1..D_C
+            order.sort(axis=-1)
         at = order * b
         at = at[None] + self._rel_base  # (3, B, N, K)
         rel_k = offsets.reshape(-1)[at]

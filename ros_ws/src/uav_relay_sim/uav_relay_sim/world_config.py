@@ -79,6 +79,8 @@ class WorldConfig:
 
     obs_num_users: int = 4
     """K: ground users (sources and destinations) in each UAV's local observation."""
+    obs_order: str = 'distance'
+    """Order of the K users in o_i: 'distance' (nearest first) or 'index' (S_1..S_C, D_1..D_C)."""
     ideal_spacing_m: float = 30.0
     """Inter-UAV distance at which the spacing part of R_coop saturates, in m."""
 
@@ -130,6 +132,8 @@ class WorldConfig:
                   'jammer_positions_m', f'jammer {j} at ({x}, {y}, {z}) is outside the area')
         check(self.user_height_m < self.altitude_min_m, 'user_height_m',
               'ground users must be below the lowest UAV altitude')
+        check(self.obs_order in ('distance', 'index'), 'obs_order',
+              f"must be 'distance' or 'index', got {self.obs_order!r}")
         check(self.risk_distance_m > self.collision_distance_m, 'risk_distance_m',
               'must be larger than collision_distance_m')
         cell = self.area_size_m / self.grid_cells()
