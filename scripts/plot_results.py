@@ -28,6 +28,8 @@ FIGURES = {
     'collision_training': ('collision_penalty', 'collision penalty P_col per step', False),
     'distance_jamming': ('jammer_distance_m', 'mean UAV-jammer distance (m)', False),
 }
+# Per run: training curve, greedy evaluations, average individual reward.
+RUN_COLORS = [('tab:blue', 'tab:cyan', 'tab:purple'), ('black', 'tab:gray', 'tab:pink')]
 TABLE = ('throughput_mbps', 'collision_rate', 'collision_penalty', 'jammer_distance_m',
          'global_reward')
 
@@ -61,14 +63,15 @@ def plot(runs, out, window):
             m = read_metrics(run)
             steps = m['env_steps']
             label = run.name if len(runs) > 1 else 'CTDE'
-            ax.plot(steps, smooth(m[f'team/{key}'], window), color='tab:blue',
-                    alpha=1.0 - 0.3 * run_index, label=f'{label} - global (training)'
+            training, greedy_color, individual = RUN_COLORS[run_index % len(RUN_COLORS)]
+            ax.plot(steps, smooth(m[f'team/{key}'], window), color=training,
+                    label=f'{label} - global (training)'
                     if key == 'global_reward' else f'{label} (training)')
             greedy = np.isfinite(m[f'eval/{key}'])
-            ax.plot(steps[greedy], m[f'eval/{key}'][greedy], 'o-', color='tab:cyan',
+            ax.plot(steps[greedy], m[f'eval/{key}'][greedy], 'o-', color=greedy_color,
                     markersize=3, label=f'{label} (greedy)')
             if with_individual:
-                ax.plot(steps, smooth(m['team/individual_reward'], window), color='tab:purple',
+                ax.plot(steps, smooth(m['team/individual_reward'], window), color=individual,
                         label=f'{label} - avg individual')
         for index, result in enumerate(baselines):
             ax.axhline(result[key]['mean'], color=colors[(index + 1) % len(colors)],
