@@ -7,12 +7,11 @@ The shipped YAML is generated from the dataclass defaults (a test checks they ag
 the file and the code cannot drift apart.
 """
 
-import argparse
 import sys
 
 from uav_relay_sim.baselines import BaselineConfig
 from uav_relay_sim.curriculum import CurriculumConfig
-from uav_relay_sim.params import dump_params
+from uav_relay_sim.params import write_defaults_main
 from uav_relay_sim.world_config import WorldConfig
 
 HEADER = """The world of uav-relay-marl: every node and offline tool reads this file.
@@ -28,12 +27,8 @@ def default_sections():
 
 def main(argv=None):
     """Write the default parameter file to the path given."""
-    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
-    parser.add_argument('path', help='where to write the YAML')
-    args = parser.parse_args(argv)
-    dump_params(default_sections(), args.path, header=HEADER)
-    print(f'default_config: wrote {args.path}')
-    return 0
+    return write_defaults_main(__doc__.strip().splitlines()[0], default_sections(), HEADER,
+                               argv)
 
 
 if __name__ == '__main__':

@@ -4,10 +4,9 @@ The default learner and training sections, and the tool that writes config/train
     python -m uav_trainer.default_config ros_ws/src/uav_trainer/config/train.yaml
 """
 
-import argparse
 import sys
 
-from uav_relay_sim.params import dump_params
+from uav_relay_sim.params import write_defaults_main
 from uav_trainer.learner import LearnerConfig
 from uav_trainer.training import TrainConfig
 
@@ -23,12 +22,8 @@ def default_sections():
 
 def main(argv=None):
     """Write the default parameter file to the path given."""
-    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
-    parser.add_argument('path', help='where to write the YAML')
-    args = parser.parse_args(argv)
-    dump_params(default_sections(), args.path, header=HEADER)
-    print(f'default_config: wrote {args.path}')
-    return 0
+    return write_defaults_main(__doc__.strip().splitlines()[0], default_sections(), HEADER,
+                               argv)
 
 
 if __name__ == '__main__':
