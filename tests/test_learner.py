@@ -164,7 +164,7 @@ def test_masked_actions_are_never_chosen(epsilon):
     assert mask.gather(1, actions[:, None]).all()
     if epsilon == 0.0:
         torch.testing.assert_close(actions, masked_argmax(q, mask))
-    if epsilon == 1.0:  # uniform over the allowed actions
+    if epsilon == 1.0:  # uniform over the allowed actions of each row
         counts = torch.bincount(actions, minlength=21).float()
-        allowed_share = mask.float().mean(0)
-        assert counts[0] > counts[allowed_share.argmin()]
+        expected = (mask.float() / mask.sum(1, keepdim=True)).sum(0)
+        assert torch.allclose(counts, expected, rtol=0.15, atol=15)

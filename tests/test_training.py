@@ -138,3 +138,21 @@ def test_uav_train_bad_config(tmp_path, args, message):
     result = run_cli('uav_train', '--run-dir', str(tmp_path / 'run'), *args)
     assert result.returncode == 2 and message in result.stderr
     assert not (tmp_path / 'run').exists()
+
+
+@pytest.mark.parametrize('overrides, expect_terminated', [
+    (['world.battery_capacity_j=250.0', 'world.episode_length=20'], True),
+    (['world.episode_length=2'], False),
+])
+def test_replay_stores_terminated_not_truncated(tmp_path, overrides, expect_terminated):
+    """Empty batteries are stored as terminated (no bootstrap); time limits are not."""
+    sections = tiny_sections('training.learning_starts=100000', *overrides)
+    trainer = Trainer(sections, tmp_path / 'run')
+    episodes = 0
+    for _ in range(6):
+        episodes += len(trainer.iterate())
+    assert episodes > 0
+    stored = trainer.replay.storage['terminated'][:len(trainer.replay)]
+    assert stored.any() == expect_terminated
+    if expect_terminated:  # 250 J lasts 2-3 steps: every episode ended by an empty battery
+        assert stored.sum() == episodes

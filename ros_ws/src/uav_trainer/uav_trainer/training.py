@@ -363,6 +363,10 @@ class Trainer:
         self.world.load_state_dict(to_arrays(payload['world']))
         self.current = self.world.current()
         self.curriculum.load_state_dict(payload['curriculum'])
+        # A resumed run may have a new budget: the curriculum, like epsilon and beta,
+        # follows the budget of this run (enabled after enable_fraction of it).
+        self.curriculum.enable_step = math.ceil(
+            self.sections['curriculum'].enable_fraction * self.config.total_env_steps)
         self.generator.set_state(payload['generator'])
         self.accumulator.load_state_dict(to_arrays(payload['accumulator']))
         self.env_steps = int(payload['env_steps'])
