@@ -18,38 +18,17 @@ def move_vectors(move_step, climb_step):
                      [-move_step, 0, 0], [0, 0, climb_step], [0, 0, -climb_step]], float)
 
 
-def move_mask(positions, alive, moves, area_size, altitude_min, altitude_max,
-              collision_distance, enabled=True):
-    """
-    Return which of the 7 moves each UAV may take, for every world.
-
-    Arrays are batch-last, as the world holds them, so numpy's inner loops run over worlds.
-
-    :param positions: UAV positions ``(3, N, B)`` in m.
-    :param alive: ``(N, B)`` bool, False for a UAV whose battery is empty.
-    :param moves: move displacements ``(7, 3)`` from ``move_vectors``: stay first, then
-        moves along one axis each.
-    :param enabled: False keeps only the area/altitude bounds (no collision rule).
-    :return: ``(7, N, B)`` bool, True where allowed.
-    """
-    allowed = np.empty((7,) + positions.shape[1:], dtype=bool)
-    allowed[0] = True
-    rule = MoveRule(moves, area_size, altitude_min, altitude_max, collision_distance, enabled)
-    allowed[1:] = rule.allowed_moves(positions, alive)
-    return allowed
-
-
 class MoveRule:
     """
-    The rule of ``move_mask`` with its per-move constants worked out once.
+    The move rule above, with its per-move constants worked out once.
 
-    The world keeps one and steps it every step, handing it the UAV-UAV geometry it has
-    computed anyway; ``move_mask`` builds one per call.
+    The world keeps one and calls it every step, handing it the UAV-UAV geometry it has
+    computed anyway (or ``allowed_moves`` computes that geometry itself).
     """
 
     def __init__(self, moves, area_size, altitude_min, altitude_max, collision_distance,
                  enabled=True):
-        """Take the arguments of ``move_mask`` that do not change from step to step."""
+        """Take what does not change from step to step (``moves`` from ``move_vectors``)."""
         tolerance = 1e-9
         step = np.abs(moves).max(axis=0)  # (3,): the move length along each axis
         # Bounds: north, south, east, west, up, down test y, y, x, x, z, z. A step down
@@ -102,21 +81,18 @@ class MoveRule:
         return allowed
 
 
-def action_mask(move_allowed, num_power_levels):
-    """Expand a batch-last move mask ``(7, N, B)`` to the action mask ``(B, N, 7 * P)``."""
-    return np.repeat(move_allowed.transpose(2, 1, 0), num_power_levels, axis=-1)
-
-
-def apply_mask(actions, mask, num_power_levels):
+def apply_mask(actions, mask, num_power_levels, row_offsets=None):
     """
     Replace every masked action by Stay at the chosen power level.
 
     :param actions: ``(B, N)`` integer actions.
-    :param mask: ``(B, N, A)`` bool action mask.
+    :param mask: ``(B, N, A)`` bool action mask (C-contiguous).
+    :param row_offsets: ``(B, N)`` ``b * N * A + i * A`` if precomputed (the world does).
     :return: ``(safe_actions, overridden)``: the actions applied and a ``(B, N)`` bool of
         where the mask changed them.
     """
-    flat = np.arange(actions.size).reshape(actions.shape) * mask.shape[-1] + actions
-    allowed = mask.reshape(-1)[flat]
+    if row_offsets is None:
+        row_offsets = np.arange(actions.size).reshape(actions.shape) * mask.shape[-1]
+    allowed = mask.reshape(-1)[row_offsets + actions]
     safe = np.where(allowed, actions, actions % num_power_levels)
     return safe, ~allowed

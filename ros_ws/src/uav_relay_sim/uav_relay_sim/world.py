@@ -39,7 +39,7 @@ import numpy as np
 from uav_relay_sim import channel
 from uav_relay_sim.counter_rng import derive_keys, uniform, uniform_at
 from uav_relay_sim.curriculum import WEIGHT_NAMES
-from uav_relay_sim.safety import move_vectors, MoveRule
+from uav_relay_sim.safety import apply_mask, move_vectors, MoveRule
 
 _INIT_STREAM = 0
 _WAYPOINT_STREAM = 1 << 32
@@ -288,13 +288,12 @@ class RelayWorld:
         actions = self._check_actions(actions)
         c = self.config
         alive = self._alive  # at the start of the step, as the mask was computed
-        # The safety mask (safety.apply_mask on precomputed flat indices): a masked action
-        # becomes Stay at the chosen power level.
-        allowed = self._mask.reshape(-1)[self._mask_base + actions]
-        move, level = np.divmod(actions, self.num_power_levels)
-        safe = np.where(allowed, actions, level)
+        # The safety mask: a masked action becomes Stay at the chosen power level.
+        safe, masked = apply_mask(actions, self._mask, self.num_power_levels,
+                                  row_offsets=self._mask_base)
+        move, level = np.divmod(safe, self.num_power_levels)
         # (N, B). The mask only lets a UAV with an empty battery stay, so no alive test here.
-        move = (move * allowed).T
+        move = move.T
         power = self.power_levels[level.T]
 
         np.add(self._pos, self._move_table[:, move], out=self._pos)
@@ -351,7 +350,7 @@ class RelayWorld:
             'collision': collision, 'collision_penalty': collision_penalty,
             'flight_penalty': flight_penalty, 'cooperation': cooperation,
             'jammer_distance_m': self.jammer_distance(), 'energy_j': self._energy.T.copy(),
-            'applied_actions': safe, 'masked': ~allowed, **terms,
+            'applied_actions': safe, 'masked': masked, **terms,
         }
         return Step(self._obs, self._state, self._mask, global_reward, individual.T,
                     terminated, truncated, info)
