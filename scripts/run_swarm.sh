@@ -1,13 +1,19 @@
 #!/usr/bin/env bash
 # The main job: start the swarm (simulator, one agent per UAV, trainer) as ROS 2 processes.
 #
-#   scripts/run_swarm.sh [train|execute|baseline NAME] [options]
+#   scripts/run_swarm.sh                       # ctde_default vs safe_greedy, one short mission
+#   scripts/run_swarm.sh execute --checkpoint models/ctde_default.pt --worlds 16 --steps 100
+#   scripts/run_swarm.sh baseline safe_greedy --worlds 16 --steps 100
+#   scripts/run_swarm.sh train --worlds 16 --steps 5000
+#   scripts/run_swarm.sh --help                # every option (uav_trainer/uav_swarm.py)
 #
-# Not there yet: the world model, the learner and the nodes land with issues 3 to 5 (see
-# README.md). Until then this sets the project up and says so, with a non-zero exit.
+# Sets the project up if needed (scripts/setup.sh), then hands over to uav_swarm in this
+# same process (exec), so Ctrl-C or SIGTERM to this script reaches the launcher, which
+# stops every node it started. The last line printed is `run folder: PATH`.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-"$root/scripts/setup.sh"
-echo 'run_swarm: the simulator, agent and trainer nodes are not implemented yet' >&2
-echo 'run_swarm: (they land with issues 3-5); the workspace is built: scripts/test.sh runs' >&2
-exit 2
+"$root/scripts/setup.sh" >&2
+# shellcheck source=/dev/null
+source "$root/scripts/env.sh"
+cd "$root"
+exec python -m uav_trainer.uav_swarm "$@"

@@ -12,6 +12,7 @@ from workspace import python_modules, PYTHON_PACKAGES, SRC
 # here fails test_dependencies_are_true: add the module and its key when you add the import.
 ROSDEP_KEYS = {
     'builtin_interfaces': 'builtin_interfaces',
+    'domain_coordinator': 'domain_coordinator',
     'geometry_msgs': 'geometry_msgs',
     'gymnasium': 'python3-gymnasium-pip',
     'matplotlib': 'python3-matplotlib',

@@ -24,6 +24,7 @@ setup(
     entry_points={
         # One executable per node or tool; module stem = executable name = node name.
         'console_scripts': [
+            'agent_node = uav_agent.agent_node:main',
             'uav_evaluate = uav_agent.uav_evaluate:main',
         ],
     },

@@ -23,6 +23,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         # One executable per node or tool; module stem = executable name = node name.
-        'console_scripts': [],
+        'console_scripts': [
+            'sim_node = uav_relay_sim.sim_node:main',
+        ],
     },
 )

@@ -6,9 +6,10 @@ actors' tensors, their sizes, and the world config they were trained in. A full 
 checkpoint holds the same actors (plus critic, replay, ...); both load here.
 """
 
+import numpy as np
 import torch
 from uav_agent.checkpoint_io import load_checkpoint, save_atomic
-from uav_agent.q_network import masked_argmax, StackedQNetwork
+from uav_agent.q_network import agent_actor, masked_argmax, StackedQNetwork
 
 POLICY_FORMAT = 'uav-relay-marl/ctde-policy'
 CHECKPOINT_FORMAT = 'uav-relay-marl/ctde-checkpoint'
@@ -59,18 +60,35 @@ def load_actors(path):
     return actors, world
 
 
+def greedy_actions(actor, observations, action_mask):
+    """
+    Return one agent's ``(B,)`` greedy allowed actions; the agent node calls exactly this.
+
+    :param actor: the agent's QNetwork.
+    :param observations: ``(B, obs_dim)`` float32 array of its own observations.
+    :param action_mask: ``(B, num_actions)`` bool array.
+    """
+    with torch.no_grad():
+        q_values = actor(torch.from_numpy(np.ascontiguousarray(observations)))
+        return masked_argmax(q_values, torch.from_numpy(np.asarray(action_mask))).numpy()
+
+
 class GreedyActorPolicy:
-    """Fly stacked actors greedily (epsilon = 0) on local observations only."""
+    """
+    Fly stacked actors greedily (epsilon = 0) on local observations only.
+
+    Each agent flies its own exported slice (``agent_actor``) through ``greedy_actions``,
+    the very computation of an agent node, so an in-process evaluation and a mission
+    through the ROS graph choose the same actions bit for bit.
+    """
 
     name = 'ctde'
 
     def __init__(self, actors):
-        """Wrap a StackedQNetwork."""
-        self.actors = actors
+        """Wrap a StackedQNetwork (each agent's slice is copied out)."""
+        self.agents = [agent_actor(actors, i) for i in range(actors.num_agents)]
 
-    @torch.no_grad()
     def __call__(self, view):
         """Return ``(B, N)`` greedy allowed actions from ``view.observations`` and the mask."""
-        obs = torch.as_tensor(view.observations).transpose(0, 1)
-        mask = torch.as_tensor(view.action_mask).transpose(0, 1)
-        return masked_argmax(self.actors(obs), mask).t().numpy()
+        return np.stack([greedy_actions(actor, view.observations[:, i], view.action_mask[:, i])
+                         for i, actor in enumerate(self.agents)], axis=1)

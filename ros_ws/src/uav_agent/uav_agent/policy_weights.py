@@ -3,16 +3,19 @@ The PolicyWeights contract: the digest recipe and the checks an agent makes befo
 
 The trainer publishes each agent's actor as named float32 tensors with a monotonic version
 and a digest (never pickled bytes). Before an agent flies new weights it checks them here;
-a rejected message leaves it flying the weights it had. Pure: numpy and hashlib only.
+a rejected message leaves it flying the weights it had. Pure (no rclpy): numpy, hashlib and
+the generated PolicyWeights message class.
 
 Digest (sha256, lowercase hex) over, in order: ``agent_id``, ``version`` and
 ``architecture`` as decimal/text lines, then for every tensor in message order its name
 line, its shape as little-endian uint32 values and its data as little-endian float32.
 """
 
+import array
 import hashlib
 
 import numpy as np
+from uav_msgs.msg import PolicyWeights, Tensor
 
 DIGEST_ALGORITHM = 'sha256'
 
@@ -70,3 +73,45 @@ def check_weights(message, expected_agent, current_version, expected_shapes):
                               message['architecture'], tensors)
     if message['digest'] != expected:
         raise WeightsRejected('digest mismatch: the tensors are not the ones that were signed')
+
+
+def weights_message(agent_id, version, architecture, obs_dim, num_actions, tensors):
+    """
+    Build the PolicyWeights message of one agent, signed with ``weights_digest``.
+
+    :param tensors: ordered ``{name: float32 array}`` (``StackedQNetwork.agent_tensors``).
+    """
+    tensors = {name: np.ascontiguousarray(np.asarray(value), dtype='<f4')
+               for name, value in tensors.items()}
+    message = PolicyWeights()
+    message.agent_id, message.version = int(agent_id), int(version)
+    message.architecture = architecture
+    message.obs_dim, message.num_actions = int(obs_dim), int(num_actions)
+    message.tensors = [Tensor(name=name, shape=array.array('I', value.shape),
+                              data=array.array('f', value.tobytes()))
+                       for name, value in tensors.items()]
+    message.digest_algorithm = DIGEST_ALGORITHM
+    message.digest = weights_digest(agent_id, version, architecture, tensors)
+    return message
+
+
+def read_weights_message(message):
+    """
+    Decode a PolicyWeights message into the dict ``check_weights`` takes.
+
+    :raises WeightsRejected: if a tensor's data does not fill its shape, or a name repeats.
+    """
+    tensors = {}
+    for tensor in message.tensors:
+        shape = tuple(int(d) for d in tensor.shape)
+        data = np.frombuffer(tensor.data, dtype=np.float32) if len(tensor.data) else (
+            np.zeros(0, np.float32))
+        if data.size != int(np.prod(shape)):
+            raise WeightsRejected(f'tensor {tensor.name} has {data.size} values for shape '
+                                  f'{shape}')
+        if tensor.name in tensors:
+            raise WeightsRejected(f'tensor {tensor.name} appears twice')
+        tensors[tensor.name] = data.reshape(shape)
+    return {'agent_id': int(message.agent_id), 'version': int(message.version),
+            'architecture': message.architecture, 'tensors': tensors,
+            'digest_algorithm': message.digest_algorithm, 'digest': message.digest}

@@ -182,6 +182,13 @@ class QNetwork(nn.Module):
         return self.net(x.clamp(-OBS_CLIP, OBS_CLIP))
 
 
+def agent_actor(actors, agent):
+    """Return agent ``agent``'s actor alone, as a QNetwork (what its agent node holds)."""
+    actor = QNetwork(actors.obs_dim, actors.num_actions, actors.hidden)
+    actor.load_tensors(actors.agent_tensors(agent))
+    return actor.eval()
+
+
 def masked_argmax(q_values, mask):
     """Greedy action among the allowed ones: ``argmax`` of Q with masked entries at -inf."""
     return q_values.masked_fill(~mask, float('-inf')).argmax(dim=-1)

@@ -1,6 +1,9 @@
 # The global state of every world at one tick: sim -> /world_state (trainer, recorder only).
-# Agents never subscribe to it: global information is for centralized training (CTDE).
+# CTDE actors never subscribe to it: global information is for centralized training. Only
+# agents flying a heuristic baseline (which reads global positions by definition) do.
 # Arrays are flattened row-major; their lengths must equal the products stated below.
+# Positions and resources are float64, the world's own precision, so a heuristic flown from
+# this message acts exactly as it does in-process.
 
 # stamp: simulated time of the tick; frame_id: frame of all positions (ENU, metres).
 std_msgs/Header header
@@ -14,17 +17,17 @@ uint32 num_jammers
 # Episode step of each world, shape (num_worlds,), in steps since that world's reset.
 uint32[] episode_step
 # UAV positions (x, y, z), shape (num_worlds, num_uavs, 3), in m.
-float32[] uav_positions
+float64[] uav_positions
 # Remaining UAV battery energy, shape (num_worlds, num_uavs), in J.
-float32[] uav_energy
+float64[] uav_energy
 # Stationary time tau_stay of each UAV, shape (num_worlds, num_uavs), in steps.
-float32[] uav_tau_stay
+float64[] uav_tau_stay
 # Transmit power each UAV used in the last step, shape (num_worlds, num_uavs), in W.
-float32[] uav_tx_power
+float64[] uav_tx_power
 # Source user positions S_n, shape (num_worlds, num_pairs, 3), in m.
-float32[] source_positions
+float64[] source_positions
 # Destination user positions D_n, shape (num_worlds, num_pairs, 3), in m.
-float32[] destination_positions
+float64[] destination_positions
 # Jammer positions, one per jammer (static), in m.
 geometry_msgs/Point[] jammer_positions
 # Jammer transmit power, one per jammer, in W.

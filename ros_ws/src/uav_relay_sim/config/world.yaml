@@ -104,3 +104,23 @@
       min_scale: 0.25
       # Highest factor the safety and throughput weights may rise to.
       max_scale: 4.0
+    swarm:
+      # B: worlds the simulator steps per tick (one Observation per agent carries all B).
+      num_worlds: 1
+      # Ticks of a mission (each steps all B worlds once); in train mode, of the training.
+      mission_steps: 100
+      # Seed of the mission's worlds (world b is world b of this seed, as in uav_evaluate).
+      seed: 0
+      # Wall time the simulator waits for an agent's action of a tick before the fallback.
+      action_timeout_s: 1.0
+      # Wall time to wait for the graph (and for the first actions) before giving up.
+      startup_timeout_s: 60.0
+      # What a missing action becomes: 'hover' = Stay at the power level that UAV used last (the
+      # lowest level before its first action). Every fallback is counted in sim/fallbacks.
+      fallback: hover
+      # Wall time between two Metrics messages of the simulator and of the trainer.
+      metrics_period_s: 0.5
+      # The trainer publishes new weights to every agent after this many learner updates.
+      weights_every_updates: 100
+      # History depth of /transition (reliable, keep_last): ticks a slow trainer may lag.
+      transition_depth: 1000

@@ -12,6 +12,7 @@ import sys
 from uav_relay_sim.baselines import BaselineConfig
 from uav_relay_sim.curriculum import CurriculumConfig
 from uav_relay_sim.params import write_defaults_main
+from uav_relay_sim.swarm_config import SwarmConfig
 from uav_relay_sim.world_config import WorldConfig
 
 HEADER = """The world of uav-relay-marl: every node and offline tool reads this file.
@@ -22,7 +23,7 @@ Regenerate from the dataclass defaults: python -m uav_relay_sim.default_config""
 def default_sections():
     """Return ``{section: default config}`` for every section of config/world.yaml."""
     return {'world': WorldConfig(), 'baselines': BaselineConfig(),
-            'curriculum': CurriculumConfig()}
+            'curriculum': CurriculumConfig(), 'swarm': SwarmConfig()}
 
 
 def main(argv=None):

@@ -100,6 +100,33 @@ def build_config(cls, values, section):
         raise ConfigError(f'{section}.{error}') from None
 
 
+def sections_from_parameters(parameters, classes, ignore_prefixes=('qos_overrides',)):
+    """
+    Build config sections from a node's flat ROS parameters (``'world.num_uavs': 5``).
+
+    A node started with ``--params-file`` holds every ``section.key`` of that file as a
+    parameter; this checks them as strictly as ``build_config`` does a YAML file.
+
+    :param parameters: ``{dotted name: value}`` (``Node.get_parameters_by_prefix('')``).
+    :param classes: ``{section: config dataclass}``.
+    :param ignore_prefixes: dotted prefixes that belong to ROS itself.
+    :raises ConfigError: for an unknown section or key, a wrong type or a bad value.
+    """
+    values = {name: {} for name in classes}
+    for name, value in parameters.items():
+        value = getattr(value, 'value', value)
+        section, dot, key = name.partition('.')
+        if not dot or section in ignore_prefixes:
+            continue
+        if section not in classes:
+            raise ConfigError(f'unknown parameter section {section!r} in {name!r} '
+                              f'(known: {", ".join(classes)})')
+        if not isinstance(value, (str, bytes)) and hasattr(value, '__len__'):
+            value = list(value)
+        values[section][key] = value
+    return {name: build_config(cls, values[name], name) for name, cls in classes.items()}
+
+
 def check(condition, key, message):
     """Raise ``ConfigError('<key>: <message>')`` unless ``condition``; for __post_init__."""
     if not condition:

@@ -20,6 +20,7 @@ import torch
 from uav_agent.checkpoint_io import load_checkpoint, save_atomic, to_arrays, to_tensors
 from uav_agent.policy_file import CHECKPOINT_FORMAT, GreedyActorPolicy, save_policy
 from uav_agent.q_network import epsilon_greedy
+from uav_agent.schedules import linear_schedule
 from uav_relay_sim.curriculum import HomeostaticController, WEIGHT_NAMES
 from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
@@ -27,7 +28,6 @@ from uav_relay_sim.params import build_config, check, config_to_params
 from uav_relay_sim.world import RelayWorld
 from uav_trainer.learner import CTDELearner
 from uav_trainer.replay import PrioritizedReplay
-from uav_trainer.schedules import linear_schedule
 
 
 @dataclasses.dataclass(frozen=True)
@@ -105,6 +105,48 @@ def metric_columns(num_agents):
     return columns
 
 
+def make_replay(world_config, train_config, learner_config):
+    """Return the prioritized replay of one transition per world step (the learner's input)."""
+    wc = world_config
+    n, a = wc.num_uavs, wc.num_actions
+    return PrioritizedReplay(train_config.buffer_size, {
+        'state': ((wc.state_dim,), np.float32),
+        'observations': ((n, wc.obs_dim), np.float32),
+        'actions': ((n,), np.int64),
+        'global_reward': ((), np.float32),
+        'individual_rewards': ((n,), np.float32),
+        'next_state': ((wc.state_dim,), np.float32),
+        'next_observations': ((n, wc.obs_dim), np.float32),
+        'next_action_mask': ((n, a), bool),
+        'terminated': ((), bool),
+    }, alpha=learner_config.per_alpha, epsilon=learner_config.per_epsilon,
+        seed=train_config.seed + 1)
+
+
+def empty_window(num_agents):
+    """Return empty sums of the learner's statistics between two log rows."""
+    return {'records': [], 'updates': 0, 'critic_loss': 0.0, 'actor_loss': 0.0,
+            'value': 0.0, 'advantage': 0.0, 'agent_losses': np.zeros(num_agents)}
+
+
+def learn_step(learner, replay, batch_size, beta, window):
+    """
+    Run one learner update on a prioritized batch; add its statistics to ``window``.
+
+    :return: False if the learner skipped the batch (non-finite loss or gradient).
+    """
+    sample = replay.sample(batch_size, beta)
+    result = learner.update(sample.data, sample.weights)
+    if result['skipped']:
+        return False
+    replay.update_priorities(sample.indices, result['td_errors'])
+    window['updates'] += 1
+    for key in ('critic_loss', 'actor_loss', 'value', 'advantage'):
+        window[key] += result[key]
+    window['agent_losses'] = window['agent_losses'] + result['agent_losses']
+    return True
+
+
 class Trainer:
     """Owns the world, the learner, the replay and the run folder of one training run."""
 
@@ -128,19 +170,7 @@ class Trainer:
         self.world = RelayWorld(wc, c.num_worlds)
         self.learner = CTDELearner(self.learner_config, wc.num_uavs, wc.obs_dim, wc.state_dim,
                                    wc.num_actions, device=self.device, seed=c.seed)
-        n, a = wc.num_uavs, wc.num_actions
-        self.replay = PrioritizedReplay(c.buffer_size, {
-            'state': ((wc.state_dim,), np.float32),
-            'observations': ((n, wc.obs_dim), np.float32),
-            'actions': ((n,), np.int64),
-            'global_reward': ((), np.float32),
-            'individual_rewards': ((n,), np.float32),
-            'next_state': ((wc.state_dim,), np.float32),
-            'next_observations': ((n, wc.obs_dim), np.float32),
-            'next_action_mask': ((n, a), bool),
-            'terminated': ((), bool),
-        }, alpha=self.learner_config.per_alpha, epsilon=self.learner_config.per_epsilon,
-            seed=c.seed + 1)
+        self.replay = make_replay(wc, c, self.learner_config)
         initial = {k: getattr(wc, k) for k in WEIGHT_NAMES}
         self.curriculum = HomeostaticController(sections['curriculum'], initial,
                                                 c.total_env_steps)
@@ -200,21 +230,11 @@ class Trainer:
         return records
 
     def _learn(self):
-        sample = self.replay.sample(self.learner_config.batch_size, self.beta())
-        result = self.learner.update(sample.data, sample.weights)
-        if result['skipped']:
-            return
-        self.replay.update_priorities(sample.indices, result['td_errors'])
-        window = self._window
-        window['updates'] += 1
-        for key in ('critic_loss', 'actor_loss', 'value', 'advantage'):
-            window[key] += result[key]
-        window['agent_losses'] = window['agent_losses'] + result['agent_losses']
+        learn_step(self.learner, self.replay, self.learner_config.batch_size, self.beta(),
+                   self._window)
 
     def _empty_window(self):
-        return {'records': [], 'updates': 0, 'critic_loss': 0.0, 'actor_loss': 0.0,
-                'value': 0.0, 'advantage': 0.0,
-                'agent_losses': np.zeros(self.world_config.num_uavs)}
+        return empty_window(self.world_config.num_uavs)
 
     def evaluate_greedy(self):
         """Fly the current actors greedily on the evaluation episodes; return the summary."""
@@ -348,6 +368,8 @@ class Trainer:
         """
         payload = load_checkpoint(path, CHECKPOINT_FORMAT)
         for name, cfg in self.sections.items():
+            if name == 'swarm':
+                continue  # how the graph runs does not shape in-process training
             saved = dict(payload['configs'].get(name, {}))
             current = config_to_params(cfg)
             if name == 'training':

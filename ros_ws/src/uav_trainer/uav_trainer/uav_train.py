@@ -22,13 +22,14 @@ from uav_relay_sim.curriculum import CurriculumConfig
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
 from uav_relay_sim.params import build_config, ConfigError, dump_params, load_params
+from uav_relay_sim.swarm_config import SwarmConfig
 from uav_relay_sim.world_config import WorldConfig
 from uav_trainer.learner import LearnerConfig
 from uav_trainer.training import TrainConfig, Trainer
 import yaml
 
 SECTIONS = {'world': WorldConfig, 'curriculum': CurriculumConfig, 'baselines': BaselineConfig,
-            'learner': LearnerConfig, 'training': TrainConfig}
+            'learner': LearnerConfig, 'training': TrainConfig, 'swarm': SwarmConfig}
 
 
 def default_sections():

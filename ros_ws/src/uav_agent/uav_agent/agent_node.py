@@ -1,0 +1,231 @@
+r"""
+agent_node: one UAV's decentralized actor, in its own process, on its own topics only.
+
+    agent_node --ros-args -r __ns:=/uav_2 --params-file run/config.yaml \\
+        -p agent_id:=2 -p mode:=execute -p checkpoint:=models/ctde_default.pt
+
+It subscribes to its own ``observation`` and ``policy`` (relative names, so the namespace
+``/uav_<i>`` makes them ``/uav_<i>/...``) and publishes its ``action`` for every world of
+the tick, tagged with the policy version it flew. Modes:
+
+* ``train``: epsilon-greedy over the allowed actions (epsilon follows the training
+  section's schedule over env steps = tick x B); weights come from the trainer.
+* ``execute``: greedy (epsilon = 0) from ``checkpoint`` (a policy file or a training
+  checkpoint; only this agent's slice is kept) or from the trainer's weights.
+* ``baseline``: flies the heuristic ``policy`` (``uav_relay_sim.baselines``); heuristics
+  read global positions by definition, so this mode alone subscribes to ``world_state``.
+
+Weights on ``policy`` (reliable + transient_local, depth 1: a late or restarted agent gets
+the current ones at once) are checked (``uav_agent.policy_weights``) before use; a rejected
+message is logged and the agent keeps flying what it had.
+"""
+
+import sys
+
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+import torch
+from uav_agent.policy_file import greedy_actions, load_actors
+from uav_agent.policy_weights import check_weights, read_weights_message, WeightsRejected
+from uav_agent.q_network import agent_actor, architecture_name, epsilon_greedy, QNetwork
+from uav_agent.schedules import linear_schedule
+from uav_msgs.msg import Action, Observation, PolicyWeights, WorldState
+from uav_relay_sim.baselines import BaselineConfig, BASELINES, make_baseline
+from uav_relay_sim.evaluation import PolicyView
+from uav_relay_sim.params import ConfigError, sections_from_parameters
+from uav_relay_sim.swarm_config import SwarmConfig
+from uav_relay_sim.swarm_messages import (action_message, MessageError, read_observation,
+                                          read_world_state)
+from uav_relay_sim.world_config import load_world_config, WorldConfig
+
+MODES = ('train', 'execute', 'baseline')
+# The training section is read for its exploration schedule only (parsed loosely, below).
+SECTIONS = {'world': WorldConfig, 'baselines': BaselineConfig, 'swarm': SwarmConfig}
+IGNORED = ('qos_overrides', 'curriculum', 'learner', 'training')
+WEIGHTS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         history=HistoryPolicy.KEEP_LAST)
+
+
+def reliable(depth):
+    """Return a reliable, volatile, keep_last(depth) QoS profile."""
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      history=HistoryPolicy.KEEP_LAST)
+
+
+class AgentNode(Node):
+    """One UAV's actor: own observation in, own action out, own weights checked."""
+
+    def __init__(self):
+        """Read the parameters and load the actor or the baseline."""
+        super().__init__('agent', automatically_declare_parameters_from_overrides=True)
+        params = self.get_parameters_by_prefix('')
+
+        def value(name, default):
+            return params[name].value if name in params else default
+        self.agent_id = int(value('agent_id', 0))
+        self.mode = str(value('mode', 'execute'))
+        policy = str(value('policy', 'ctde'))
+        checkpoint = str(value('checkpoint', ''))
+        if self.mode not in MODES:
+            raise ConfigError(f'mode must be one of {MODES}, got {self.mode!r}')
+        sections = sections_from_parameters(params, SECTIONS, IGNORED)
+        self.world_config, self.swarm = sections['world'], sections['swarm']
+        wc = self.world_config
+        if not 0 <= self.agent_id < wc.num_uavs:
+            raise ConfigError(f'agent_id {self.agent_id} is outside [0, {wc.num_uavs})')
+        start = float(value('training.epsilon_start', 1.0))
+        end = float(value('training.epsilon_end', 0.05))
+        duration = float(value('training.epsilon_fraction', 0.5)) * float(
+            value('training.total_env_steps', 1_200_000))
+        self.epsilon_schedule = (start, end, duration)
+        self.generator = torch.Generator().manual_seed(
+            int(value('training.seed', 0)) * 1009 + 17 + self.agent_id)
+        self.version = 0
+        self.actor = None
+        self.baseline = None
+        self.policy_name = policy
+        if self.mode == 'baseline':
+            if policy not in BASELINES:
+                raise ConfigError(f'unknown baseline {policy!r} (known: {", ".join(BASELINES)})')
+            self.baseline = make_baseline(policy, wc, sections['baselines'],
+                                          seed=self.swarm.seed)
+        else:
+            self.policy_name = 'ctde'
+            self.actor = QNetwork(wc.obs_dim, wc.num_actions, self._hidden(value))
+            if checkpoint:
+                self._load_checkpoint(checkpoint)
+        self.architecture = architecture_name(self.actor.hidden) if self.actor else ''
+        self.pending_obs = None
+        self.world_states = {}
+        self.action_pub = self.create_publisher(Action, 'action', reliable(10))
+        self.create_subscription(Observation, 'observation', self._on_observation,
+                                 reliable(10))
+        if self.baseline is not None:
+            self.create_subscription(WorldState, str(value('world_state_topic', '/world_state')),
+                                     self._on_world_state, reliable(10))
+        else:
+            self.create_subscription(PolicyWeights, 'policy', self._on_weights, WEIGHTS_QOS)
+        self.get_logger().info(f'agent {self.agent_id} ready: mode {self.mode}, policy '
+                               f'{self.policy_name}'
+                               + (f' from {checkpoint}' if checkpoint else ''))
+
+    @staticmethod
+    def _hidden(value):
+        hidden = value('learner.hidden', None)
+        return tuple(int(h) for h in hidden) if hidden is not None else (128, 128)
+
+    def _load_checkpoint(self, path):
+        actors, trained_world = load_actors(path)
+        trained = load_world_config(overrides=trained_world)
+        wc = self.world_config
+        if (actors.num_agents, actors.obs_dim, actors.num_actions) != (
+                wc.num_uavs, wc.obs_dim, wc.num_actions) or trained.num_uavs != wc.num_uavs:
+            raise ConfigError(f'{path}: actors for {actors.num_agents} UAVs with '
+                              f'{actors.obs_dim} inputs do not fit this world')
+        self.actor = agent_actor(actors, self.agent_id)  # this agent's slice only
+
+    # ------------------------------------------------------------------ weights
+    def _on_weights(self, message):
+        try:
+            decoded = read_weights_message(message)
+            check_weights(decoded, self.agent_id, self.version, self.actor.expected_shapes())
+            candidate = QNetwork(self.actor.obs_dim, self.actor.num_actions, self.actor.hidden)
+            candidate.load_tensors(decoded['tensors'])
+        except (WeightsRejected, ValueError) as error:
+            self.get_logger().warning(f'rejected weights v{message.version}: {error}; still '
+                                      f'flying v{self.version}')
+            return
+        self.actor = candidate.eval()
+        self.version = decoded['version']
+        self.get_logger().info(f'flying weights v{self.version}')
+        if self.pending_obs is not None:
+            self._act(*self.pending_obs)
+
+    # ------------------------------------------------------------------- acting
+    def _on_world_state(self, message):
+        self.world_states[message.tick] = message
+        for tick in [t for t in self.world_states if t < message.tick - 10]:
+            del self.world_states[tick]
+        if self.pending_obs is not None and self.pending_obs[0].tick == message.tick:
+            self._act(*self.pending_obs)
+
+    def _on_observation(self, message):
+        try:
+            observations, mask = read_observation(message, self.agent_id,
+                                                  self.world_config.obs_dim,
+                                                  self.world_config.num_actions)
+        except MessageError as error:
+            self.get_logger().warning(f'dropped an observation: {error}')
+            return
+        self.pending_obs = (message, observations, mask)
+        self._act(message, observations, mask)
+
+    def epsilon(self, tick, num_worlds):
+        """Exploration rate at this tick: greedy unless training."""
+        if self.mode != 'train':
+            return 0.0
+        start, end, duration = self.epsilon_schedule
+        return linear_schedule(start, end, duration, tick * num_worlds)
+
+    def _act(self, message, observations, mask):
+        if self.baseline is not None:
+            state = self.world_states.get(message.tick)
+            if state is None:
+                return  # acts when the world state of this tick arrives
+            actions = self._baseline_actions(state, observations, mask)
+            epsilon = 0.0
+        else:
+            if self.mode == 'train' and self.version == 0:
+                return  # acts when the trainer's first weights arrive
+            epsilon = self.epsilon(message.tick, message.num_worlds)
+            if epsilon > 0:
+                with torch.no_grad():
+                    q_values = self.actor(torch.from_numpy(observations))
+                actions = epsilon_greedy(q_values, torch.from_numpy(mask), epsilon,
+                                         self.generator).numpy()
+            else:
+                actions = greedy_actions(self.actor, observations, mask)
+        self.pending_obs = None
+        self.action_pub.publish(action_message(
+            message.tick, self.agent_id, actions, self.version, epsilon, self.policy_name,
+            message.header.stamp.sec + message.header.stamp.nanosec * 1e-9))
+
+    def _baseline_actions(self, state_message, observations, mask):
+        snapshot = read_world_state(state_message)
+        b, n = snapshot['uav_positions'].shape[:2]
+        full_mask = np.ones((b, n, self.world_config.num_actions), dtype=bool)
+        full_mask[:, self.agent_id] = mask
+        full_obs = np.zeros((b, n, self.world_config.obs_dim), dtype=np.float32)
+        full_obs[:, self.agent_id] = observations
+        actions = self.baseline(PolicyView(full_obs, full_mask, snapshot))
+        return np.asarray(actions)[:, self.agent_id]
+
+
+def main(args=None):
+    """Spin the agent until shut down; exit 2 on a bad config or checkpoint."""
+    rclpy.init(args=args)
+    try:
+        node = AgentNode()
+    except (ConfigError, ValueError, OSError) as error:
+        print(f'agent_node: error: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,307 @@
+"""
+sim_node: the world and the clock of a mission, stepped in lock step with the agents.
+
+    sim_node --ros-args --params-file run/config.yaml -p mode:=execute -p run_dir:=run
+
+Each tick t it publishes every agent's own observation (``uav_<i>/observation``, all B
+worlds in one message) and the global state (``world_state``), waits for every agent's
+action of tick t, steps the world, and publishes the transition (``transition``),
+``/clock`` and, every ``swarm.metrics_period_s``, its metrics. An agent whose action of
+tick t has not come within ``swarm.action_timeout_s`` hovers (Stay at the power level it
+used last; counted in ``sim/fallbacks``) and the mission goes on. In train mode the
+simulator owns the curriculum (it shapes the rewards it computes). At the end it writes
+``summary.json`` (the keys of ``uav_evaluate --json``) and ``mission.npz`` (trajectories
+of world 0 and the throughput per tick) into ``run_dir``.
+
+Topics are relative, so a namespace given with ``-r __ns:=/team_a`` moves the whole graph.
+"""
+
+import json
+from pathlib import Path
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from uav_msgs.msg import Action, Metrics, Observation, Transition, WorldState
+from uav_relay_sim.curriculum import CurriculumConfig, HomeostaticController, WEIGHT_NAMES
+from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS, summarize
+from uav_relay_sim.params import ConfigError, sections_from_parameters
+from uav_relay_sim.swarm_config import SwarmConfig
+from uav_relay_sim.swarm_messages import (MessageError, metrics_message, observation_message,
+                                          read_action, transition_message,
+                                          world_state_message)
+from uav_relay_sim.world import RelayWorld
+from uav_relay_sim.world_config import WorldConfig
+
+MODES = ('train', 'execute', 'baseline')
+SECTIONS = {'world': WorldConfig, 'curriculum': CurriculumConfig, 'swarm': SwarmConfig}
+IGNORED = ('qos_overrides', 'baselines', 'learner', 'training')
+
+
+def reliable(depth):
+    """Return a reliable, volatile, keep_last(depth) QoS profile."""
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      history=HistoryPolicy.KEEP_LAST)
+
+
+class SimNode(Node):
+    """The simulator: world, clock, lock step with the agents, transitions and metrics."""
+
+    def __init__(self):
+        """Read the parameters, build the world and the topics."""
+        super().__init__('sim', automatically_declare_parameters_from_overrides=True)
+        params = self.get_parameters_by_prefix('')
+        self.mode = str(getattr(params.get('mode'), 'value', 'execute'))
+        if self.mode not in MODES:
+            raise ConfigError(f'mode must be one of {MODES}, got {self.mode!r}')
+        run_dir = getattr(params.get('run_dir'), 'value', '')
+        self.run_dir = Path(run_dir) if run_dir else None
+        sections = sections_from_parameters(params, SECTIONS, IGNORED)
+        self.world_config, self.swarm = sections['world'], sections['swarm']
+        wc, sc = self.world_config, self.swarm
+        self.num_uavs, self.num_worlds = wc.num_uavs, sc.num_worlds
+        self.world = RelayWorld(wc, sc.num_worlds)
+        self.current = self.world.reset(sc.seed, world_ids=np.arange(sc.num_worlds))
+        self.episode_start = np.ones(sc.num_worlds, dtype=bool)
+        self.accumulator = EpisodeAccumulator(sc.num_worlds)
+        self.curriculum = None
+        if self.mode == 'train':
+            initial = {k: getattr(wc, k) for k in WEIGHT_NAMES}
+            self.curriculum = HomeostaticController(sections['curriculum'], initial,
+                                                    sc.mission_steps * sc.num_worlds)
+        # Hover fallback: Stay (move 0) at the level each UAV used last; lowest at first.
+        self.last_power_level = np.zeros((sc.num_worlds, wc.num_uavs), dtype=np.int64)
+
+        self.obs_pubs = [self.create_publisher(Observation, f'uav_{i}/observation',
+                                               reliable(10)) for i in range(wc.num_uavs)]
+        self.action_subs = [self.create_subscription(Action, f'uav_{i}/action',
+                                                     self._on_action, reliable(10))
+                            for i in range(wc.num_uavs)]
+        self.state_pub = self.create_publisher(WorldState, 'world_state', reliable(10))
+        self.transition_pub = self.create_publisher(Transition, 'transition',
+                                                    reliable(sc.transition_depth))
+        self.metrics_pub = self.create_publisher(Metrics, 'metrics', reliable(50))
+        self.clock_pub = self.create_publisher(Clock, '/clock', 10)
+        self.tick = 0
+        self.pending = {}
+        self.versions = np.zeros(wc.num_uavs, dtype=np.uint64)
+        self.policy_name = ''
+        self.counts = {'fallbacks': 0, 'late_actions': 0, 'bad_actions': 0}
+        self.records = []
+        self.throughput = []
+        self.trajectory = {'uav_positions': [], 'source_positions': [],
+                           'destination_positions': []}
+        self.tick_ms = []
+
+    # ------------------------------------------------------------------- graph
+    def _on_action(self, message):
+        if message.tick != self.tick or message.agent_id >= self.num_uavs:
+            self.counts['late_actions'] += 1
+            return
+        try:
+            actions = read_action(message, self.num_worlds, self.world_config.num_actions)
+        except MessageError as error:
+            self.counts['bad_actions'] += 1
+            self.get_logger().warning(f'dropped an action: {error}')
+            return
+        self.pending[message.agent_id] = (actions, message.policy_version, message.policy_name)
+
+    def graph_ready(self):
+        """Return what the graph still lacks (empty when every peer is matched)."""
+        missing = []
+        for i in range(self.num_uavs):
+            if self.obs_pubs[i].get_subscription_count() < 1:
+                missing.append(f'uav_{i}/observation reader')
+            if self.action_subs[i].get_publisher_count() < 1:
+                missing.append(f'uav_{i}/action writer')
+        if self.mode == 'train' and self.transition_pub.get_subscription_count() < 1:
+            missing.append('transition reader (trainer)')
+        if self.mode == 'baseline' and self.state_pub.get_subscription_count() < self.num_uavs:
+            missing.append('world_state readers (baseline agents)')
+        return missing
+
+    def wait_for_graph(self, executor):
+        """Spin until every peer is matched; raise TimeoutError naming what is missing."""
+        deadline = time.monotonic() + self.swarm.startup_timeout_s
+        missing = self.graph_ready()
+        while missing:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'graph not connected after {self.swarm.startup_timeout_s} s;'
+                                   f' missing: {", ".join(missing)}')
+            executor.spin_once(timeout_sec=0.05)
+            missing = self.graph_ready()
+        self.get_logger().info(f'graph connected: {self.num_uavs} agents'
+                               + (', trainer' if self.mode == 'train' else ''))
+
+    # -------------------------------------------------------------------- tick
+    def sim_time(self):
+        """Return the simulated time of the current tick, in s."""
+        return self.tick * self.world_config.step_duration_s
+
+    def publish_tick(self):
+        """Publish the observations and the world state of the current tick."""
+        now = self.sim_time()
+        current = self.current
+        self.state_pub.publish(world_state_message(self.tick, self.world.snapshot(),
+                                                   self.world_config.jammer_power_w, now))
+        for i, publisher in enumerate(self.obs_pubs):
+            publisher.publish(observation_message(
+                self.tick, i, current.observations[:, i], current.action_mask[:, i],
+                self.episode_start, now))
+
+    def collect_actions(self, executor, timeout_s):
+        """Spin until every agent's action of this tick is in or ``timeout_s`` passed."""
+        deadline = time.monotonic() + timeout_s
+        while len(self.pending) < self.num_uavs:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                break
+            executor.spin_once(timeout_sec=remaining)
+        actions = self.last_power_level.copy()  # hover = move 0 at the last level
+        for agent in range(self.num_uavs):
+            if agent in self.pending:
+                chosen, version, name = self.pending[agent]
+                actions[:, agent] = chosen
+                self.versions[agent] = version
+                self.policy_name = name or self.policy_name
+            else:
+                self.counts['fallbacks'] += self.num_worlds
+        self.pending = {}
+        return actions
+
+    def step(self, actions):
+        """Step the world, publish the transition, keep the records of the mission."""
+        before = self.current
+        step = self.world.step(actions)
+        applied = step.info['applied_actions']
+        self.last_power_level = applied % len(self.world_config.power_levels_w)
+        self.transition_pub.publish(transition_message(self.tick, {
+            'state': before.state, 'observations': before.observations, 'actions': applied,
+            'global_reward': step.global_reward, 'individual_rewards': step.individual_rewards,
+            'next_state': step.state, 'next_observations': step.observations,
+            'next_action_mask': step.action_mask, 'terminated': step.terminated,
+            'truncated': step.truncated, 'policy_versions': self.versions,
+        }, self.sim_time()))
+        if self.curriculum is not None:
+            weights = self.curriculum.update(self.tick * self.num_worlds,
+                                             float(step.info['collision_penalty'].mean()))
+            self.world.set_reward_weights(weights)
+        self.records.extend(self.accumulator.add(step))
+        self.throughput.append(step.info['throughput_mbps'].astype(np.float32))
+        snapshot = self.world.snapshot()
+        for key, values in self.trajectory.items():
+            values.append(snapshot[key][0].astype(np.float32))
+        done = step.terminated | step.truncated
+        self.current = self.world.reset_worlds(done) if done.any() else step
+        self.episode_start = done
+        self.tick += 1
+        clock = Clock()
+        clock.clock.sec = int(self.sim_time())
+        clock.clock.nanosec = int(round((self.sim_time() % 1) * 1e9))
+        self.clock_pub.publish(clock)
+        return step
+
+    def publish_metrics(self, window):
+        """Publish the metrics of the ticks since the last call."""
+        ticks = max(window['ticks'], 1)
+        values = {
+            'sim/tick_rate_hz': window['ticks'] / max(time.monotonic() - window['start'], 1e-9),
+            'sim/tick_ms_p50': float(np.median(self.tick_ms[-ticks:])) if self.tick_ms else 0.0,
+            'team/throughput_mbps': window['throughput'] / ticks,
+            'team/collisions': window['collisions'],
+            'sim/episodes': len(self.records),
+            'sim/policy_version_min': float(self.versions.min()),
+            'sim/policy_version_max': float(self.versions.max()),
+            **{f'sim/{k}': v for k, v in self.counts.items()},
+        }
+        if self.curriculum is not None:
+            values.update({f'curriculum/{k}': v for k, v in self.curriculum.weights().items()})
+        self.metrics_pub.publish(metrics_message('sim', self.tick, self.tick * self.num_worlds,
+                                                 values, self.sim_time()))
+
+    def run(self, executor):
+        """Fly the mission: ``swarm.mission_steps`` ticks in lock step with the agents."""
+        self.wait_for_graph(executor)
+        window = {'ticks': 0, 'throughput': 0.0, 'collisions': 0, 'start': time.monotonic()}
+        start = time.monotonic()
+        for _ in range(self.swarm.mission_steps):
+            began = time.monotonic()
+            self.publish_tick()
+            timeout = (self.swarm.startup_timeout_s if self.tick == 0
+                       else self.swarm.action_timeout_s)
+            step = self.step(self.collect_actions(executor, timeout))
+            self.tick_ms.append((time.monotonic() - began) * 1e3)
+            window['ticks'] += 1
+            window['throughput'] += float(step.info['throughput_mbps'].mean())
+            window['collisions'] += int(step.info['collision'].sum())
+            if time.monotonic() - window['start'] >= self.swarm.metrics_period_s:
+                self.publish_metrics(window)
+                window = {'ticks': 0, 'throughput': 0.0, 'collisions': 0,
+                          'start': time.monotonic()}
+        self.publish_metrics(window)
+        wall = time.monotonic() - start
+        self.get_logger().info(f'mission done: {self.tick} ticks in {wall:.1f} s, '
+                               f'{len(self.records)} episodes, {self.counts["fallbacks"]} '
+                               f'fallback actions')
+        return wall
+
+    # -------------------------------------------------------------- run folder
+    def write_results(self, wall_s):
+        """Write summary.json and mission.npz into the run folder."""
+        if self.run_dir is None:
+            return
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        summary = summarize(self.records)
+        payload = {'policy': self.policy_name or self.mode, 'episodes': len(self.records),
+                   'seed': self.swarm.seed, **{k: summary[k] for k in METRIC_KEYS},
+                   'mode': self.mode, 'ticks': self.tick, 'num_worlds': self.num_worlds,
+                   'env_steps': self.tick * self.num_worlds, 'wall_s': wall_s,
+                   'ticks_per_s': self.tick / max(wall_s, 1e-9),
+                   'tick_ms_p50': float(np.percentile(self.tick_ms, 50)),
+                   'tick_ms_p99': float(np.percentile(self.tick_ms, 99)),
+                   'policy_versions': [int(v) for v in self.versions], **self.counts}
+        tmp = self.run_dir / 'summary.json.tmp'
+        tmp.write_text(json.dumps(payload, indent=2) + '\n')
+        tmp.replace(self.run_dir / 'summary.json')
+        np.savez_compressed(
+            self.run_dir / 'mission.npz', throughput_mbps=np.stack(self.throughput),
+            jammer_positions=self.world.jammers, area_size_m=self.world_config.area_size_m,
+            step_duration_s=self.world_config.step_duration_s,
+            **{k: np.stack(v) for k, v in self.trajectory.items()})
+
+
+def main(args=None):
+    """Run one mission; exit 0 when it completed, 1 on a timeout, 2 on a bad config."""
+    rclpy.init(args=args)
+    executor = SingleThreadedExecutor()
+    try:
+        node = SimNode()
+    except (ConfigError, ValueError) as error:
+        print(f'sim_node: error: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor.add_node(node)
+    status = 0
+    try:
+        wall = node.run(executor)
+        node.write_results(wall)
+    except TimeoutError as error:
+        node.get_logger().error(str(error))
+        status = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        node.get_logger().info(f'stopped at tick {node.tick}')
+        status = 130
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,48 @@
+"""The ``swarm`` section: how the simulator node runs a mission over the ROS 2 graph."""
+
+import dataclasses
+
+from uav_relay_sim.params import build_config, check
+
+FALLBACKS = ('hover',)
+
+
+@dataclasses.dataclass(frozen=True)
+class SwarmConfig:
+    """The mission through the graph: batch, length, seed, waiting and what to do on a miss."""
+
+    num_worlds: int = 1
+    """B: worlds the simulator steps per tick (one Observation per agent carries all B)."""
+    mission_steps: int = 100
+    """Ticks of a mission (each steps all B worlds once); in train mode, of the training."""
+    seed: int = 0
+    """Seed of the mission's worlds (world b is world b of this seed, as in uav_evaluate)."""
+    action_timeout_s: float = 1.0
+    """Wall time the simulator waits for an agent's action of a tick before the fallback."""
+    startup_timeout_s: float = 60.0
+    """Wall time to wait for the graph (and for the first actions) before giving up."""
+    fallback: str = 'hover'
+    """What a missing action becomes: 'hover' = Stay at the power level that UAV used last
+    (the lowest level before its first action). Every fallback is counted in sim/fallbacks."""
+    metrics_period_s: float = 0.5
+    """Wall time between two Metrics messages of the simulator and of the trainer."""
+    weights_every_updates: int = 100
+    """The trainer publishes new weights to every agent after this many learner updates."""
+    transition_depth: int = 1000
+    """History depth of /transition (reliable, keep_last): ticks a slow trainer may lag."""
+
+    def __post_init__(self):
+        """Check ranges; a bad value is a ConfigError naming the field."""
+        for key in ('num_worlds', 'mission_steps', 'weights_every_updates',
+                    'transition_depth'):
+            check(getattr(self, key) >= 1, key, 'must be >= 1')
+        check(self.num_worlds <= 4096, 'num_worlds', 'must be <= 4096')
+        check(self.seed >= 0, 'seed', 'must be >= 0')
+        for key in ('action_timeout_s', 'startup_timeout_s', 'metrics_period_s'):
+            check(getattr(self, key) > 0, key, 'must be > 0')
+        check(self.fallback in FALLBACKS, 'fallback', f'must be one of {FALLBACKS}')
+
+
+def load_swarm_config(values):
+    """Build a SwarmConfig from the ``swarm:`` mapping of a parameter file."""
+    return build_config(SwarmConfig, values, 'swarm')

@@ -1,0 +1,235 @@
+"""
+The swarm's messages as numpy arrays: building them and checking them on receipt.
+
+Every batched array travels flat, row-major, with its dimensions in the message (see the
+``.msg`` files of ``uav_msgs``). Builders copy arrays in one ``array.array`` conversion (no
+per-element Python loop); readers check lengths, ranges and finiteness and raise
+``MessageError`` naming the message and the field, so a node can log it and drop the
+message instead of acting on garbage. Pure: numpy and the generated message classes.
+"""
+
+import array
+
+from geometry_msgs.msg import Point
+import numpy as np
+from uav_msgs.msg import Action, Metric, Metrics, Observation, Transition, WorldState
+
+_TYPECODES = {np.float32: 'f', np.float64: 'd', np.uint8: 'B', np.uint32: 'I',
+              np.uint64: 'Q'}
+
+
+class MessageError(ValueError):
+    """A received message does not have the shape or values its header promises."""
+
+
+def flat(values, dtype):
+    """Return ``values`` flattened into an ``array.array`` of ``dtype`` (for a msg field)."""
+    dtype = np.dtype(dtype).type
+    return array.array(_TYPECODES[dtype], np.ascontiguousarray(values, dtype=dtype).tobytes())
+
+
+def bools(values):
+    """Return ``values`` flattened into a list of bool (bool[] fields are Python lists)."""
+    return np.asarray(values, dtype=bool).ravel().tolist()
+
+
+def read(message, field, dtype, shape):
+    """
+    Return ``message.<field>`` as an array of ``shape``, checking its length.
+
+    :raises MessageError: if the field has the wrong number of elements or (for floats)
+        non-finite values.
+    """
+    raw = getattr(message, field)
+    if dtype is bool:
+        values = np.array(raw, dtype=bool)
+    else:
+        values = np.frombuffer(raw, dtype=dtype) if len(raw) else np.zeros(0, dtype)
+    expected = int(np.prod(shape))
+    if values.size != expected:
+        raise MessageError(f'{type(message).__name__}.{field}: {values.size} values, '
+                           f'expected {expected} for shape {tuple(shape)}')
+    if values.dtype.kind == 'f' and not np.isfinite(values).all():
+        raise MessageError(f'{type(message).__name__}.{field}: non-finite values')
+    return values.reshape(shape)
+
+
+def stamp(header, sim_time_s):
+    """Set a std_msgs/Header stamp to the simulated time ``sim_time_s``."""
+    seconds = int(sim_time_s)
+    header.stamp.sec = seconds
+    header.stamp.nanosec = int(round((sim_time_s - seconds) * 1e9))
+
+
+# ------------------------------------------------------------------------ observations
+def observation_message(tick, agent_id, observations, action_mask, episode_start, sim_time_s):
+    """
+    Build agent ``agent_id``'s Observation of one tick.
+
+    :param observations: ``(B, obs_dim)`` float32 o_i for every world.
+    :param action_mask: ``(B, num_actions)`` bool.
+    :param episode_start: ``(B,)`` bool, True where a world's episode starts at this tick.
+    """
+    message = Observation()
+    stamp(message.header, sim_time_s)
+    message.tick = int(tick)
+    message.agent_id = int(agent_id)
+    message.num_worlds, message.obs_dim = observations.shape
+    message.num_actions = action_mask.shape[1]
+    message.observation = flat(observations, np.float32)
+    message.action_mask = bools(action_mask)
+    message.episode_start = bools(episode_start)
+    return message
+
+
+def read_observation(message, agent_id, obs_dim, num_actions):
+    """
+    Return ``(observations (B, obs_dim), action_mask (B, A))`` of an Observation.
+
+    :raises MessageError: if it is for another agent, has other dimensions than this
+        agent's network, a wrong length, NaN, or a row of the mask with nothing allowed.
+    """
+    if message.agent_id != agent_id:
+        raise MessageError(f'Observation for agent {message.agent_id} on agent {agent_id}')
+    if (message.obs_dim, message.num_actions) != (obs_dim, num_actions):
+        raise MessageError(f'Observation of {message.obs_dim} values and {message.num_actions} '
+                           f'actions; this agent expects {obs_dim} and {num_actions}')
+    b = message.num_worlds
+    observations = read(message, 'observation', np.float32, (b, obs_dim))
+    mask = read(message, 'action_mask', bool, (b, num_actions))
+    if b and not mask.any(axis=1).all():
+        raise MessageError('Observation.action_mask: a world allows no action')
+    return observations, mask
+
+
+# ----------------------------------------------------------------------------- actions
+def action_message(tick, agent_id, actions, policy_version, epsilon, policy_name, sim_time_s):
+    """Build agent ``agent_id``'s Action of one tick: ``actions`` is ``(B,)`` ints."""
+    message = Action()
+    stamp(message.header, sim_time_s)
+    message.tick = int(tick)
+    message.agent_id = int(agent_id)
+    message.actions = flat(actions, np.uint8)
+    message.policy_version = int(policy_version)
+    message.epsilon = float(epsilon)
+    message.policy_name = policy_name
+    return message
+
+
+def read_action(message, num_worlds, num_actions):
+    """
+    Return the ``(B,)`` int64 actions of an Action.
+
+    :raises MessageError: for a wrong length or an action outside ``[0, num_actions)``.
+    """
+    actions = read(message, 'actions', np.uint8, (num_worlds,)).astype(np.int64)
+    if actions.size and actions.max() >= num_actions:
+        raise MessageError(f'Action of agent {message.agent_id}: action {actions.max()} is '
+                           f'outside [0, {num_actions})')
+    return actions
+
+
+# ------------------------------------------------------------------------- world state
+WORLD_ARRAYS = (('uav_positions', 'uav', 3), ('uav_energy', 'uav', 0),
+                ('uav_tau_stay', 'uav', 0), ('uav_tx_power', 'uav', 0),
+                ('source_positions', 'pair', 3), ('destination_positions', 'pair', 3))
+
+
+def world_state_message(tick, snapshot, jammer_power_w, sim_time_s):
+    """Build the WorldState of one tick from ``RelayWorld.snapshot()``."""
+    message = WorldState()
+    stamp(message.header, sim_time_s)
+    message.header.frame_id = 'world'
+    message.tick = int(tick)
+    b, n, _ = snapshot['uav_positions'].shape
+    message.num_worlds, message.num_uavs = b, n
+    message.num_pairs = snapshot['source_positions'].shape[1]
+    jammers = snapshot['jammer_positions']
+    message.num_jammers = len(jammers)
+    message.episode_step = flat(snapshot['episode_step'], np.uint32)
+    for field, _, _ in WORLD_ARRAYS:
+        setattr(message, field, flat(snapshot[field], np.float64))
+    message.jammer_positions = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in jammers]
+    message.jammer_power = flat(np.full(len(jammers), jammer_power_w), np.float32)
+    return message
+
+
+def read_world_state(message):
+    """Return a WorldState as a snapshot dict (the keys of ``RelayWorld.snapshot()``)."""
+    b, n, c = message.num_worlds, message.num_uavs, message.num_pairs
+    counts = {'uav': n, 'pair': c}
+    snapshot = {'episode_step': read(message, 'episode_step', np.uint32, (b,))}
+    for field, kind, last in WORLD_ARRAYS:
+        shape = (b, counts[kind], last) if last else (b, counts[kind])
+        snapshot[field] = read(message, field, np.float64, shape)
+    snapshot['jammer_positions'] = np.array([[p.x, p.y, p.z] for p in message.jammer_positions],
+                                            dtype=float).reshape(-1, 3)
+    return snapshot
+
+
+# ------------------------------------------------------------------------- transitions
+TRANSITION_FIELDS = {
+    # field: (dtype, shape in terms of B, N, S, O, A)
+    'state': (np.float32, 'BS'), 'observations': (np.float32, 'BNO'),
+    'actions': (np.uint8, 'BN'), 'global_reward': (np.float32, 'B'),
+    'individual_rewards': (np.float32, 'BN'), 'next_state': (np.float32, 'BS'),
+    'next_observations': (np.float32, 'BNO'), 'next_action_mask': (bool, 'BNA'),
+    'terminated': (bool, 'B'), 'truncated': (bool, 'B'), 'policy_versions': (np.uint64, 'N'),
+}
+
+
+def transition_message(tick, batch, sim_time_s):
+    """
+    Build the Transition of one tick.
+
+    :param batch: dict of the TRANSITION_FIELDS arrays, batch-first (``actions`` as applied
+        after the safety mask).
+    """
+    message = Transition()
+    stamp(message.header, sim_time_s)
+    message.tick = int(tick)
+    b, n, o = batch['observations'].shape
+    message.num_worlds, message.num_agents, message.obs_dim = b, n, o
+    message.state_dim = batch['state'].shape[1]
+    message.num_actions = batch['next_action_mask'].shape[2]
+    for field, (dtype, _) in TRANSITION_FIELDS.items():
+        value = batch[field]
+        setattr(message, field, bools(value) if dtype is bool else flat(value, dtype))
+    return message
+
+
+def read_transition(message, num_agents, state_dim, obs_dim, num_actions):
+    """
+    Return the arrays of a Transition, checked against the trainer's dimensions.
+
+    :raises MessageError: for other dimensions, a wrong length, NaN or an action out of range.
+    """
+    dims = (message.num_agents, message.state_dim, message.obs_dim, message.num_actions)
+    if dims != (num_agents, state_dim, obs_dim, num_actions):
+        raise MessageError(f'Transition of (agents, state, obs, actions) = {dims}, expected '
+                           f'{(num_agents, state_dim, obs_dim, num_actions)}')
+    sizes = {'B': message.num_worlds, 'N': num_agents, 'S': state_dim, 'O': obs_dim,
+             'A': num_actions}
+    batch = {field: read(message, field, dtype, tuple(sizes[d] for d in dims))
+             for field, (dtype, dims) in TRANSITION_FIELDS.items()}
+    if batch['actions'].size and batch['actions'].max() >= num_actions:
+        raise MessageError(f'Transition.actions: {batch["actions"].max()} is outside '
+                           f'[0, {num_actions})')
+    return batch
+
+
+# ----------------------------------------------------------------------------- metrics
+def metrics_message(source, tick, env_steps, values, sim_time_s):
+    """Build a Metrics message from ``{namespaced key: number}``."""
+    message = Metrics()
+    stamp(message.header, sim_time_s)
+    message.source = source
+    message.tick = int(tick)
+    message.env_steps = int(env_steps)
+    message.metrics = [Metric(key=k, value=float(v)) for k, v in values.items()]
+    return message
+
+
+def read_metrics(message):
+    """Return ``{key: value}`` of a Metrics message."""
+    return {m.key: m.value for m in message.metrics}

@@ -1,0 +1,117 @@
+"""
+monitor_node: what a person watches: one status line per second, and metrics.csv.
+
+    monitor_node --ros-args -p run_dir:=run -p mission_steps:=1000
+
+Subscribes to ``metrics`` (the simulator's and the trainer's Metrics; the simulator
+reports the weight versions the agents flew, so no agent topic is needed). Every message
+is appended to ``metrics.csv`` in tidy form (``wall_s, source, tick, env_steps, key,
+value``: one row per metric, so keys may come and go), and once per second it prints
+tick, tick rate, throughput, collisions, weight versions and the trainer's progress on
+one line.
+"""
+
+import csv
+from pathlib import Path
+import sys
+import time
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from uav_msgs.msg import Metrics
+from uav_relay_sim.swarm_messages import read_metrics
+
+COLUMNS = ('wall_s', 'source', 'tick', 'env_steps', 'key', 'value')
+
+
+def status_line(latest, mission_steps):
+    """Return the one-line status from the latest metrics of each source."""
+    sim, trainer = latest.get('sim', {}), latest.get('trainer', {})
+    parts = []
+    if sim:
+        tick = int(sim['_tick'])
+        parts.append(f'tick {tick}/{mission_steps}' if mission_steps else f'tick {tick}')
+        parts.append(f'{sim.get("sim/tick_rate_hz", 0.0):.0f} ticks/s')
+        parts.append(f'thr {sim.get("team/throughput_mbps", 0.0):.2f} Mbit/s')
+        parts.append(f'collisions {int(sim.get("team/collisions", 0))}')
+        parts.append(f'weights v{int(sim.get("sim/policy_version_min", 0))}'
+                     f'..v{int(sim.get("sim/policy_version_max", 0))}')
+        parts.append(f'fallbacks {int(sim.get("sim/fallbacks", 0))}')
+    if trainer:
+        parts.append(f'updates {int(trainer.get("train/updates", 0))}')
+        parts.append(f'pushed v{int(trainer.get("train/weights_version", 0))}')
+        if 'losses/critic' in trainer:
+            parts.append(f'critic {trainer["losses/critic"]:.3g}')
+        if trainer.get('train/owed_updates', 0) > 0:
+            parts.append(f'backlog {int(trainer["train/owed_updates"])}')
+    return ' | '.join(parts) if parts else 'waiting for the graph...'
+
+
+class MonitorNode(Node):
+    """Metrics to CSV and to a status line."""
+
+    def __init__(self):
+        """Open metrics.csv in the run folder (if given) and subscribe."""
+        super().__init__('monitor', automatically_declare_parameters_from_overrides=True)
+        params = self.get_parameters_by_prefix('')
+        run_dir = params['run_dir'].value if 'run_dir' in params else ''
+        self.mission_steps = int(params['mission_steps'].value
+                                 if 'mission_steps' in params else 0)
+        self.start = time.monotonic()
+        self.latest = {}
+        self.file = None
+        if run_dir:
+            path = Path(run_dir) / 'metrics.csv'
+            path.parent.mkdir(parents=True, exist_ok=True)
+            new = not path.exists()
+            self.file = open(path, 'a', newline='')
+            self.writer = csv.writer(self.file)
+            if new:
+                self.writer.writerow(COLUMNS)
+        self.create_subscription(Metrics, 'metrics', self._on_metrics,
+                                 QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+        self.create_timer(1.0, self._print_status)
+
+    def _on_metrics(self, message):
+        values = read_metrics(message)
+        wall = round(time.monotonic() - self.start, 3)
+        if self.file is not None:
+            for key, value in values.items():
+                self.writer.writerow((wall, message.source, message.tick, message.env_steps,
+                                      key, value))
+            self.file.flush()
+        values['_tick'] = message.tick
+        self.latest[message.source] = values
+
+    def _print_status(self):
+        print(f'[{time.monotonic() - self.start:6.1f} s] '
+              f'{status_line(self.latest, self.mission_steps)}', flush=True)
+
+    def close(self):
+        """Close metrics.csv."""
+        if self.file is not None:
+            self.file.close()
+
+
+def main(args=None):
+    """Watch until shut down."""
+    rclpy.init(args=args)
+    node = MonitorNode()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.close()
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

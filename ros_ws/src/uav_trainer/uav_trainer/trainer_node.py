@@ -1,0 +1,276 @@
+"""
+trainer_node: the centralized half of CTDE (transitions in, each agent's weights out).
+
+    trainer_node --ros-args --params-file run/config.yaml -p run_dir:=run
+
+It alone sees the global state. Every ``transition`` (one per tick, all B worlds) goes into
+the prioritized replay (``uav_trainer.replay``) and owes ``training.updates_per_iteration``
+learner updates once ``training.learning_starts`` env steps are stored: the update-to-data
+ratio of ``uav_train``. A learner thread pays what is owed while the executor keeps
+receiving, so the simulator's loop never waits for learning (``transition`` is reliable
+keep_last: a trainer more than ``swarm.transition_depth`` ticks behind loses the oldest,
+counted in ``train/lost_ticks``). After every ``swarm.weights_every_updates`` updates it
+publishes each agent's actor on ``uav_<i>/policy`` (float32 tensors, a monotonic version,
+a sha256 digest; reliable + transient_local, depth 1). It checkpoints every
+``training.checkpoint_every`` env steps and on a stop, publishes its losses and versions
+on ``metrics``, and after the last tick (``swarm.mission_steps``) finishes the owed updates,
+writes ``policy.pt`` and exits.
+"""
+
+from pathlib import Path
+import sys
+import threading
+import time
+
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from uav_agent.checkpoint_io import load_checkpoint, save_atomic, to_arrays, to_tensors
+from uav_agent.policy_file import CHECKPOINT_FORMAT, POLICY_FORMAT, save_policy
+from uav_agent.policy_weights import weights_message
+from uav_agent.q_network import architecture_name
+from uav_agent.schedules import linear_schedule
+from uav_msgs.msg import Metrics, PolicyWeights, Transition
+from uav_relay_sim.params import config_to_params, ConfigError, sections_from_parameters
+from uav_relay_sim.swarm_config import SwarmConfig
+from uav_relay_sim.swarm_messages import MessageError, metrics_message, read_transition
+from uav_relay_sim.world_config import WorldConfig
+from uav_trainer.learner import CTDELearner, LearnerConfig
+from uav_trainer.training import (empty_window, learn_step, make_replay, resolve_device,
+                                  TrainConfig)
+
+SECTIONS = {'world': WorldConfig, 'learner': LearnerConfig, 'training': TrainConfig,
+            'swarm': SwarmConfig}
+IGNORED = ('qos_overrides', 'curriculum', 'baselines')
+WEIGHTS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         history=HistoryPolicy.KEEP_LAST)
+
+
+class TrainerNode(Node):
+    """Replay, critic, actors and learner; a learner thread; weights and metrics out."""
+
+    def __init__(self):
+        """Read the parameters; build the learner (optionally from a checkpoint)."""
+        super().__init__('trainer', automatically_declare_parameters_from_overrides=True)
+        params = self.get_parameters_by_prefix('')
+        run_dir = params['run_dir'].value if 'run_dir' in params else ''
+        self.run_dir = Path(run_dir) if run_dir else None
+        checkpoint = params['checkpoint'].value if 'checkpoint' in params else ''
+        self.sections = sections_from_parameters(params, SECTIONS, IGNORED)
+        wc, self.config = self.sections['world'], self.sections['training']
+        self.learner_config, self.swarm = self.sections['learner'], self.sections['swarm']
+        self.world_config = wc
+        self.device = resolve_device(self.config.device)
+        self.learner = CTDELearner(self.learner_config, wc.num_uavs, wc.obs_dim, wc.state_dim,
+                                   wc.num_actions, device=self.device, seed=self.config.seed)
+        self.replay = make_replay(wc, self.config, self.learner_config)
+        if checkpoint:
+            self._load(checkpoint)
+        self.lock = threading.Lock()
+        self.wake = threading.Condition(self.lock)
+        self.env_steps = 0
+        self.last_tick = -1
+        self.lost_ticks = 0
+        self.bad_messages = 0
+        self.owed = 0
+        self.version = 0
+        self.updates_since_push = 0
+        self.window = empty_window(wc.num_uavs)
+        self.finished = threading.Event()
+        self.stopping = False
+        self.weight_pubs = [self.create_publisher(PolicyWeights, f'uav_{i}/policy', WEIGHTS_QOS)
+                            for i in range(wc.num_uavs)]
+        self.metrics_pub = self.create_publisher(
+            Metrics, 'metrics', QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+        self.create_subscription(Transition, 'transition', self._on_transition,
+                                 QoSProfile(depth=self.swarm.transition_depth,
+                                            reliability=ReliabilityPolicy.RELIABLE,
+                                            history=HistoryPolicy.KEEP_LAST))
+        self.create_timer(self.swarm.metrics_period_s, self.publish_metrics)
+        self.next_checkpoint = self.config.checkpoint_every
+        self.publish_weights()
+        self.thread = threading.Thread(target=self._learn_loop, name='learner', daemon=True)
+        self.thread.start()
+
+    def _load(self, path):
+        payload = load_checkpoint(path)
+        if payload['format'] == CHECKPOINT_FORMAT:
+            self.learner.load_state_dict(payload['learner'])
+            if 'replay' in payload and payload.get('source') == 'trainer_node':
+                self.replay.load_state_dict(to_arrays(payload['replay']))
+        elif payload['format'] == POLICY_FORMAT:
+            self.learner.actors.load_state_dict(payload['actors'])
+            self.learner.target_actors.load_state_dict(payload['actors'])
+        else:
+            raise ValueError(f'{path}: holds no actors ({payload["format"]})')
+        self.get_logger().info(f'starting from {path}')
+
+    # ------------------------------------------------------------------- data in
+    def _on_transition(self, message):
+        wc = self.world_config
+        try:
+            batch = read_transition(message, wc.num_uavs, wc.state_dim, wc.obs_dim,
+                                    wc.num_actions)
+        except MessageError as error:
+            self.bad_messages += 1
+            self.get_logger().warning(f'dropped a transition: {error}')
+            return
+        with self.lock:
+            if message.tick > self.last_tick + 1:
+                self.lost_ticks += message.tick - self.last_tick - 1
+            self.last_tick = max(self.last_tick, message.tick)
+            self.replay.add({
+                'state': batch['state'], 'observations': batch['observations'],
+                'actions': batch['actions'].astype(np.int64),
+                'global_reward': batch['global_reward'],
+                'individual_rewards': batch['individual_rewards'],
+                'next_state': batch['next_state'],
+                'next_observations': batch['next_observations'],
+                'next_action_mask': batch['next_action_mask'],
+                'terminated': batch['terminated']})
+            self.learner.observe(batch['next_state'], batch['next_observations'])
+            self.env_steps += message.num_worlds
+            if self.env_steps >= self.config.learning_starts:
+                self.owed += self.config.updates_per_iteration
+            if self.last_tick + 1 >= self.swarm.mission_steps:
+                self.finished.set()
+            self.wake.notify()
+
+    # --------------------------------------------------------------- learning
+    def beta(self):
+        """Importance-sampling exponent at the current env step."""
+        lc = self.learner_config
+        return linear_schedule(lc.per_beta_start, lc.per_beta_end,
+                               self.config.total_env_steps, self.env_steps)
+
+    def _learn_loop(self):
+        while True:
+            with self.wake:
+                while self.owed == 0 and not self.stopping:
+                    self.wake.wait(0.1)
+                if self.stopping:
+                    return
+                learn_step(self.learner, self.replay, self.learner_config.batch_size,
+                           self.beta(), self.window)
+                self.owed -= 1
+                self.updates_since_push += 1
+                push = self.updates_since_push >= self.swarm.weights_every_updates
+                checkpoint = self.env_steps >= self.next_checkpoint
+            if push:
+                self.updates_since_push = 0
+                self.publish_weights()
+            if checkpoint:
+                self.next_checkpoint += self.config.checkpoint_every
+                self.save_checkpoint()
+
+    def publish_weights(self):
+        """Publish every agent's actor as version + 1."""
+        actors = self.learner.actors
+        with self.lock:
+            slices = [actors.agent_tensors(i) for i in range(actors.num_agents)]
+            self.version += 1
+            version = self.version
+        architecture = architecture_name(actors.hidden)
+        for agent, (publisher, tensors) in enumerate(zip(self.weight_pubs, slices)):
+            publisher.publish(weights_message(
+                agent, version, architecture, actors.obs_dim, actors.num_actions,
+                {k: v.cpu().numpy() for k, v in tensors.items()}))
+
+    def done(self):
+        """Return True once the last tick arrived and every owed update ran."""
+        with self.lock:
+            return self.finished.is_set() and self.owed == 0
+
+    # ---------------------------------------------------------------- outputs
+    def publish_metrics(self):
+        """Publish the learner's statistics since the last call."""
+        with self.lock:
+            window, self.window = self.window, empty_window(self.world_config.num_uavs)
+            values = {'train/updates': self.learner.updates, 'train/owed_updates': self.owed,
+                      'train/weights_version': self.version,
+                      'train/replay_size': len(self.replay),
+                      'train/skipped_batches': self.learner.skipped_batches,
+                      'train/lost_ticks': self.lost_ticks, 'train/beta': self.beta(),
+                      'train/bad_messages': self.bad_messages}
+            tick, env_steps = self.last_tick, self.env_steps
+        if window['updates']:
+            values['losses/critic'] = window['critic_loss'] / window['updates']
+            values['losses/actor'] = window['actor_loss'] / window['updates']
+            for i, loss in enumerate(window['agent_losses'] / window['updates']):
+                values[f'agent_{i}/q_loss'] = float(loss)
+        self.metrics_pub.publish(metrics_message('trainer', max(tick, 0), env_steps, values,
+                                                 0.0))
+
+    def save_checkpoint(self):
+        """Write checkpoints/step_<n>.pt and latest.pt atomically; return the path."""
+        if self.run_dir is None:
+            return None
+        actors = self.learner.actors
+        with self.lock:
+            payload = {
+                'format': CHECKPOINT_FORMAT, 'source': 'trainer_node',
+                'env_steps': self.env_steps, 'weights_version': self.version,
+                'configs': {name: config_to_params(cfg) for name, cfg in self.sections.items()},
+                'actors_meta': {'num_agents': actors.num_agents, 'obs_dim': actors.obs_dim,
+                                'num_actions': actors.num_actions,
+                                'hidden': list(actors.hidden)},
+                'learner': self.learner.state_dict(),
+                'replay': to_tensors(self.replay.state_dict()),
+            }
+        folder = self.run_dir / 'checkpoints'
+        path = folder / f'step_{payload["env_steps"]:09d}.pt'
+        save_atomic(payload, path)
+        save_atomic(payload, folder / 'latest.pt')
+        self.get_logger().info(f'checkpoint {path}')
+        return path
+
+    def finish(self):
+        """Stop the learner thread; write the last checkpoint and policy.pt."""
+        with self.wake:
+            self.stopping = True
+            self.wake.notify()
+        self.thread.join()
+        self.publish_weights()
+        self.publish_metrics()
+        self.save_checkpoint()
+        if self.run_dir is not None:
+            save_policy(self.run_dir / 'policy.pt', self.learner.actors,
+                        config_to_params(self.world_config),
+                        extra={'env_steps': self.env_steps, 'source': 'trainer_node',
+                               'weights_version': self.version})
+
+
+def main(args=None):
+    """Train until the mission's last tick is learned from; exit 2 on a bad config."""
+    rclpy.init(args=args)
+    try:
+        node = TrainerNode()
+    except (ConfigError, ValueError, OSError) as error:
+        print(f'trainer_node: error: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    status = 0
+    try:
+        while not node.done():
+            executor.spin_once(timeout_sec=0.1)
+        node.get_logger().info(f'training done: {node.env_steps} env steps, '
+                               f'{node.learner.updates} updates, weights v{node.version}')
+    except (KeyboardInterrupt, ExternalShutdownException):
+        node.get_logger().info('stopped; saving what was trained')
+        status = 130
+    finally:
+        node.finish()
+        time.sleep(0.2)  # let the last weights and metrics leave
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,331 @@
+"""
+uav_swarm: start the swarm's nodes as separate ROS 2 processes, watch them, stop them.
+
+    uav_swarm                                 # default: ctde_default vs safe_greedy
+    uav_swarm execute --checkpoint models/ctde_default.pt --worlds 16 --steps 100
+    uav_swarm baseline safe_greedy --worlds 16 --steps 100
+    uav_swarm train --worlds 16 --steps 5000 --set training.learning_starts=2000
+    uav_swarm execute --nodes agents --domain-id 42     # only the agents (multi-host)
+
+``scripts/run_swarm.sh`` runs this after setting the project up. Every node is its own
+process started with ``--ros-args`` (namespace, the run's resolved params file, its own
+``-p`` values); their logs go to ``RUN/logs/<node>.log``. The simulator waits until the
+graph is connected; the monitor prints one status line per second and writes
+``metrics.csv``. A node that dies makes the run fail loudly (its log's tail is shown);
+Ctrl-C or SIGTERM stops every process started here (SIGINT, then SIGKILL after 10 s). The
+last line printed is ``run folder: PATH``.
+
+Without ``--domain-id`` a free ROS_DOMAIN_ID is reserved (``domain_coordinator``) and
+discovery stays on this host unless ROS_AUTOMATIC_DISCOVERY_RANGE / ROS_STATIC_PEERS say
+otherwise; with ``--domain-id`` the caller's discovery settings are kept as they are.
+"""
+
+import argparse
+import contextlib
+import datetime
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+from uav_relay_sim.baselines import BASELINES
+from uav_relay_sim.episode_metrics import METRIC_KEYS
+from uav_relay_sim.params import ConfigError, dump_params
+from uav_trainer.uav_train import resolve_sections
+import yaml
+
+NODES = ('sim', 'agents', 'trainer', 'monitor')
+MODULES = {'sim': 'uav_relay_sim.sim_node', 'agent': 'uav_agent.agent_node',
+           'trainer': 'uav_trainer.trainer_node', 'monitor': 'uav_trainer.monitor_node'}
+DEFAULT_POLICY = 'models/ctde_default.pt'
+STOP_TIMEOUT_S = 10.0
+
+
+class RunFailed(RuntimeError):
+    """A node died or the run could not start; the message says which and why."""
+
+
+def parse_args(argv):
+    """Parse the command line (mode first, as in ``run_swarm.sh train ...``)."""
+    parser = argparse.ArgumentParser(prog='run_swarm.sh', description=__doc__.splitlines()[1])
+    parser.add_argument('mode', nargs='?', choices=('train', 'execute', 'baseline'),
+                        help='omit for the default mission (ctde_default vs safe_greedy)')
+    parser.add_argument('baseline', nargs='?', help=f'baseline name ({", ".join(BASELINES)})')
+    parser.add_argument('--uavs', type=int, help='N_U (world.num_uavs)')
+    parser.add_argument('--worlds', type=int, help='B worlds per tick (swarm.num_worlds)')
+    parser.add_argument('--steps', type=int, help='ticks of the mission (swarm.mission_steps)')
+    parser.add_argument('--seed', type=int, help='seed of the mission (swarm.seed)')
+    parser.add_argument('--checkpoint', type=Path,
+                        help='execute: the policy to fly; train: start from it')
+    parser.add_argument('--config', type=Path, action='append', default=[],
+                        help='ROS 2 parameter YAML (repeatable; later files win)')
+    parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
+                        help='override one value, e.g. swarm.action_timeout_s=2')
+    parser.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID (default: a free one)')
+    parser.add_argument('--nodes', default=','.join(NODES),
+                        help=f'which nodes to start here, comma separated ({",".join(NODES)})')
+    parser.add_argument('--agents', help='which agent ids to start (default: all), e.g. 0,2')
+    parser.add_argument('--run-dir', type=Path, help='run folder (default: runs/<time>-<mode>)')
+    parser.add_argument('--record', action='store_true',
+                        help='record a bag into the run folder (lands with the bags issue)')
+    args = parser.parse_args(argv)
+    if args.mode == 'baseline':
+        if args.baseline not in BASELINES:
+            parser.error(f'baseline needs a name: one of {", ".join(BASELINES)}')
+    elif args.baseline is not None:
+        parser.error(f'unexpected argument {args.baseline!r}')
+    nodes = [n for n in args.nodes.split(',') if n]
+    unknown = sorted(set(nodes) - set(NODES))
+    if unknown or not nodes:
+        parser.error(f'--nodes: unknown {unknown} (known: {", ".join(NODES)})')
+    args.nodes = nodes
+    for name in ('uavs', 'worlds', 'steps'):
+        if getattr(args, name) is not None and getattr(args, name) < 1:
+            parser.error(f'--{name} must be >= 1')
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        parser.error('--domain-id must be in [0, 232]')
+    if args.record:
+        parser.error('--record is not available yet: the recorder lands with the bags '
+                     'issue (6)')
+    if args.checkpoint is not None and not args.checkpoint.is_file():
+        parser.error(f'--checkpoint {args.checkpoint}: no such file')
+    return args
+
+
+def yaml_value(value):
+    """Return ``value`` as YAML flow text that reads back as the same value."""
+    return yaml.safe_dump(value, default_flow_style=True, width=1000).strip().removesuffix(
+        '...').strip()
+
+
+def mission_sections(args, mode, checkpoint):
+    """Resolve the run's config: files, then the flags, then ``--set`` overrides."""
+    overrides = []
+    if mode == 'execute' and checkpoint is not None and not args.config:
+        # Fly a policy in the world it was trained in, as uav_evaluate does.
+        from uav_agent.policy_file import load_actors
+        _, trained_world = load_actors(checkpoint)
+        overrides += [f'world.{k}={yaml_value(v)}' for k, v in trained_world.items()]
+    for flag, key in (('uavs', 'world.num_uavs'), ('worlds', 'swarm.num_worlds'),
+                      ('steps', 'swarm.mission_steps'), ('seed', 'swarm.seed')):
+        if getattr(args, flag) is not None:
+            overrides.append(f'{key}={getattr(args, flag)}')
+    sections = resolve_sections(args.config, overrides + args.set)
+    swarm = sections['swarm']
+    # One budget: a train run is swarm.mission_steps ticks of B worlds.
+    extra = [f'training.total_env_steps={swarm.mission_steps * swarm.num_worlds}',
+             f'training.num_worlds={swarm.num_worlds}']
+    return resolve_sections(args.config, overrides + args.set + extra)
+
+
+class Swarm:
+    """The processes of one run: started, watched, stopped together."""
+
+    def __init__(self, run_dir, env):
+        """Keep logs under ``run_dir/logs``; start processes with ``env``."""
+        self.run_dir = Path(run_dir)
+        self.env = env
+        self.processes = {}
+        (self.run_dir / 'logs').mkdir(parents=True, exist_ok=True)
+
+    def start(self, name, module, ros_args, show_output=False):
+        """Start ``python -m module --ros-args ...`` as node process ``name``."""
+        log = open(self.run_dir / 'logs' / f'{name}.log', 'wb')
+        command = [sys.executable, '-m', module, '--ros-args', *ros_args]
+        process = subprocess.Popen(command, env=self.env, stdin=subprocess.DEVNULL,
+                                   stdout=None if show_output else log,
+                                   stderr=subprocess.STDOUT if not show_output else log,
+                                   start_new_session=True)
+        process.log = log
+        process.command = command
+        self.processes[name] = process
+        return process
+
+    def log_tail(self, name, lines=15):
+        """Return the last lines of a node's log."""
+        path = self.run_dir / 'logs' / f'{name}.log'
+        text = path.read_text(errors='replace') if path.exists() else ''
+        return '\n'.join(text.splitlines()[-lines:])
+
+    def check(self, allowed_exits=()):
+        """Raise RunFailed if a process died (other than those in ``allowed_exits``)."""
+        for name, process in self.processes.items():
+            code = process.poll()
+            if code is not None and not (code == 0 and name in allowed_exits):
+                raise RunFailed(f'{name} exited with status {code}; last lines of '
+                                f'{self.run_dir / "logs" / (name + ".log")}:\n'
+                                f'{self.log_tail(name)}')
+
+    def stop(self, names=None):
+        """SIGINT the named (default: all) process groups; SIGKILL what is left after 10 s."""
+        chosen = [p for n, p in self.processes.items() if names is None or n in names]
+        for process in chosen:
+            if process.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(process.pid, signal.SIGINT)
+        deadline = time.monotonic() + STOP_TIMEOUT_S
+        for process in chosen:
+            try:
+                process.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(process.pid, signal.SIGKILL)
+                process.wait()
+            process.log.close()
+
+
+def node_arguments(config_path, run_dir, mode, sections, args, checkpoint, baseline):
+    """Return ``{process name: (module, ros args)}`` of the nodes this host starts."""
+    common = ['--params-file', str(config_path)]
+    wc = sections['world']
+    chosen = {}
+    if 'sim' in args.nodes:
+        chosen['sim'] = (MODULES['sim'], ['-r', '__node:=sim', *common, '-p', f'mode:={mode}',
+                                          '-p', f'run_dir:={run_dir}'])
+    if 'agents' in args.nodes:
+        ids = range(wc.num_uavs) if not args.agents else [int(i) for i in args.agents.split(',')]
+        for i in ids:
+            if not 0 <= i < wc.num_uavs:
+                raise ConfigError(f'--agents: {i} is outside [0, {wc.num_uavs})')
+            extra = ['-p', f'agent_id:={i}', '-p', f'mode:={mode}']
+            if mode == 'baseline':
+                extra += ['-p', f'policy:={baseline}']
+            elif checkpoint is not None:
+                extra += ['-p', f'checkpoint:={Path(checkpoint).resolve()}']
+            chosen[f'agent_{i}'] = (MODULES['agent'], ['-r', f'__ns:=/uav_{i}', '-r',
+                                                       '__node:=agent', *common, *extra])
+    if 'trainer' in args.nodes and mode == 'train':
+        extra = ['-p', f'run_dir:={run_dir}']
+        if checkpoint is not None:
+            extra += ['-p', f'checkpoint:={Path(checkpoint).resolve()}']
+        chosen['trainer'] = (MODULES['trainer'], ['-r', '__node:=trainer', *common, *extra])
+    if 'monitor' in args.nodes:
+        chosen['monitor'] = (MODULES['monitor'], [
+            '-r', '__node:=monitor', '-p', f'run_dir:={run_dir}',
+            '-p', f'mission_steps:={sections["swarm"].mission_steps}'])
+    return chosen
+
+
+def fly(args, mode, run_dir, env, checkpoint=None, baseline=None):
+    """
+    Run one mission (or training) to its end; return its summary (or None without a sim).
+
+    :raises RunFailed: if a node dies or the run is interrupted.
+    """
+    sections = mission_sections(args, mode, checkpoint)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    config_path = run_dir / 'config.yaml'
+    dump_params(sections, config_path, header=f'Resolved config of this swarm run ({mode}).')
+    swarm = Swarm(run_dir, env)
+    nodes = node_arguments(config_path, run_dir, mode, sections, args, checkpoint, baseline)
+    print(f'run_swarm: {mode} {baseline or ""} on ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}: '
+          f'starting {", ".join(nodes)}; logs in {run_dir / "logs"}', flush=True)
+    try:
+        for name, (module, ros_args) in nodes.items():
+            swarm.start(name, module, ros_args, show_output=(name == 'monitor'))
+        finishing = {'sim', 'trainer'} & set(nodes)
+        while True:
+            swarm.check(allowed_exits=finishing)
+            done = [n for n in finishing if swarm.processes[n].poll() == 0]
+            if finishing and len(done) == len(finishing):
+                break
+            time.sleep(0.2)
+    finally:
+        swarm.stop()
+    if 'sim' not in nodes:
+        return None
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    try:
+        from uav_trainer.mission_plots import plot_mission
+        plot_mission(run_dir)
+    except (OSError, ValueError, KeyError) as error:
+        print(f'run_swarm: no plots: {error}', file=sys.stderr)
+    return summary
+
+
+def format_results(summaries):
+    """Return the missions' metrics side by side (mean +- 95 % CI)."""
+    keys = ('throughput_mbps', 'collision_rate', 'collision_penalty', 'jammer_distance_m',
+            'global_reward', 'ticks_per_s', 'fallbacks')
+    header = ['policy', *keys]
+    rows = []
+    for name, summary in summaries:
+        cells = [name]
+        for key in keys:
+            value = summary[key]
+            if isinstance(value, dict):
+                ci = value['ci95']
+                cells.append(f'{value["mean"]:.4g}' + (f' +- {ci:.2g}' if ci is not None else ''))
+            else:
+                cells.append(f'{value:.4g}')
+        rows.append(cells)
+    widths = [max(len(r[i]) for r in [header] + rows) for i in range(len(header))]
+    lines = ['  '.join(c.ljust(w) for c, w in zip(r, widths)) for r in [header] + rows]
+    lines.insert(1, '  '.join('-' * w for w in widths))
+    return '\n'.join(lines)
+
+
+@contextlib.contextmanager
+def ros_domain(domain_id):
+    """Yield the domain to use: the one given, or a free one reserved for the run."""
+    if domain_id is not None:
+        yield domain_id
+        return
+    import domain_coordinator
+    with domain_coordinator.domain_id() as reserved:
+        yield reserved
+
+
+def run(args):
+    """Run what the arguments ask for; return the run folder."""
+    stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
+    label = args.mode or 'default'
+    run_dir = (args.run_dir or Path('runs') / f'{stamp}-{label}').resolve()
+    with ros_domain(args.domain_id) as domain:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1')
+        if args.domain_id is None:
+            env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        if args.mode is None:  # the default: the same mission, learned vs heuristic
+            checkpoint = args.checkpoint or Path(DEFAULT_POLICY)
+            args.worlds = args.worlds or 16
+            summaries = [('ctde', fly(args, 'execute', run_dir / 'ctde', env, checkpoint)),
+                         ('safe_greedy', fly(args, 'baseline', run_dir / 'safe_greedy', env,
+                                             baseline='safe_greedy'))]
+            (run_dir / 'comparison.json').write_text(json.dumps(
+                [{'policy': n, **{k: s[k] for k in METRIC_KEYS}} for n, s in summaries],
+                indent=2) + '\n')
+        else:
+            summary = fly(args, args.mode, run_dir, env, args.checkpoint, args.baseline)
+            summaries = [(summary['policy'], summary)] if summary else []
+    if summaries:
+        print(format_results(summaries))
+    return run_dir
+
+
+def main(argv=None):
+    """Run; print ``run folder: PATH`` last; exit non-zero if anything failed."""
+    args = parse_args(argv)
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, stop)
+    try:
+        run_dir = run(args)
+    except ConfigError as error:
+        print(f'run_swarm: error: {error}', file=sys.stderr)
+        return 2
+    except RunFailed as error:
+        print(f'run_swarm: error: {error}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print('run_swarm: stopped; every process it started is stopped', file=sys.stderr)
+        return 130
+    print(f'run folder: {run_dir}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
