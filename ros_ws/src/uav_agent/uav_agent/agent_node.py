@@ -207,6 +207,9 @@ class AgentNode(Node):
 
 def main(args=None):
     """Spin the agent until shut down; exit 2 on a bad config or checkpoint."""
+    # One small forward per tick: a thread pool per agent only fights the other processes
+    # for the cores (5 agents x 2 OpenMP threads on 2 cores made ticks 4x slower).
+    torch.set_num_threads(1)
     rclpy.init(args=args)
     try:
         node = AgentNode()

@@ -97,6 +97,7 @@ class SimNode(Node):
         self.trajectory = {'uav_positions': [], 'source_positions': [],
                            'destination_positions': []}
         self.tick_ms = []
+        self.version_first_seen = {}  # weight version -> wall time (s) of its first action
 
     # ------------------------------------------------------------------- graph
     def _on_action(self, message):
@@ -168,6 +169,7 @@ class SimNode(Node):
                 chosen, version, name = self.pending[agent]
                 actions[:, agent] = chosen
                 self.versions[agent] = version
+                self.version_first_seen.setdefault(int(version), time.time())
                 self.policy_name = name or self.policy_name
             else:
                 self.counts['fallbacks'] += self.num_worlds
@@ -264,7 +266,10 @@ class SimNode(Node):
                    'ticks_per_s': self.tick / max(wall_s, 1e-9),
                    'tick_ms_p50': float(np.percentile(self.tick_ms, 50)),
                    'tick_ms_p99': float(np.percentile(self.tick_ms, 99)),
-                   'policy_versions': [int(v) for v in self.versions], **self.counts}
+                   'policy_versions': [int(v) for v in self.versions],
+                   'version_first_seen': {str(k): v for k, v in
+                                          sorted(self.version_first_seen.items())},
+                   **self.counts}
         tmp = self.run_dir / 'summary.json.tmp'
         tmp.write_text(json.dumps(payload, indent=2) + '\n')
         tmp.replace(self.run_dir / 'summary.json')

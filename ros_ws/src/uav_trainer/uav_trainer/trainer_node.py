@@ -58,6 +58,8 @@ class TrainerNode(Node):
         params = self.get_parameters_by_prefix('')
         run_dir = params['run_dir'].value if 'run_dir' in params else ''
         self.run_dir = Path(run_dir) if run_dir else None
+        if self.run_dir is not None:
+            self.run_dir.mkdir(parents=True, exist_ok=True)
         checkpoint = params['checkpoint'].value if 'checkpoint' in params else ''
         self.sections = sections_from_parameters(params, SECTIONS, IGNORED)
         wc, self.config = self.sections['world'], self.sections['training']
@@ -174,10 +176,19 @@ class TrainerNode(Node):
             self.version += 1
             version = self.version
         architecture = architecture_name(actors.hidden)
-        for agent, (publisher, tensors) in enumerate(zip(self.weight_pubs, slices)):
-            publisher.publish(weights_message(
-                agent, version, architecture, actors.obs_dim, actors.num_actions,
-                {k: v.cpu().numpy() for k, v in tensors.items()}))
+        messages = [weights_message(agent, version, architecture, actors.obs_dim,
+                                    actors.num_actions,
+                                    {k: v.cpu().numpy() for k, v in tensors.items()})
+                    for agent, tensors in enumerate(slices)]
+        published = time.time()
+        for publisher, message in zip(self.weight_pubs, messages):
+            publisher.publish(message)
+        if self.run_dir is not None:  # for the weight-push latency (bench_swarm.py)
+            path = self.run_dir / 'weights.csv'
+            new = not path.exists()
+            with open(path, 'a') as f:
+                f.write(('version,published_wall_s\n' if new else '')
+                        + f'{version},{published:.6f}\n')
 
     def done(self):
         """Return True once the last tick arrived and every owed update ran."""
