@@ -1,0 +1,329 @@
+"""
+The swarm through the real ROS 2 graph: launcher, simulator, agents, trainer as processes.
+
+Each test starts ``uav_swarm`` (the launcher behind ``scripts/run_swarm.sh``) or single
+nodes on a domain reserved for it, with localhost-only discovery, and stops them after.
+"""
+
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+from conftest import REPO_ROOT, ros_environment
+import numpy as np
+from uav_agent.policy_file import load_actors
+from uav_relay_sim.baselines import make_baseline
+from uav_relay_sim.episode_metrics import METRIC_KEYS
+from uav_relay_sim.evaluation import evaluate
+from uav_relay_sim.world_config import WorldConfig
+
+POLICY = REPO_ROOT / 'models' / 'ctde_default.pt'
+LAUNCH_TIMEOUT_S = 180
+
+
+def swarm(*args, domain_id, run_dir, timeout=LAUNCH_TIMEOUT_S):
+    """Run the launcher to its end; return the CompletedProcess (output captured)."""
+    command = [sys.executable, '-m', 'uav_trainer.uav_swarm', *map(str, args),
+               '--domain-id', str(domain_id), '--run-dir', str(run_dir)]
+    return subprocess.run(command, env=ros_environment(domain_id), cwd=REPO_ROOT,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def node_logs(run_dir):
+    """Return every node log of a run folder, for assertion messages."""
+    return '\n'.join(f'--- {p.name}\n{p.read_text(errors="replace")[-3000:]}'
+                     for p in sorted((Path(run_dir) / 'logs').glob('*.log')))
+
+
+def assert_same_metrics(summary, reference):
+    """Every SPEC metric (mean and CI) of the mission equals the in-process evaluation's."""
+    for key in METRIC_KEYS:
+        assert summary[key] == reference[key], key
+
+
+def test_baseline_mission_equals_in_process_evaluation(ros_domain, tmp_path):
+    """`baseline safe_greedy` through the graph = uav_evaluate --policy safe_greedy, exactly."""
+    result = swarm('baseline', 'safe_greedy', '--worlds', 3, '--steps', 100, '--seed', 4,
+                   domain_id=ros_domain, run_dir=tmp_path / 'run')
+    assert result.returncode == 0, result.stderr + node_logs(tmp_path / 'run')
+    assert result.stdout.strip().splitlines()[-1] == f'run folder: {tmp_path / "run"}'
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    world = WorldConfig()
+    _, reference = evaluate(make_baseline('safe_greedy', world, seed=4), world, 3, 4,
+                            num_worlds=3)
+    assert summary['episodes'] == 3 and summary['fallbacks'] == 0
+    assert summary['policy'] == 'safe_greedy'
+    assert_same_metrics(summary, reference)
+    for name in ('config.yaml', 'metrics.csv', 'mission.npz', 'trajectories.png',
+                 'throughput.png', 'logs/sim.log', 'logs/agent_4.log'):
+        assert (tmp_path / 'run' / name).is_file(), name
+
+
+def test_execute_from_checkpoint_equals_uav_evaluate(ros_domain, tmp_path):
+    """`execute --checkpoint` = `uav_evaluate --checkpoint` on the same seeds, exactly."""
+    result = swarm('execute', '--checkpoint', POLICY, '--worlds', 4, '--steps', 100,
+                   '--seed', 2, domain_id=ros_domain, run_dir=tmp_path / 'run')
+    assert result.returncode == 0, result.stderr + node_logs(tmp_path / 'run')
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    evaluated = tmp_path / 'evaluate.json'
+    subprocess.run([sys.executable, '-m', 'uav_agent.uav_evaluate', '--checkpoint', POLICY,
+                    '--episodes', '4', '--worlds', '4', '--seed', '2', '--json', evaluated],
+                   check=True, capture_output=True, cwd=REPO_ROOT)
+    reference = json.loads(evaluated.read_text())
+    assert summary['episodes'] == 4 and summary['fallbacks'] == 0
+    assert summary['policy_versions'] == [0] * 5  # flown from the file, no trainer
+    assert_same_metrics(summary, reference)
+
+
+def agent_topics(node, agent):
+    """Return the (subscribed, published) topic names of agent ``agent``'s node."""
+    from rclpy.node import NodeNameNonExistentError
+    namespace = f'/uav_{agent}'
+    try:
+        subscribed = node.get_subscriber_names_and_types_by_node('agent', namespace)
+        published = node.get_publisher_names_and_types_by_node('agent', namespace)
+    except NodeNameNonExistentError:  # not discovered yet
+        return set(), set()
+    return {n for n, _ in subscribed}, {n for n, _ in published}
+
+
+def test_train_pushes_weights_that_every_agent_flies(ros_domain, ros_node, tmp_path):
+    """
+    A short train run: at least two weight versions reach every agent, and the graph is CTDE.
+
+    While it runs, the live graph shows each agent subscribed to its own observation and
+    policy only (not to world_state, transition or another agent's topics) and publishing
+    its own action only.
+    """
+    run_dir = tmp_path / 'run'
+    command = [sys.executable, '-m', 'uav_trainer.uav_swarm', 'train', '--worlds', '4',
+               '--steps', '700', '--domain-id', str(ros_domain), '--run-dir', str(run_dir),
+               '--set', 'training.learning_starts=200', '--set', 'learner.batch_size=32',
+               '--set', 'swarm.weights_every_updates=25', '--set',
+               'training.checkpoint_every=1000']
+    launcher = subprocess.Popen(command, env=ros_environment(ros_domain), cwd=REPO_ROOT,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    node = ros_node('graph_probe')
+    topics = {}
+    try:
+        deadline = time.monotonic() + 120
+        while len(topics) < 5 and time.monotonic() < deadline and launcher.poll() is None:
+            ros_node.executor.spin_once(timeout_sec=0.2)
+            for agent in range(5):
+                subscribed, published = agent_topics(node, agent)
+                if f'/uav_{agent}/policy' in subscribed and f'/uav_{agent}/action' in published:
+                    topics[agent] = (subscribed, published)
+        output, _ = launcher.communicate(timeout=LAUNCH_TIMEOUT_S)
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+    assert launcher.returncode == 0, output + node_logs(run_dir)
+    assert sorted(topics) == list(range(5)), 'the probe did not see every agent'
+    for agent, (subscribed, published) in topics.items():
+        ns = f'/uav_{agent}'
+        assert subscribed == {f'{ns}/observation', f'{ns}/policy'}, subscribed
+        assert published - {'/rosout', '/parameter_events'} == {f'{ns}/action'}, published
+    versions = [int(line.split(',')[0]) for line in
+                (run_dir / 'weights.csv').read_text().splitlines()[1:]]
+    assert len(versions) >= 2 and versions == sorted(set(versions))
+    for agent in range(5):
+        log = (run_dir / 'logs' / f'agent_{agent}.log').read_text()
+        assert 'flying weights v1' in log and 'flying weights v2' in log, log
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    assert min(summary['policy_versions']) >= 2
+    assert summary['ticks'] == 700 and summary['fallbacks'] == 0
+    assert (run_dir / 'checkpoints' / 'latest.pt').is_file()
+    actors, world = load_actors(run_dir / 'policy.pt')
+    assert actors.num_agents == 5 and world['num_uavs'] == 5
+    trained, _ = load_actors(run_dir / 'checkpoints' / 'latest.pt')
+    for name, tensor in trained.state_dict().items():
+        assert np.array_equal(tensor.numpy(), actors.state_dict()[name].numpy()), name
+    rows = (run_dir / 'metrics.csv').read_text().splitlines()
+    assert rows[0] == 'wall_s,source,tick,env_steps,key,value'
+    assert any(',trainer,' in r and ',losses/critic,' in r for r in rows)
+
+
+def children_of(pid):
+    """Return the pids whose parent is ``pid`` (from /proc)."""
+    found = []
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / 'stat').read_text().rsplit(')', 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                found.append(int(entry.name))
+    return found
+
+
+def alive(pid):
+    """Return True if ``pid`` exists and is not a zombie."""
+    try:
+        state = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != 'Z'
+
+
+def wait_for_line(path, text, timeout):
+    """Wait until ``text`` appears in the file at ``path``; return True if it did."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists() and text in path.read_text(errors='replace'):
+            return True
+        time.sleep(0.2)
+    return False
+
+
+def test_sigterm_to_run_swarm_leaves_no_process(ros_domain, tmp_path):
+    """SIGTERM to run_swarm.sh mid-mission stops every process it started."""
+    run_dir = tmp_path / 'run'
+    script = subprocess.Popen(
+        [REPO_ROOT / 'scripts' / 'run_swarm.sh', 'execute', '--checkpoint', POLICY,
+         '--steps', '1000000', '--domain-id', str(ros_domain), '--run-dir', run_dir],
+        env=ros_environment(ros_domain), cwd=REPO_ROOT, stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        assert wait_for_line(run_dir / 'logs' / 'sim.log', 'graph connected', 120), (
+            node_logs(run_dir))
+        children = children_of(script.pid)  # the exec'ed launcher keeps the script's pid
+        assert len(children) == 7, children  # sim, 5 agents, monitor
+        script.send_signal(signal.SIGTERM)
+        output, _ = script.communicate(timeout=60)
+    finally:
+        if script.poll() is None:
+            os.killpg(script.pid, signal.SIGKILL)
+    assert script.returncode == 130, output
+    assert 'every process it started is stopped' in output
+    assert [pid for pid in children if alive(pid)] == []
+
+
+def test_a_node_that_dies_fails_the_run_loudly(ros_domain, tmp_path):
+    """Killing one agent mid-mission: the launcher names it, stops the rest, exits 1."""
+    run_dir = tmp_path / 'run'
+    command = [sys.executable, '-m', 'uav_trainer.uav_swarm', 'baseline', 'random',
+               '--steps', '1000000', '--domain-id', str(ros_domain), '--run-dir', str(run_dir)]
+    launcher = subprocess.Popen(command, env=ros_environment(ros_domain), cwd=REPO_ROOT,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert wait_for_line(run_dir / 'logs' / 'sim.log', 'graph connected', 120)
+        children = children_of(launcher.pid)
+        agent = next(pid for pid in children if 'agent_id:=3' in
+                     Path(f'/proc/{pid}/cmdline').read_text().replace('\0', ' '))
+        os.kill(agent, signal.SIGKILL)
+        output, _ = launcher.communicate(timeout=60)
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+    assert launcher.returncode == 1, output
+    assert 'agent_3 exited with status -9' in output
+    assert [pid for pid in children if alive(pid)] == []
+
+
+def test_sim_hovers_a_missing_agent_and_counts_it(processes, ros_domain, tmp_path):
+    """An agent that stops answering: its UAV hovers, counted; the mission completes."""
+    config = REPO_ROOT / 'ros_ws' / 'src' / 'uav_relay_sim' / 'config' / 'world.yaml'
+    common = ['--params-file', config, '-p', 'swarm.action_timeout_s:=0.05',
+              '-p', 'swarm.mission_steps:=60', '-p', 'swarm.num_worlds:=2']
+    sim = processes.start([sys.executable, '-m', 'uav_relay_sim.sim_node', '--ros-args',
+                           *common, '-p', 'mode:=baseline', '-p', f'run_dir:={tmp_path}'],
+                          ros_domain, 'sim')
+    agents = [processes.start([sys.executable, '-m', 'uav_agent.agent_node', '--ros-args',
+                               '-r', f'__ns:=/uav_{i}', *common, '-p', f'agent_id:={i}',
+                               '-p', 'mode:=baseline', '-p', 'policy:=safe_greedy'],
+                              ros_domain, f'agent_{i}') for i in range(5)]
+    assert wait_for_line(sim.log_path, 'graph connected', 120), processes.logs()
+    time.sleep(0.1)
+    agents[2].kill()
+    assert sim.wait(120) == 0, processes.logs()
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert summary['ticks'] == 60
+    assert 0 < summary['fallbacks'] <= 60 * 2  # only agent 2's worlds, at most every tick
+    assert summary['fallbacks'] % 2 == 0  # both worlds of each missed tick
+
+
+def test_bad_arguments_are_named(tmp_path):
+    """Unknown mode, baseline or node, a missing checkpoint or a bad config key: exit 2."""
+    cases = [(['fly'], 'invalid choice'), (['baseline', 'nope'], 'baseline needs a name'),
+             (['execute', '--checkpoint', tmp_path / 'missing.pt'], 'no such file'),
+             (['execute', '--nodes', 'sim,cameras'], 'unknown'),
+             (['execute', '--set', 'swarm.num_world=3'], 'unknown parameter swarm.num_world'),
+             (['execute', '--record'], 'bags issue')]
+    for args, message in cases:
+        result = subprocess.run([sys.executable, '-m', 'uav_trainer.uav_swarm', *map(str, args),
+                                 '--run-dir', tmp_path / 'run'], capture_output=True, text=True,
+                                cwd=REPO_ROOT, timeout=60)
+        assert result.returncode == 2, (args, result.stderr)
+        assert message in result.stderr, (args, result.stderr)
+    assert not (tmp_path / 'run' / 'summary.json').exists()
+
+
+def test_rejected_weights_leave_the_agent_flying_its_previous_ones(processes, ros_domain,
+                                                                   ros_node):
+    """Wrong shape, NaN, a bad digest or an old version: logged, and v1 keeps flying."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from uav_agent.agent_node import WEIGHTS_QOS
+    from uav_agent.policy_file import greedy_actions
+    from uav_agent.policy_weights import weights_digest, weights_message
+    from uav_agent.q_network import agent_actor
+    from uav_msgs.msg import Action, Observation, PolicyWeights
+    from uav_relay_sim.swarm_messages import observation_message
+    from uav_relay_sim.world import RelayWorld
+
+    config = REPO_ROOT / 'ros_ws' / 'src' / 'uav_relay_sim' / 'config' / 'world.yaml'
+    agent = processes.start([sys.executable, '-m', 'uav_agent.agent_node', '--ros-args',
+                             '-r', '__ns:=/uav_0', '--params-file', config,
+                             '-p', 'agent_id:=0', '-p', 'mode:=execute'], ros_domain, 'agent')
+    node = ros_node('weights_probe')
+    reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    weights_pub = node.create_publisher(PolicyWeights, '/uav_0/policy', WEIGHTS_QOS)
+    obs_pub = node.create_publisher(Observation, '/uav_0/observation', reliable)
+    received = []
+    action_sub = node.create_subscription(Action, '/uav_0/action', received.append, reliable)
+    deadline = time.monotonic() + 60
+    while (weights_pub.get_subscription_count() < 1 or obs_pub.get_subscription_count() < 1
+           or action_sub.get_publisher_count() < 1):
+        assert time.monotonic() < deadline, processes.logs()
+        ros_node.executor.spin_once(timeout_sec=0.1)
+
+    actors, _ = load_actors(POLICY)
+    good = {k: v.numpy() for k, v in actors.agent_tensors(0).items()}
+    world = WorldConfig()
+    arch = 'mlp:128-128'
+
+    def send(version, tensors, digest_of=None, expect='rejected weights'):
+        message = weights_message(0, version, arch, world.obs_dim, world.num_actions, tensors)
+        if digest_of is not None:
+            message.digest = weights_digest(0, version, arch, digest_of)
+        weights_pub.publish(message)
+        text = f'{expect} v{version}'
+        assert wait_for_line(agent.log_path, text, 30), processes.logs()
+
+    send(1, good, expect='flying weights')
+    wrong_shape = dict(good, **{'net.0.weight': good['net.0.weight'][:-1]})
+    send(2, wrong_shape)
+    with_nan = dict(good, **{'net.2.bias': np.full_like(good['net.2.bias'], np.nan)})
+    send(3, with_nan)
+    other = {k: v + 1.0 for k, v in good.items()}
+    send(4, other, digest_of=good)  # tensors changed after signing
+    send(1, other)  # a valid message, but not newer than the current v1
+    log = agent.log_path.read_text()
+    for reason in ('has shape', 'non-finite', 'digest mismatch', 'not newer'):
+        assert reason in log, reason
+
+    state = RelayWorld(world, 3).reset(5)
+    obs, mask = state.observations[:, 0], state.action_mask[:, 0]
+    obs_pub.publish(observation_message(7, 0, obs, mask, np.ones(3, bool), 7.0))
+    deadline = time.monotonic() + 30
+    while not received and time.monotonic() < deadline:
+        ros_node.executor.spin_once(timeout_sec=0.1)
+    assert received, processes.logs()
+    action = received[-1]
+    assert (action.tick, action.policy_version, action.policy_name) == (7, 1, 'ctde')
+    expected = greedy_actions(agent_actor(actors, 0), obs, mask)
+    assert list(action.actions) == expected.tolist()

@@ -1,0 +1,134 @@
+"""The swarm's messages: numpy in, message out, the same numpy back, and bad ones named."""
+
+import numpy as np
+import pytest
+import torch
+from uav_agent.policy_file import load_actors
+from uav_agent.policy_weights import check_weights, read_weights_message, weights_message
+from uav_agent.policy_weights import WeightsRejected
+from uav_agent.q_network import agent_actor, QNetwork
+from uav_relay_sim.params import ConfigError, sections_from_parameters
+from uav_relay_sim.swarm_config import SwarmConfig
+from uav_relay_sim.swarm_messages import (action_message, MessageError, observation_message,
+                                          read_action, read_observation, read_transition,
+                                          read_world_state, transition_message,
+                                          world_state_message)
+from uav_relay_sim.world import RelayWorld
+from uav_relay_sim.world_config import WorldConfig
+from workspace import REPO_ROOT
+
+OBS_DIM = WorldConfig().obs_dim
+
+
+@pytest.fixture
+def stepped():
+    """Return a world of 3 worlds, its reset and one step of random actions."""
+    world = RelayWorld(WorldConfig(), 3)
+    first = world.reset(1)
+    actions = np.random.default_rng(0).integers(0, 21, (3, 5))
+    return world, first, world.step(actions)
+
+
+def test_observation_and_action_round_trip(stepped):
+    """An agent gets back exactly its observation and mask; the sim its actions."""
+    _, first, _ = stepped
+    message = observation_message(3, 2, first.observations[:, 2], first.action_mask[:, 2],
+                                  np.array([True, False, True]), 3.0)
+    obs, mask = read_observation(message, 2, OBS_DIM, 21)
+    assert np.array_equal(obs, first.observations[:, 2]) and obs.dtype == np.float32
+    assert np.array_equal(mask, first.action_mask[:, 2])
+    assert (message.header.stamp.sec, message.tick) == (3, 3)
+    action = action_message(3, 2, np.array([0, 20, 7]), 5, 0.1, 'ctde', 3.0)
+    assert read_action(action, 3, 21).tolist() == [0, 20, 7]
+
+
+def test_bad_observations_and_actions_are_named(stepped):
+    """Another agent's, other sizes, a wrong length, NaN, an empty mask row, a bad action."""
+    _, first, _ = stepped
+    obs, mask = first.observations[:, 0], first.action_mask[:, 0]
+    message = observation_message(0, 0, obs, mask, np.ones(3, bool), 0.0)
+    with pytest.raises(MessageError, match='for agent 0 on agent 1'):
+        read_observation(message, 1, OBS_DIM, 21)
+    with pytest.raises(MessageError, match=f'this agent expects {OBS_DIM + 1}'):
+        read_observation(message, 0, OBS_DIM + 1, 21)
+    message.observation = message.observation[:-1]
+    with pytest.raises(MessageError, match=f'Observation.observation: {3 * OBS_DIM - 1} values'):
+        read_observation(message, 0, OBS_DIM, 21)
+    nan = obs.copy()
+    nan[1, 3] = np.nan
+    with pytest.raises(MessageError, match='non-finite'):
+        read_observation(observation_message(0, 0, nan, mask, np.ones(3, bool), 0.0),
+                         0, OBS_DIM, 21)
+    empty = mask.copy()
+    empty[2] = False
+    with pytest.raises(MessageError, match='allows no action'):
+        read_observation(observation_message(0, 0, obs, empty, np.ones(3, bool), 0.0),
+                         0, OBS_DIM, 21)
+    with pytest.raises(MessageError, match='outside'):
+        read_action(action_message(0, 0, np.array([0, 21, 1]), 0, 0.0, '', 0.0), 3, 21)
+    with pytest.raises(MessageError, match='2 values, expected 3'):
+        read_action(action_message(0, 0, np.array([0, 1]), 0, 0.0, '', 0.0), 3, 21)
+
+
+def test_world_state_round_trip_is_exact(stepped):
+    """Positions travel in float64: a heuristic reads exactly what the world holds."""
+    world, _, _ = stepped
+    snapshot = world.snapshot()
+    back = read_world_state(world_state_message(1, snapshot, 0.5, 1.0))
+    assert set(back) == set(snapshot)
+    for key, value in snapshot.items():
+        assert np.array_equal(back[key], value), key
+
+
+def test_transition_round_trip(stepped):
+    """The trainer gets the tick's transition of every world, field by field."""
+    _, first, step = stepped
+    batch = {'state': first.state, 'observations': first.observations,
+             'actions': step.info['applied_actions'], 'global_reward': step.global_reward,
+             'individual_rewards': step.individual_rewards, 'next_state': step.state,
+             'next_observations': step.observations, 'next_action_mask': step.action_mask,
+             'terminated': step.terminated, 'truncated': step.truncated,
+             'policy_versions': np.arange(5, dtype=np.uint64)}
+    message = transition_message(4, batch, 4.0)
+    back = read_transition(message, 5, first.state.shape[1], OBS_DIM, 21)
+    for key, value in batch.items():
+        want = value.astype(np.float32) if value.dtype == np.float64 else value
+        assert np.array_equal(back[key], want), key
+    with pytest.raises(MessageError, match='expected'):
+        read_transition(message, 4, first.state.shape[1], OBS_DIM, 21)
+    message.next_state = message.next_state[:-2]
+    with pytest.raises(MessageError, match='Transition.next_state'):
+        read_transition(message, 5, first.state.shape[1], OBS_DIM, 21)
+
+
+def test_weights_over_the_wire_give_the_same_actor():
+    """Exported, sent, checked and loaded: the agent's actor computes the same Q-values."""
+    actors, _ = load_actors(REPO_ROOT / 'models' / 'ctde_default.pt')
+    tensors = {k: v.numpy() for k, v in actors.agent_tensors(3).items()}
+    message = weights_message(3, 9, 'mlp:128-128', OBS_DIM, 21, tensors)
+    decoded = read_weights_message(message)
+    actor = QNetwork(OBS_DIM, 21)
+    check_weights(decoded, 3, 8, actor.expected_shapes())
+    actor.load_tensors(decoded['tensors'])
+    observations = torch.randn(64, OBS_DIM) * 30
+    with torch.no_grad():
+        assert torch.equal(actor(observations), agent_actor(actors, 3)(observations))
+    message.tensors[0].data = message.tensors[0].data[:-1]
+    with pytest.raises(WeightsRejected, match='values for shape'):
+        read_weights_message(message)
+
+
+def test_node_parameters_build_the_sections_strictly():
+    """Flat ROS parameters become configs; unknown sections or keys and bad values fail."""
+    sections = sections_from_parameters(
+        {'swarm.num_worlds': 8, 'world.power_levels_w': [0.1, 0.2], 'agent_id': 3,
+         'qos_overrides./x.reliability': 'reliable'},
+        {'swarm': SwarmConfig, 'world': WorldConfig})
+    assert sections['swarm'].num_worlds == 8
+    assert sections['world'].power_levels_w == (0.1, 0.2)
+    with pytest.raises(ConfigError, match="unknown parameter section 'swam'"):
+        sections_from_parameters({'swam.num_worlds': 8}, {'swarm': SwarmConfig})
+    with pytest.raises(ConfigError, match='unknown parameter swarm.num_world'):
+        sections_from_parameters({'swarm.num_world': 8}, {'swarm': SwarmConfig})
+    with pytest.raises(ConfigError, match='swarm.action_timeout_s: must be > 0'):
+        sections_from_parameters({'swarm.action_timeout_s': 0.0}, {'swarm': SwarmConfig})
