@@ -59,7 +59,8 @@ def parse_args(argv):
     parser.add_argument('--steps', type=int, help='ticks of the mission (swarm.mission_steps)')
     parser.add_argument('--seed', type=int, help='seed of the mission (swarm.seed)')
     parser.add_argument('--checkpoint', type=Path,
-                        help='execute: the policy to fly; train: start from it')
+                        help=f'execute: the policy to fly (default {DEFAULT_POLICY}); '
+                             'train: start from it')
     parser.add_argument('--config', type=Path, action='append', default=[],
                         help='ROS 2 parameter YAML (repeatable; later files win)')
     parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
@@ -104,11 +105,15 @@ def yaml_value(value):
 def mission_sections(args, mode, checkpoint):
     """Resolve the run's config: files, then the flags, then ``--set`` overrides."""
     overrides = []
-    if mode == 'execute' and checkpoint is not None and not args.config:
-        # Fly a policy in the world it was trained in, as uav_evaluate does.
+    actors = None
+    if mode == 'execute' and checkpoint is not None:
         from uav_agent.policy_file import load_actors
-        _, trained_world = load_actors(checkpoint)
-        overrides += [f'world.{k}={yaml_value(v)}' for k, v in trained_world.items()]
+        try:
+            actors, trained_world = load_actors(checkpoint)
+        except (OSError, ValueError, KeyError) as error:
+            raise ConfigError(f'--checkpoint {checkpoint}: {error}') from None
+        if not args.config:  # fly it in the world it was trained in, as uav_evaluate does
+            overrides += [f'world.{k}={yaml_value(v)}' for k, v in trained_world.items()]
     for flag, key in (('uavs', 'world.num_uavs'), ('worlds', 'swarm.num_worlds'),
                       ('steps', 'swarm.mission_steps'), ('seed', 'swarm.seed')):
         if getattr(args, flag) is not None:
@@ -118,7 +123,13 @@ def mission_sections(args, mode, checkpoint):
     # One budget: a train run is swarm.mission_steps ticks of B worlds.
     extra = [f'training.total_env_steps={swarm.mission_steps * swarm.num_worlds}',
              f'training.num_worlds={swarm.num_worlds}']
-    return resolve_sections(args.config, overrides + args.set + extra)
+    sections = resolve_sections(args.config, overrides + args.set + extra)
+    wc = sections['world']
+    if actors is not None and (actors.num_agents, actors.obs_dim) != (wc.num_uavs, wc.obs_dim):
+        raise ConfigError(f'--checkpoint {checkpoint}: actors for {actors.num_agents} UAVs with '
+                          f'{actors.obs_dim} inputs do not fit a world of {wc.num_uavs} UAVs '
+                          f'with {wc.obs_dim}')
+    return sections
 
 
 class Swarm:
@@ -162,6 +173,16 @@ class Swarm:
     def stop(self, names=None):
         """SIGINT the named (default: all) process groups; SIGKILL what is left after 10 s."""
         chosen = [p for n, p in self.processes.items() if names is None or n in names]
+        # A second Ctrl-C or SIGTERM must not cut the stop short and leave orphans.
+        handlers = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT,
+                                                                  signal.SIGTERM)}
+        try:
+            self._stop(chosen)
+        finally:
+            for number, handler in handlers.items():
+                signal.signal(number, handler)
+
+    def _stop(self, chosen):
         for process in chosen:
             if process.poll() is None:
                 with contextlib.suppress(ProcessLookupError):
@@ -298,7 +319,10 @@ def run(args):
                 [{'policy': n, **{k: s[k] for k in METRIC_KEYS}} for n, s in summaries],
                 indent=2) + '\n')
         else:
-            summary = fly(args, args.mode, run_dir, env, args.checkpoint, args.baseline)
+            checkpoint = args.checkpoint
+            if args.mode == 'execute' and checkpoint is None:
+                checkpoint = Path(DEFAULT_POLICY)
+            summary = fly(args, args.mode, run_dir, env, checkpoint, args.baseline)
             summaries = [(summary['policy'], summary)] if summary else []
     if summaries:
         print(format_results(summaries))
@@ -312,6 +336,8 @@ def main(argv=None):
     def stop(signum, frame):
         raise KeyboardInterrupt
     signal.signal(signal.SIGTERM, stop)
+    # A launcher started in the background by a script inherits SIGINT as ignored.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         run_dir = run(args)
     except ConfigError as error:
