@@ -203,6 +203,31 @@ def test_sigterm_to_run_swarm_leaves_no_process(ros_domain, tmp_path):
     assert [pid for pid in children if alive(pid)] == []
 
 
+def test_stopping_a_train_run_keeps_what_was_trained(ros_domain, tmp_path):
+    """SIGTERM mid-training: the trainer checkpoints and writes policy.pt before it exits."""
+    run_dir = tmp_path / 'run'
+    command = [sys.executable, '-m', 'uav_trainer.uav_swarm', 'train', '--worlds', '2',
+               '--steps', '1000000', '--domain-id', str(ros_domain), '--run-dir', str(run_dir),
+               '--set', 'training.learning_starts=64', '--set', 'learner.batch_size=16',
+               '--set', 'swarm.weights_every_updates=10']
+    launcher = subprocess.Popen(command, env=ros_environment(ros_domain), cwd=REPO_ROOT,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert wait_for_line(run_dir / 'logs' / 'agent_0.log', 'flying weights v3', 120), (
+            node_logs(run_dir))
+        launcher.send_signal(signal.SIGTERM)
+        output, _ = launcher.communicate(timeout=60)
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+    assert launcher.returncode == 130, output
+    assert 'stopped; saving what was trained' in (run_dir / 'logs' / 'trainer.log').read_text()
+    actors, _ = load_actors(run_dir / 'policy.pt')
+    saved, _ = load_actors(run_dir / 'checkpoints' / 'latest.pt')
+    for name, tensor in saved.state_dict().items():
+        assert np.array_equal(tensor.numpy(), actors.state_dict()[name].numpy()), name
+
+
 def test_a_node_that_dies_fails_the_run_loudly(ros_domain, tmp_path):
     """Killing one agent mid-mission: the launcher names it, stops the rest, exits 1."""
     run_dir = tmp_path / 'run'

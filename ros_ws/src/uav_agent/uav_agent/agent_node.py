@@ -24,6 +24,7 @@ import sys
 
 import numpy as np
 import rclpy
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -99,11 +100,19 @@ class AgentNode(Node):
             if checkpoint:
                 self._load_checkpoint(checkpoint)
         self.architecture = architecture_name(self.actor.hidden) if self.actor else ''
+        if self.actor is not None:  # pay torch's first-call cost now, not on tick 0
+            greedy_actions(self.actor, np.zeros((1, wc.obs_dim), np.float32),
+                           np.ones((1, wc.num_actions), bool))
         self.pending_obs = None
         self.world_states = {}
-        self.action_pub = self.create_publisher(Action, 'action', reliable(10))
-        self.create_subscription(Observation, 'observation', self._on_observation,
-                                 reliable(10))
+        # The lock-step topics skip rclpy's default QoS-event handlers (one entity less in
+        # every wait); the simulator's end of them is fixed in sim_node.
+        self.action_pub = self.create_publisher(
+            Action, 'action', reliable(10),
+            event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+        self.create_subscription(
+            Observation, 'observation', self._on_observation, reliable(10),
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
         if self.baseline is not None:
             self.create_subscription(WorldState, str(value('world_state_topic', '/world_state')),
                                      self._on_world_state, reliable(10))

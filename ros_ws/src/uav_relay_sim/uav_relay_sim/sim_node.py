@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 import rclpy
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -77,11 +78,16 @@ class SimNode(Node):
         # Hover fallback: Stay (move 0) at the level each UAV used last; lowest at first.
         self.last_power_level = np.zeros((sc.num_worlds, wc.num_uavs), dtype=np.int64)
 
-        self.obs_pubs = [self.create_publisher(Observation, f'uav_{i}/observation',
-                                               reliable(10)) for i in range(wc.num_uavs)]
-        self.action_subs = [self.create_subscription(Action, f'uav_{i}/action',
-                                                     self._on_action, reliable(10))
-                            for i in range(wc.num_uavs)]
+        # The lock-step topics skip rclpy's default QoS-event handlers: each is one more
+        # entity in every wait of the tick loop (both ends' QoS are fixed here).
+        self.obs_pubs = [self.create_publisher(
+            Observation, f'uav_{i}/observation', reliable(10),
+            event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+            for i in range(wc.num_uavs)]
+        self.action_subs = [self.create_subscription(
+            Action, f'uav_{i}/action', self._on_action, reliable(10),
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+            for i in range(wc.num_uavs)]
         self.state_pub = self.create_publisher(WorldState, 'world_state', reliable(10))
         self.transition_pub = self.create_publisher(Transition, 'transition',
                                                     reliable(sc.transition_depth))
@@ -145,15 +151,16 @@ class SimNode(Node):
         return self.tick * self.world_config.step_duration_s
 
     def publish_tick(self):
-        """Publish the observations and the world state of the current tick."""
+        """Publish the observations (and the world state, if read) of the current tick."""
         now = self.sim_time()
         current = self.current
-        self.state_pub.publish(world_state_message(self.tick, self.world.snapshot(),
-                                                   self.world_config.jammer_power_w, now))
         for i, publisher in enumerate(self.obs_pubs):
             publisher.publish(observation_message(
                 self.tick, i, current.observations[:, i], current.action_mask[:, i],
                 self.episode_start, now))
+        if self.state_pub.get_subscription_count():
+            self.state_pub.publish(world_state_message(self.tick, self.world.snapshot(),
+                                                       self.world_config.jammer_power_w, now))
 
     def collect_actions(self, executor, timeout_s):
         """Spin until every agent's action of this tick is in or ``timeout_s`` passed."""
@@ -177,35 +184,45 @@ class SimNode(Node):
         return actions
 
     def step(self, actions):
-        """Step the world, publish the transition, keep the records of the mission."""
+        """
+        Step the world, publish the next tick at once, then the transition and records.
+
+        The next observations go out before the bookkeeping of this tick, so the agents
+        compute while the simulator publishes the transition and keeps its records.
+        """
         before = self.current
         step = self.world.step(actions)
-        applied = step.info['applied_actions']
-        self.last_power_level = applied % len(self.world_config.power_levels_w)
-        self.transition_pub.publish(transition_message(self.tick, {
-            'state': before.state, 'observations': before.observations, 'actions': applied,
-            'global_reward': step.global_reward, 'individual_rewards': step.individual_rewards,
-            'next_state': step.state, 'next_observations': step.observations,
-            'next_action_mask': step.action_mask, 'terminated': step.terminated,
-            'truncated': step.truncated, 'policy_versions': self.versions,
-        }, self.sim_time()))
-        if self.curriculum is not None:
-            weights = self.curriculum.update(self.tick * self.num_worlds,
-                                             float(step.info['collision_penalty'].mean()))
-            self.world.set_reward_weights(weights)
-        self.records.extend(self.accumulator.add(step))
-        self.throughput.append(step.info['throughput_mbps'].astype(np.float32))
-        snapshot = self.world.snapshot()
-        for key, values in self.trajectory.items():
-            values.append(snapshot[key][0].astype(np.float32))
+        snapshot = self.world.snapshot()  # before any reset: where this episode ended
         done = step.terminated | step.truncated
         self.current = self.world.reset_worlds(done) if done.any() else step
         self.episode_start = done
         self.tick += 1
-        clock = Clock()
-        clock.clock.sec = int(self.sim_time())
-        clock.clock.nanosec = int(round((self.sim_time() % 1) * 1e9))
-        self.clock_pub.publish(clock)
+        if self.tick < self.swarm.mission_steps:
+            self.publish_tick()
+        applied = step.info['applied_actions']
+        self.last_power_level = applied % len(self.world_config.power_levels_w)
+        if self.transition_pub.get_subscription_count():
+            self.transition_pub.publish(transition_message(self.tick - 1, {
+                'state': before.state, 'observations': before.observations,
+                'actions': applied, 'global_reward': step.global_reward,
+                'individual_rewards': step.individual_rewards, 'next_state': step.state,
+                'next_observations': step.observations, 'next_action_mask': step.action_mask,
+                'terminated': step.terminated, 'truncated': step.truncated,
+                'policy_versions': self.versions,
+            }, self.sim_time()))
+        if self.curriculum is not None:
+            weights = self.curriculum.update((self.tick - 1) * self.num_worlds,
+                                             float(step.info['collision_penalty'].mean()))
+            self.world.set_reward_weights(weights)
+        self.records.extend(self.accumulator.add(step))
+        self.throughput.append(step.info['throughput_mbps'].astype(np.float32))
+        for key, values in self.trajectory.items():
+            values.append(snapshot[key][0].astype(np.float32))
+        if self.clock_pub.get_subscription_count():
+            clock = Clock()
+            clock.clock.sec = int(self.sim_time())
+            clock.clock.nanosec = int(round((self.sim_time() % 1) * 1e9))
+            self.clock_pub.publish(clock)
         return step
 
     def publish_metrics(self, window):
@@ -231,13 +248,15 @@ class SimNode(Node):
         self.wait_for_graph(executor)
         window = {'ticks': 0, 'throughput': 0.0, 'collisions': 0, 'start': time.monotonic()}
         start = time.monotonic()
+        self.publish_tick()
+        began = time.monotonic()
         for _ in range(self.swarm.mission_steps):
-            began = time.monotonic()
-            self.publish_tick()
             timeout = (self.swarm.startup_timeout_s if self.tick == 0
                        else self.swarm.action_timeout_s)
             step = self.step(self.collect_actions(executor, timeout))
-            self.tick_ms.append((time.monotonic() - began) * 1e3)
+            now = time.monotonic()  # a tick: from its observations out to the next ones out
+            self.tick_ms.append((now - began) * 1e3)
+            began = now
             window['ticks'] += 1
             window['throughput'] += float(step.info['throughput_mbps'].mean())
             window['collisions'] += int(step.info['collision'].sum())

@@ -17,6 +17,7 @@ on ``metrics``, and after the last tick (``swarm.mission_steps``) finishes the o
 writes ``policy.pt`` and exits.
 """
 
+import contextlib
 from pathlib import Path
 import sys
 import threading
@@ -82,7 +83,6 @@ class TrainerNode(Node):
         self.updates_since_push = 0
         self.window = empty_window(wc.num_uavs)
         self.finished = threading.Event()
-        self.stopping = False
         self.weight_pubs = [self.create_publisher(PolicyWeights, f'uav_{i}/policy', WEIGHTS_QOS)
                             for i in range(wc.num_uavs)]
         self.metrics_pub = self.create_publisher(
@@ -94,8 +94,6 @@ class TrainerNode(Node):
         self.create_timer(self.swarm.metrics_period_s, self.publish_metrics)
         self.next_checkpoint = self.config.checkpoint_every
         self.publish_weights()
-        self.thread = threading.Thread(target=self._learn_loop, name='learner', daemon=True)
-        self.thread.start()
 
     def _load(self, path):
         payload = load_checkpoint(path)
@@ -148,13 +146,24 @@ class TrainerNode(Node):
         return linear_schedule(lc.per_beta_start, lc.per_beta_end,
                                self.config.total_env_steps, self.env_steps)
 
-    def _learn_loop(self):
+    def learn(self, keep_going):
+        """
+        Pay the owed updates until the last tick is learned from or ``keep_going()`` fails.
+
+        Runs in the main thread while the executor receives in another one: torch's
+        intra-op threads serve only the main thread here (a learner in a worker thread ran
+        single-threaded, at half the speed).
+
+        :return: True if training completed, False if it was stopped.
+        """
         while True:
             with self.wake:
-                while self.owed == 0 and not self.stopping:
+                while self.owed == 0 and not self.finished.is_set() and keep_going():
                     self.wake.wait(0.1)
-                if self.stopping:
-                    return
+                if not keep_going():
+                    return False
+                if self.owed == 0:
+                    return True  # finished, nothing owed
                 learn_step(self.learner, self.replay, self.learner_config.batch_size,
                            self.beta(), self.window)
                 self.owed -= 1
@@ -189,11 +198,6 @@ class TrainerNode(Node):
             with open(path, 'a') as f:
                 f.write(('version,published_wall_s\n' if new else '')
                         + f'{version},{published:.6f}\n')
-
-    def done(self):
-        """Return True once the last tick arrived and every owed update ran."""
-        with self.lock:
-            return self.finished.is_set() and self.owed == 0
 
     # ---------------------------------------------------------------- outputs
     def publish_metrics(self):
@@ -239,19 +243,24 @@ class TrainerNode(Node):
         return path
 
     def finish(self):
-        """Stop the learner thread; write the last checkpoint and policy.pt."""
-        with self.wake:
-            self.stopping = True
-            self.wake.notify()
-        self.thread.join()
-        self.publish_weights()
-        self.publish_metrics()
+        """Publish the last weights and metrics; write the last checkpoint and policy.pt."""
+        with contextlib.suppress(Exception):  # the context may be shut down by a signal
+            self.publish_weights()
+            self.publish_metrics()
         self.save_checkpoint()
         if self.run_dir is not None:
             save_policy(self.run_dir / 'policy.pt', self.learner.actors,
                         config_to_params(self.world_config),
                         extra={'env_steps': self.env_steps, 'source': 'trainer_node',
                                'weights_version': self.version})
+
+
+def spin(executor):
+    """Receive (transitions, timers) until the context is shut down."""
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
 
 
 def main(args=None):
@@ -265,19 +274,26 @@ def main(args=None):
         return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
+    receiver = threading.Thread(target=spin, args=(executor,), name='receiver', daemon=True)
+    receiver.start()
     status = 0
     try:
-        while not node.done():
-            executor.spin_once(timeout_sec=0.1)
-        node.get_logger().info(f'training done: {node.env_steps} env steps, '
-                               f'{node.learner.updates} updates, weights v{node.version}')
-    except (KeyboardInterrupt, ExternalShutdownException):
+        if node.learn(keep_going=lambda: rclpy.ok() and receiver.is_alive()):
+            node.get_logger().info(f'training done: {node.env_steps} env steps, '
+                                   f'{node.learner.updates} updates, weights v{node.version}')
+        else:
+            raise KeyboardInterrupt
+    except KeyboardInterrupt:  # rclpy's handler shuts down, then Python's raises this
         node.get_logger().info('stopped; saving what was trained')
         status = 130
+    except Exception as error:  # noqa: B902  (reported, saved, then a non-zero exit)
+        node.get_logger().error(f'learner failed: {type(error).__name__}: {error}')
+        status = 1
     finally:
         node.finish()
         time.sleep(0.2)  # let the last weights and metrics leave
-        executor.remove_node(node)
+        executor.shutdown(timeout_sec=1.0)
+        receiver.join(timeout=2.0)
         node.destroy_node()
         rclpy.try_shutdown()
     return status

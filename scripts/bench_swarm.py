@@ -1,0 +1,383 @@
+#!/usr/bin/env python3
+"""
+Benchmark the swarm through the ROS 2 graph against the same work in-process.
+
+    python scripts/bench_swarm.py --json runs/bench_swarm.json [--quick]
+
+Measured in one run (run this with ``scripts/env.sh`` sourced):
+
+1. Execution through the real graph: for each B, ``uav_swarm execute --checkpoint CKPT
+   --worlds B --steps S`` as a subprocess (its output goes to a log; the launcher reserves a
+   fresh ROS domain itself). Ticks/s, env-steps/s (= ticks/s x B) and the p50 / p99 tick
+   round trip come from the run's ``summary.json``, whose ``wall_s`` covers the ticks only:
+   process start, imports and discovery (reported beside as ``startup_s``, launch to the
+   simulator's "graph connected") and the plots drawn after the mission are excluded; the
+   first tick (which waits for the agents' first actions) and the warm-up are included.
+   ``steady_ticks_per_s`` (from the simulator's metrics in ``metrics.csv``) leaves out its
+   first metrics window (0.5 s) and is reported beside, for information only.
+2. Beside each graph run, the in-process world of the same B and S: ``RelayWorld`` stepped
+   with the same greedy actors (``GreedyActorPolicy``, each agent's own slice, as the agent
+   nodes fly them; torch single-threaded like an agent node), env-steps/s.
+3. Weight-push latency: one short ``uav_swarm train`` run; for each weight version >= 2,
+   the time from the trainer's publish (``weights.csv``) to the first action flown with it
+   (``summary.json``: ``version_first_seen``). That is the first of the N agents to fly it;
+   it includes transport, the agent's checks and up to one tick waiting for its next
+   observation.
+4. Online training through the graph vs in-process at the same budget (S ticks x B worlds)
+   and update ratio: ``uav_swarm train`` vs ``uav_train`` with the same settings and an
+   evaluation only at the end (one episode). Graph: the simulator's "graph connected" to
+   the trainer's "training done" (every tick flown and every owed update run). In-process:
+   ``wall_s`` of the last row of its ``metrics.csv`` (the training loop, its log rows and
+   the final one-episode greedy evaluation). Both exclude process start, imports, the
+   baselines' evaluation (in-process) or discovery (graph), and the final checkpoint and
+   policy files; the subprocesses' total wall times are reported as well.
+
+The targets (B = 1: >= 250 ticks/s and p99 <= 10 ms; B = 64: >= 10,000 env-steps/s; online
+training <= 1.5x in-process) are checked and written with the numbers.
+"""
+
+import argparse
+import csv
+import json
+from pathlib import Path
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+import torch
+from uav_agent.policy_file import GreedyActorPolicy, load_actors
+from uav_relay_sim.evaluation import PolicyView
+from uav_relay_sim.world import RelayWorld
+from uav_relay_sim.world_config import load_world_config
+
+SIZES = (1, 16, 64, 256)
+STEPS = {1: 1000, 16: 600, 64: 500, 256: 250}  # 2-5 s of ticks each on 2 cores
+QUICK_STEPS = {1: 300, 16: 150, 64: 120, 256: 60}
+RUN_TIMEOUT_S = 300
+# The default config's update-to-data ratio (1 update per 16 env steps) and batch (320).
+UPDATES_PER_ENV_STEP = 1 / 16
+TRAIN_ENV_STEPS = 16_000
+LOG_TIME = r'\[(\d+(?:\.\d+)?)\] \[{node}\]: {text}'
+
+
+class BenchError(RuntimeError):
+    """A run failed; the message names it and shows its log's tail."""
+
+
+def steps_for(size, quick):
+    """Return the mission ticks S at B = ``size``: a couple of seconds of mission."""
+    table = QUICK_STEPS if quick else STEPS
+    if size in table:
+        return table[size]
+    return max(30, round((250 if quick else 1000) / (1 + size / 64)))
+
+
+def sets(values):
+    """Return ``--set key=value`` arguments for a mapping."""
+    return [arg for key, value in values.items() for arg in ('--set', f'{key}={value}')]
+
+
+def run_logged(command, log_path, timeout=RUN_TIMEOUT_S):
+    """
+    Run ``command`` with its output in ``log_path``; return (start wall time, seconds).
+
+    :raises BenchError: if it fails or runs past ``timeout``, with the log's last lines.
+    """
+    log_path.parent.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+    begin = time.perf_counter()
+    with open(log_path, 'wb') as log:
+        try:
+            code = subprocess.run(command, stdin=subprocess.DEVNULL, stdout=log,
+                                  stderr=subprocess.STDOUT, timeout=timeout).returncode
+        except subprocess.TimeoutExpired:
+            code = 'timeout'
+    seconds = time.perf_counter() - begin
+    if code != 0:
+        tail = '\n'.join(log_path.read_text(errors='replace').splitlines()[-20:])
+        raise BenchError(f'{" ".join(command)} failed ({code}); last lines of {log_path}:\n'
+                         f'{tail}')
+    return started, seconds
+
+
+def log_time(path, node, text):
+    """Return the wall time (s) of the first ROS log line of ``node`` starting ``text``."""
+    if not path.exists():
+        return None
+    pattern = re.compile(LOG_TIME.format(node=re.escape(node), text=re.escape(text)))
+    match = pattern.search(path.read_text(errors='replace'))
+    return float(match.group(1)) if match else None
+
+
+def swarm_command(mode, run_dir, size, steps, extra=()):
+    """Return the ``uav_swarm`` command line of one run."""
+    return [sys.executable, '-m', 'uav_trainer.uav_swarm', mode, *extra, '--worlds', str(size),
+            '--steps', str(steps), '--run-dir', str(run_dir)]
+
+
+def steady_ticks_per_s(metrics_path):
+    """
+    Return the simulator's tick rate after its first metrics window (None if too short).
+
+    The first window (``swarm.metrics_period_s``) holds tick 0, which waits for the agents'
+    first actions, and the graph's warm-up; summary.json's ``ticks_per_s`` includes it.
+    """
+    with open(metrics_path, newline='') as f:
+        rows = [(float(r['wall_s']), int(r['tick'])) for r in csv.DictReader(f)
+                if r['source'] == 'sim' and r['key'] == 'sim/tick_rate_hz']
+    if len(rows) < 3 or rows[-1][0] <= rows[0][0]:
+        return None
+    return (rows[-1][1] - rows[0][1]) / (rows[-1][0] - rows[0][0])
+
+
+def graph_mission(root, checkpoint, size, steps):
+    """Fly ``steps`` ticks of ``size`` worlds through the graph; return its numbers."""
+    run_dir = root / f'execute_b{size}'
+    started, seconds = run_logged(
+        swarm_command('execute', run_dir, size, steps, ['--checkpoint', str(checkpoint)]),
+        root / f'execute_b{size}.log')
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    connected = log_time(run_dir / 'logs' / 'sim.log', 'sim', 'graph connected')
+    return {'ticks': summary['ticks'], 'ticks_per_s': summary['ticks_per_s'],
+            'env_steps_per_s': summary['ticks_per_s'] * size,
+            'tick_ms_p50': summary['tick_ms_p50'], 'tick_ms_p99': summary['tick_ms_p99'],
+            'wall_s': summary['wall_s'], 'launcher_s': seconds,
+            'startup_s': connected - started if connected else None,
+            'steady_ticks_per_s': steady_ticks_per_s(run_dir / 'metrics.csv'),
+            'fallbacks': summary['fallbacks'], 'late_actions': summary['late_actions']}
+
+
+def inprocess_world(policy, world_config, size, steps, seed=0, warmup=5):
+    """Step ``size`` worlds ``steps`` times with the greedy actors; return env-steps/s."""
+    world = RelayWorld(world_config, size)
+    current = world.reset(seed, world_ids=np.arange(size))
+    for tick in range(warmup + steps):
+        if tick == warmup:
+            start = time.perf_counter()
+        actions = policy(PolicyView(current.observations, current.action_mask,
+                                    world.snapshot()))
+        step = world.step(np.asarray(actions))
+        done = step.terminated | step.truncated
+        current = world.reset_worlds(done) if done.any() else step
+    return steps * size / (time.perf_counter() - start)
+
+
+def weight_push(root, quick):
+    """Run one short train mission; return the push latencies (ms) of versions >= 2."""
+    # A light learner (small B and batch), so that versions come while the mission flies.
+    size, steps = 2, (300 if quick else 1000)
+    settings = {'training.learning_starts': 64, 'learner.batch_size': 32,
+                'swarm.weights_every_updates': 10}
+    run_dir = root / 'weights'
+    run_logged(swarm_command('train', run_dir, size, steps, sets(settings)),
+               root / 'weights.log')
+    with open(run_dir / 'weights.csv', newline='') as f:
+        published = {int(r['version']): float(r['published_wall_s']) for r in csv.DictReader(f)}
+    seen = json.loads((run_dir / 'summary.json').read_text())['version_first_seen']
+    latencies = [(float(seen[str(v)]) - t) * 1e3 for v, t in sorted(published.items())
+                 if v >= 2 and str(v) in seen]
+    return latencies, {'worlds': size, 'steps': steps, **settings,
+                       'published': len(published), 'flown': len(latencies)}
+
+
+def graph_training(root, size, steps, settings):
+    """Train through the graph; return (numbers) with the ticks-to-last-update wall."""
+    run_dir = root / 'train_graph'
+    _, seconds = run_logged(swarm_command('train', run_dir, size, steps, sets(settings)),
+                            root / 'train_graph.log')
+    logs = run_dir / 'logs'
+    connected = log_time(logs / 'sim.log', 'sim', 'graph connected')
+    done = log_time(logs / 'trainer.log', 'trainer', 'training done')
+    match = re.search(r'training done: (\d+) env steps, (\d+) updates',
+                      (logs / 'trainer.log').read_text(errors='replace'))
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    return {'wall_s': done - connected if connected and done else None,
+            'ticks_s': summary['wall_s'], 'total_s': seconds,
+            'updates': int(match.group(2)) if match else None,
+            'env_steps': summary['env_steps']}
+
+
+def inprocess_training(root, size, steps, settings):
+    """Train in-process (``uav_train``) at the same budget; return its numbers."""
+    run_dir = root / 'train_inprocess'
+    total = size * steps
+    command = [sys.executable, '-m', 'uav_trainer.uav_train', '--run-dir', str(run_dir),
+               *sets({'training.total_env_steps': total, 'training.num_worlds': size,
+                      **settings, 'training.eval_every': 10 * total,
+                      'training.eval_episodes': 1})]
+    _, seconds = run_logged(command, root / 'train_inprocess.log')
+    with open(run_dir / 'metrics.csv', newline='') as f:
+        last = list(csv.DictReader(f))[-1]
+    return {'wall_s': float(last['wall_s']), 'total_s': seconds,
+            'updates': int(float(last['train/updates'])), 'env_steps': int(last['env_steps'])}
+
+
+def check_targets(result):
+    """Return each target with its value and whether it was met (None: not measured)."""
+    def target(text, value, good):
+        return {'target': text, 'value': value,
+                'met': None if value is None else bool(good(value))}
+    ticks, p99 = result['ticks_per_s'].get('1'), result['tick_ms_p99'].get('1')
+    env64 = result['env_steps_per_s'].get('64')
+    return {
+        'b1_ticks_per_s': target('B=1 >= 250 ticks/s', ticks, lambda v: v >= 250),
+        'b1_tick_ms_p99': target('B=1 p99 tick <= 10 ms', p99, lambda v: v <= 10),
+        'b64_env_steps_per_s': target('B=64 >= 10,000 env-steps/s', env64,
+                                      lambda v: v >= 10_000),
+        'training_ratio': target('online training wall <= 1.5x in-process',
+                                 result['training']['ratio'], lambda v: v <= 1.5),
+    }
+
+
+def table(result):
+    """Return the printed summary of the whole run."""
+    lines = [f'{"B":>4} {"S":>5} {"ticks/s":>8} {"steady":>7} {"env-steps/s":>12} {"p50 ms":>7} '
+             f'{"p99 ms":>7} {"in-process env-steps/s":>23} {"graph/in-proc":>13} '
+             f'{"startup s":>9}']
+    for key in result['ticks_per_s']:
+        graph, inproc = result['env_steps_per_s'][key], result['inprocess_env_steps_per_s'][key]
+        startup, steady = result['startup_s'][key], result['steady_ticks_per_s'][key]
+        lines.append(f'{key:>4} {result["steps"][key]:>5} {result["ticks_per_s"][key]:>8,.0f} '
+                     + (f'{steady:>7,.0f} ' if steady is not None else f'{"?":>7} ')
+                     + f'{graph:>12,.0f} {result["tick_ms_p50"][key]:>7.2f} '
+                     f'{result["tick_ms_p99"][key]:>7.2f} {inproc:>23,.0f} '
+                     f'{graph / inproc:>12.2f}x '
+                     + (f'{startup:>9.1f}' if startup is not None else f'{"?":>9}'))
+    push = result['weight_push']
+    if push['count']:
+        lines.append(f'weight push (publish -> first action flown, {push["count"]} versions): '
+                     f'median {result["weight_push_ms"]:.1f} ms, p90 {push["p90_ms"]:.1f} ms, '
+                     f'max {push["max_ms"]:.1f} ms')
+    training = result['training']
+    settings = training['settings']
+    lines.append(f'online training B={settings["num_worlds"]} S={settings["mission_steps"]} '
+                 f'({settings["env_steps"]} env steps): graph '
+                 + (f'{training["graph_wall_s"]:.1f} s' if training['graph_wall_s'] else '?')
+                 + f' (ticks {training["graph_ticks_s"]:.1f} s, launcher '
+                 f'{training["graph_total_s"]:.1f} s, {training["graph_updates"]} updates) vs '
+                 f'in-process {training["inprocess_wall_s"]:.1f} s (process '
+                 f'{training["inprocess_total_s"]:.1f} s, {training["inprocess_updates"]} '
+                 'updates): ratio '
+                 + (f'{training["ratio"]:.2f}x' if training['ratio'] else '?'))
+    for item in result['targets'].values():
+        verdict = {True: 'met', False: 'MISSED', None: 'not measured'}[item['met']]
+        value = item['value']
+        lines.append(f'target {item["target"]}: '
+                     + (f'{value:,.2f}' if value is not None else '-') + f' -> {verdict}')
+    return '\n'.join(lines)
+
+
+def main(argv=None):
+    """Measure, print a table, write the JSON."""
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser.add_argument('--sizes', type=int, nargs='+', default=list(SIZES),
+                        help='B values of the execute runs')
+    parser.add_argument('--checkpoint', type=Path, default=Path('models/ctde_default.pt'))
+    parser.add_argument('--quick', action='store_true', help='shorter runs (a smoke test)')
+    parser.add_argument('--train-worlds', type=int, default=64,
+                        help='B of the online-training comparison')
+    parser.add_argument('--run-root', type=Path,
+                        help='keep every run folder and log here (default: a temporary '
+                             'folder, removed at the end)')
+    parser.add_argument('--json', type=Path)
+    args = parser.parse_args(argv)
+    if not args.checkpoint.is_file():
+        parser.error(f'--checkpoint {args.checkpoint}: no such file')
+    root = args.run_root or Path(tempfile.mkdtemp(prefix='bench_swarm-'))
+    root = root.resolve()
+    try:
+        return measure(args, root)
+    except BenchError as error:
+        print(f'bench_swarm: error: {error}', file=sys.stderr)
+        return 1
+    finally:
+        if args.run_root is None:
+            shutil.rmtree(root, ignore_errors=True)
+
+
+def measure(args, root):
+    """Run every measurement (progress on stdout); print the table; write the JSON."""
+    threads = torch.get_num_threads()
+    actors, trained_world = load_actors(args.checkpoint)
+    policy = GreedyActorPolicy(actors)
+    world_config = load_world_config(overrides=trained_world)
+    result = {name: {} for name in ('ticks_per_s', 'env_steps_per_s', 'tick_ms_p50',
+                                    'tick_ms_p99', 'inprocess_env_steps_per_s', 'steps',
+                                    'wall_s', 'startup_s', 'launcher_s', 'fallbacks',
+                                    'steady_ticks_per_s')}
+    print(f'bench_swarm: runs in {root}', flush=True)
+    for size in args.sizes:
+        steps = steps_for(size, args.quick)
+        graph = graph_mission(root, args.checkpoint, size, steps)
+        torch.set_num_threads(1)  # as every agent node runs its actor
+        try:
+            inproc = inprocess_world(policy, world_config, size, steps)
+        finally:
+            torch.set_num_threads(threads)
+        key = str(size)
+        for name in ('ticks_per_s', 'env_steps_per_s', 'tick_ms_p50', 'tick_ms_p99', 'wall_s',
+                     'startup_s', 'launcher_s', 'fallbacks', 'steady_ticks_per_s'):
+            result[name][key] = graph[name]
+        result['inprocess_env_steps_per_s'][key] = inproc
+        result['steps'][key] = steps
+        print(f'graph B={size} S={steps}: {graph["ticks_per_s"]:,.0f} ticks/s, '
+              f'{graph["env_steps_per_s"]:,.0f} env-steps/s, p50 {graph["tick_ms_p50"]:.2f} ms,'
+              f' p99 {graph["tick_ms_p99"]:.2f} ms ({graph["wall_s"]:.1f} s of ticks, steady '
+              + (f'{graph["steady_ticks_per_s"]:,.0f}' if graph['steady_ticks_per_s'] else '?')
+              + f' ticks/s after the first window, '
+              f'launcher {graph["launcher_s"]:.1f} s, {graph["fallbacks"]} fallbacks); '
+              f'in-process {inproc:,.0f} env-steps/s', flush=True)
+
+    latencies, push_settings = weight_push(root, args.quick)
+    push = {'count': len(latencies), 'settings': push_settings, 'all_ms': latencies}
+    if latencies:
+        push.update(median_ms=statistics.median(latencies),
+                    p90_ms=float(np.percentile(latencies, 90)), max_ms=max(latencies))
+        print(f'weight push: {len(latencies)} versions, median {push["median_ms"]:.1f} ms, '
+              f'p90 {push["p90_ms"]:.1f} ms, max {push["max_ms"]:.1f} ms', flush=True)
+    else:
+        print('weight push: no version >= 2 was flown', flush=True)
+    result['weight_push_ms'] = push.get('median_ms')
+    result['weight_push'] = push
+
+    size = args.train_worlds
+    steps = (TRAIN_ENV_STEPS // 4 if args.quick else TRAIN_ENV_STEPS) // size
+    # The same learning settings on both sides; no checkpoint before the end on either.
+    settings = {'training.learning_starts': 2000,
+                'training.updates_per_iteration': max(1, round(size * UPDATES_PER_ENV_STEP)),
+                'training.checkpoint_every': 10 * size * steps}
+    graph = graph_training(root, size, steps, settings)
+    print(f'online training through the graph, B={size} S={steps}: '
+          + (f'{graph["wall_s"]:.1f} s' if graph['wall_s'] else '? s')
+          + f' connected -> last update ({graph["ticks_s"]:.1f} s of ticks, '
+          f'{graph["total_s"]:.1f} s launcher, {graph["updates"]} updates)', flush=True)
+    inproc = inprocess_training(root, size, steps, settings)
+    print(f'in-process training (uav_train), same budget: {inproc["wall_s"]:.1f} s loop '
+          f'({inproc["total_s"]:.1f} s process, {inproc["updates"]} updates)', flush=True)
+    result['training'] = {
+        'graph_wall_s': graph['wall_s'], 'graph_ticks_s': graph['ticks_s'],
+        'graph_total_s': graph['total_s'], 'graph_updates': graph['updates'],
+        'inprocess_wall_s': inproc['wall_s'], 'inprocess_total_s': inproc['total_s'],
+        'inprocess_updates': inproc['updates'],
+        'ratio': graph['wall_s'] / inproc['wall_s'] if graph['wall_s'] else None,
+        'settings': {'num_worlds': size, 'mission_steps': steps, 'env_steps': size * steps,
+                     **settings, 'inprocess': {'training.eval_every': 10 * size * steps,
+                                               'training.eval_episodes': 1}},
+    }
+    result['targets'] = check_targets(result)
+    result['settings'] = {'quick': args.quick, 'checkpoint': str(args.checkpoint),
+                          'inprocess_torch_threads': 1, 'training_torch_threads': threads}
+    print(table(result))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result, indent=2) + '\n')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
