@@ -98,6 +98,7 @@ class SimNode(Node):
         self.versions = np.zeros(wc.num_uavs, dtype=np.uint64)
         self.policy_name = ''
         self.counts = {'fallbacks': 0, 'late_actions': 0, 'bad_actions': 0}
+        self.fallbacks_by_agent = [0] * wc.num_uavs  # world-steps hovered, per agent
         self.records = []
         self.throughput = []
         self.trajectory = {'uav_positions': [], 'source_positions': [],
@@ -180,6 +181,7 @@ class SimNode(Node):
                 self.policy_name = name or self.policy_name
             else:
                 self.counts['fallbacks'] += self.num_worlds
+                self.fallbacks_by_agent[agent] += self.num_worlds
         self.pending = {}
         return actions
 
@@ -286,6 +288,7 @@ class SimNode(Node):
                    'tick_ms_p50': float(np.percentile(self.tick_ms, 50)),
                    'tick_ms_p99': float(np.percentile(self.tick_ms, 99)),
                    'policy_versions': [int(v) for v in self.versions],
+                   'fallbacks_by_agent': self.fallbacks_by_agent,
                    'version_first_seen': {str(k): v for k, v in
                                           sorted(self.version_first_seen.items())},
                    **self.counts}
