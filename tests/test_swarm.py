@@ -282,7 +282,6 @@ def test_bad_arguments_are_named(tmp_path):
              (['execute', '--checkpoint', tmp_path / 'missing.pt'], 'no such file'),
              (['execute', '--nodes', 'sim,cameras'], 'unknown'),
              (['execute', '--set', 'swarm.num_world=3'], 'unknown parameter swarm.num_world'),
-             (['execute', '--record'], 'bags issue'),
              (['execute', '--uavs', '4'], 'actors for 5 UAVs')]
     for args, message in cases:
         result = subprocess.run([sys.executable, '-m', 'uav_trainer.uav_swarm', *map(str, args),

@@ -24,7 +24,9 @@ setup(
     entry_points={
         # One executable per node or tool; module stem = executable name = node name.
         'console_scripts': [
+            'recorder_node = uav_relay_sim.recorder_node:main',
             'sim_node = uav_relay_sim.sim_node:main',
+            'uav_bag = uav_relay_sim.uav_bag:main',
         ],
     },
 )

@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 import rclpy
+from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -60,6 +61,7 @@ class SimNode(Node):
         self.mode = str(getattr(params.get('mode'), 'value', 'execute'))
         if self.mode not in MODES:
             raise ConfigError(f'mode must be one of {MODES}, got {self.mode!r}')
+        self.record = bool(getattr(params.get('record'), 'value', False))
         run_dir = getattr(params.get('run_dir'), 'value', '')
         self.run_dir = Path(run_dir) if run_dir else None
         sections = sections_from_parameters(params, SECTIONS, IGNORED)
@@ -92,6 +94,9 @@ class SimNode(Node):
         self.transition_pub = self.create_publisher(Transition, 'transition',
                                                     reliable(sc.transition_depth))
         self.metrics_pub = self.create_publisher(Metrics, 'metrics', reliable(50))
+        self.recorder_matched = 0
+        if self.record:
+            self.create_subscription(Metrics, 'metrics', self._on_metrics, reliable(50))
         self.clock_pub = self.create_publisher(Clock, '/clock', 10)
         self.tick = 0
         self.pending = {}
@@ -131,7 +136,24 @@ class SimNode(Node):
             missing.append('transition reader (trainer)')
         if self.mode == 'baseline' and self.state_pub.get_subscription_count() < self.num_uavs:
             missing.append('world_state readers (baseline agents)')
+        if self.record:
+            missing += self._recorder_missing()
         return missing
+
+    def _recorder_missing(self):
+        """Return what the recorder lacks: it reports its topics matched to all publishers."""
+        # world_state, transition, metrics, and each agent's observation and action (train:
+        # and policy): the recorder must hold all of them before tick 0 is published.
+        expected = 3 + self.num_uavs * (3 if self.mode == 'train' else 2)
+        if self.recorder_matched < expected:
+            return [f'recorder ({self.recorder_matched}/{expected} topics matched)']
+        return []
+
+    def _on_metrics(self, message):
+        if message.source == 'recorder':
+            for metric in message.metrics:
+                if metric.key == 'recorder/matched_topics':
+                    self.recorder_matched = int(metric.value)
 
     def wait_for_graph(self, executor):
         """Spin until every peer is matched; raise TimeoutError naming what is missing."""
@@ -268,6 +290,11 @@ class SimNode(Node):
                           'start': time.monotonic()}
         self.publish_metrics(window)
         wall = time.monotonic() - start
+        # Reliable readers (trainer, recorder) get everything before this process exits.
+        for publisher in (self.transition_pub, self.state_pub, self.metrics_pub,
+                          *self.obs_pubs):
+            if publisher.get_subscription_count():
+                publisher.wait_for_all_acked(Duration(seconds=10))
         self.get_logger().info(f'mission done: {self.tick} ticks in {wall:.1f} s, '
                                f'{len(self.records)} episodes, {self.counts["fallbacks"]} '
                                f'fallback actions')

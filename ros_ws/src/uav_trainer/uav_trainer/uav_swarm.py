@@ -38,7 +38,8 @@ from uav_trainer.uav_train import resolve_sections
 import yaml
 
 NODES = ('sim', 'agents', 'trainer', 'monitor')
-MODULES = {'sim': 'uav_relay_sim.sim_node', 'agent': 'uav_agent.agent_node',
+MODULES = {'sim': 'uav_relay_sim.sim_node', 'recorder': 'uav_relay_sim.recorder_node',
+           'agent': 'uav_agent.agent_node',
            'trainer': 'uav_trainer.trainer_node', 'monitor': 'uav_trainer.monitor_node'}
 DEFAULT_POLICY = 'models/ctde_default.pt'
 STOP_TIMEOUT_S = 10.0
@@ -71,7 +72,7 @@ def parse_args(argv):
     parser.add_argument('--agents', help='which agent ids to start (default: all), e.g. 0,2')
     parser.add_argument('--run-dir', type=Path, help='run folder (default: runs/<time>-<mode>)')
     parser.add_argument('--record', action='store_true',
-                        help='record a bag into the run folder (lands with the bags issue)')
+                        help='record a bag (rosbag2, MCAP) into RUN/bag')
     args = parser.parse_args(argv)
     if args.mode == 'baseline':
         if args.baseline not in BASELINES:
@@ -88,9 +89,6 @@ def parse_args(argv):
             parser.error(f'--{name} must be >= 1')
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         parser.error('--domain-id must be in [0, 232]')
-    if args.record:
-        parser.error('--record is not available yet: the recorder lands with the bags '
-                     'issue (6)')
     if args.checkpoint is not None and not args.checkpoint.is_file():
         parser.error(f'--checkpoint {args.checkpoint}: no such file')
     return args
@@ -203,9 +201,13 @@ def node_arguments(config_path, run_dir, mode, sections, args, checkpoint, basel
     common = ['--params-file', str(config_path)]
     wc = sections['world']
     chosen = {}
+    if args.record:
+        chosen['recorder'] = (MODULES['recorder'], ['-r', '__node:=recorder', *common,
+                                                    '-p', f'bag:={run_dir / "bag"}'])
     if 'sim' in args.nodes:
         chosen['sim'] = (MODULES['sim'], ['-r', '__node:=sim', *common, '-p', f'mode:={mode}',
-                                          '-p', f'run_dir:={run_dir}'])
+                                          '-p', f'run_dir:={run_dir}',
+                                          '-p', f'record:={str(args.record).lower()}'])
     if 'agents' in args.nodes:
         ids = range(wc.num_uavs) if not args.agents else [int(i) for i in args.agents.split(',')]
         for i in ids:

@@ -1,0 +1,153 @@
+r"""
+recorder_node: record the swarm's topics to a rosbag2 bag (v9, MCAP), raw CDR, nothing lost.
+
+    recorder_node --ros-args --params-file run/config.yaml -p bag:=run/bag \\
+        [-p topics:="['/transition', '/metrics']"] [-p split_max_bytes:=67108864] \\
+        [-p split_max_duration_s:=0.0]
+
+By default it records what offline training needs and what a person replays
+(``uav_relay_sim.bags.default_topics``: transitions, world state, metrics, and every
+agent's observations, actions and policy weights). Each topic is subscribed once a
+publisher of it is seen, with QoS matching what the publishers offer (so transient_local
+weights are latched), as raw CDR (``raw=True``: no decode/encode round trip), and stored
+with those offered profiles. On SIGINT/SIGTERM it keeps taking messages until the graph
+has been quiet for ``drain_quiet_s``, then closes the bag and writes ``metadata.yaml``.
+"""
+
+import signal
+import sys
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from uav_msgs.msg import Metrics
+from uav_relay_sim.bags import BagError, default_topics, qos_from_profile, SplitBagWriter
+from uav_relay_sim.params import ConfigError, sections_from_parameters
+from uav_relay_sim.swarm_messages import metrics_message
+from uav_relay_sim.world_config import WorldConfig
+
+IGNORED = ('qos_overrides', 'baselines', 'curriculum', 'learner', 'training', 'swarm')
+DEPTH = 1000
+
+
+def subscription_qos(offered):
+    """Return a QoS that matches every offered profile: reliable/transient_local if all are."""
+    reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    return QoSProfile(depth=DEPTH, history=HistoryPolicy.KEEP_LAST,
+                      reliability=(ReliabilityPolicy.RELIABLE if reliable
+                                   else ReliabilityPolicy.BEST_EFFORT),
+                      durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                  else DurabilityPolicy.VOLATILE))
+
+
+def message_class(msgtype):
+    """Return the Python class of ``'pkg/msg/Name'``."""
+    package, _, name = msgtype.split('/')
+    module = __import__(f'{package}.msg', fromlist=[name])
+    return getattr(module, name)
+
+
+class RecorderNode(Node):
+    """Subscribe to the chosen topics as they appear; write every message to the bag."""
+
+    def __init__(self):
+        """Read the parameters and open the bag."""
+        super().__init__('recorder', automatically_declare_parameters_from_overrides=True)
+        params = self.get_parameters_by_prefix('')
+
+        def value(name, default):
+            return params[name].value if name in params else default
+        world = sections_from_parameters(params, {'world': WorldConfig}, IGNORED)['world']
+        bag = str(value('bag', ''))
+        if not bag:
+            raise ConfigError('recorder_node needs -p bag:=PATH (a new folder)')
+        known = default_topics(world.num_uavs)
+        topics = list(value('topics', [])) or list(known)
+        self.wanted = {t if t.startswith('/') else '/' + t: known.get(t) for t in topics}
+        self.drain_quiet_s = float(value('drain_quiet_s', 0.5))
+        self.writer = SplitBagWriter(bag, max_bytes=int(value('split_max_bytes', 64 * 2**20)),
+                                     max_duration_s=float(value('split_max_duration_s', 0.0)))
+        self.subscriptions_by_topic = {}
+        self.last_message = time.monotonic()
+        self.metrics_pub = self.create_publisher(
+            Metrics, 'metrics', QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+        self.timers_ = [self.create_timer(0.1, self.discover),
+                        self.create_timer(0.2, self.report)]
+        self.get_logger().info(f'recording {len(self.wanted)} topics to {bag}')
+
+    def discover(self):
+        """Subscribe to every wanted topic that has a publisher now."""
+        for topic, msgtype in self.wanted.items():
+            if topic in self.subscriptions_by_topic:
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue
+            msgtype = msgtype or publishers[0].topic_type
+            offered = [p.qos_profile for p in publishers]
+            self.writer.add_topic(topic, msgtype, [qos_from_profile(p) for p in offered[:1]])
+            self.subscriptions_by_topic[topic] = self.create_subscription(
+                message_class(msgtype), topic,
+                lambda data, topic=topic: self._on_message(topic, data),
+                subscription_qos(offered), raw=True)
+            self.get_logger().info(f'recording {topic} ({msgtype})')
+
+    def report(self):
+        """Publish how many topics are matched with all their publishers (the sim waits)."""
+        matched = sum(1 for topic, subscription in self.subscriptions_by_topic.items()
+                      if subscription.get_publisher_count()
+                      >= len(self.get_publishers_info_by_topic(topic)))
+        self.metrics_pub.publish(metrics_message(
+            'recorder', 0, 0, {'recorder/matched_topics': matched,
+                               'recorder/messages': sum(self.writer.counts.values())}, 0.0))
+
+    def _on_message(self, topic, data):
+        self.writer.write(topic, self.get_clock().now().nanoseconds, data)
+        self.last_message = time.monotonic()
+
+    def close(self):
+        """Close the bag; return ``{topic: messages recorded}``."""
+        self.writer.close()
+        return dict(self.writer.counts)
+
+
+def main(args=None):
+    """Record until SIGINT/SIGTERM; then drain, close the bag and write metadata.yaml."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, lambda signum, frame: stop.append(signum))
+    try:
+        node = RecorderNode()
+    except (ConfigError, BagError, ValueError) as error:
+        print(f'recorder_node: error: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while not stop:
+            executor.spin_once(timeout_sec=0.1)
+        for timer in node.timers_:  # its own reports would keep the graph from going quiet
+            timer.cancel()
+        deadline = time.monotonic() + 5.0  # well inside the launcher's 10 s
+        node.last_message = time.monotonic()
+        while (time.monotonic() - node.last_message < node.drain_quiet_s
+               and time.monotonic() < deadline):
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        counts = node.close()
+        node.get_logger().info(f'bag closed: {sum(counts.values())} messages, '
+                               + ', '.join(f'{t} {n}' for t, n in counts.items()))
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
