@@ -9,11 +9,11 @@
 #
 # Sets the project up if needed (scripts/setup.sh), then hands over to uav_swarm in this
 # same process (exec), so Ctrl-C or SIGTERM to this script reaches the launcher, which
-# stops every node it started. The last line printed is `run folder: PATH`.
+# stops every node it started. The last line printed is `run folder: PATH`. Relative paths
+# are taken from where you call it; runs go to <repo>/runs/ unless --run-dir says otherwise.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 "$root/scripts/setup.sh" >&2
 # shellcheck source=/dev/null
 source "$root/scripts/env.sh"
-cd "$root"
 exec python -m uav_trainer.uav_swarm "$@"

@@ -60,7 +60,7 @@ class ProcessGroup:
         """Start a Python script of this repo with the venv's interpreter."""
         return self.start([sys.executable, REPO_ROOT / script, *args], domain_id, name)
 
-    def stop(self, timeout=30.0):
+    def stop(self, timeout=60.0):
         """SIGINT every group, then SIGKILL what is left after ``timeout`` seconds."""
         for process in self.processes:
             if process.poll() is None:

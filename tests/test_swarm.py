@@ -7,6 +7,7 @@ nodes on a domain reserved for it, with localhost-only discovery, and stops them
 
 import json
 import os
+import re
 from pathlib import Path
 import signal
 import subprocess
@@ -132,7 +133,8 @@ def test_train_pushes_weights_that_every_agent_flies(ros_domain, ros_node, tmp_p
     assert len(versions) >= 2 and versions == sorted(set(versions))
     for agent in range(5):
         log = (run_dir / 'logs' / f'agent_{agent}.log').read_text()
-        assert 'flying weights v1' in log and 'flying weights v2' in log, log
+        assert re.search(r'flying weights v1$', log, re.M), log
+        assert re.search(r'flying weights v2$', log, re.M), log
     summary = json.loads((run_dir / 'summary.json').read_text())
     assert min(summary['policy_versions']) >= 2
     assert summary['ticks'] == 700 and summary['fallbacks'] == 0
@@ -200,6 +202,8 @@ def test_sigterm_to_run_swarm_leaves_no_process(ros_domain, tmp_path):
             os.killpg(script.pid, signal.SIGKILL)
     assert script.returncode == 130, output
     assert 'every process it started is stopped' in output
+    assert output.strip().splitlines()[-1] == f'run folder: {run_dir}'
+    assert (run_dir / 'FAILED').read_text().startswith('stopped')
     assert [pid for pid in children if alive(pid)] == []
 
 
@@ -213,7 +217,7 @@ def test_stopping_a_train_run_keeps_what_was_trained(ros_domain, tmp_path):
     launcher = subprocess.Popen(command, env=ros_environment(ros_domain), cwd=REPO_ROOT,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        assert wait_for_line(run_dir / 'logs' / 'agent_0.log', 'flying weights v3', 120), (
+        assert wait_for_line(run_dir / 'logs' / 'agent_0.log', 'flying weights v3\n', 120), (
             node_logs(run_dir))
         launcher.send_signal(signal.SIGTERM)
         output, _ = launcher.communicate(timeout=60)
@@ -330,7 +334,7 @@ def test_rejected_weights_leave_the_agent_flying_its_previous_ones(processes, ro
         if digest_of is not None:
             message.digest = weights_digest(0, version, arch, digest_of)
         weights_pub.publish(message)
-        text = f'{expect} v{version}'
+        text = f'{expect} v{version}' + ('\n' if expect == 'flying weights' else ':')
         assert wait_for_line(agent.log_path, text, 30), processes.logs()
 
     send(1, good, expect='flying weights')

@@ -124,7 +124,7 @@ class AgentNode(Node):
 
     @staticmethod
     def _hidden(value):
-        hidden = value('learner.hidden', None)
+        hidden = value('learner.actor_hidden', None)
         return tuple(int(h) for h in hidden) if hidden is not None else (128, 128)
 
     def _load_checkpoint(self, path):
@@ -140,6 +140,13 @@ class AgentNode(Node):
     # ------------------------------------------------------------------ weights
     def _on_weights(self, message):
         try:
+            if (message.architecture, message.obs_dim, message.num_actions) != (
+                    self.architecture, self.actor.obs_dim, self.actor.num_actions):
+                raise WeightsRejected(
+                    f'weights of a {message.architecture} actor over {message.obs_dim} inputs '
+                    f'and {message.num_actions} actions; this agent flies a '
+                    f'{self.architecture} over {self.actor.obs_dim} and '
+                    f'{self.actor.num_actions}')
             decoded = read_weights_message(message)
             check_weights(decoded, self.agent_id, self.version, self.actor.expected_shapes())
             candidate = QNetwork(self.actor.obs_dim, self.actor.num_actions, self.actor.hidden)

@@ -69,6 +69,8 @@ def check_weights(message, expected_agent, current_version, expected_shapes):
                                   f'{tuple(shape)}')
         if not np.isfinite(value).all():
             raise WeightsRejected(f'tensor {name} has non-finite values')
+        if name.endswith('.var') and (value < 0).any():
+            raise WeightsRejected(f'tensor {name} has negative variances')
     expected = weights_digest(message['agent_id'], message['version'],
                               message['architecture'], tensors)
     if message['digest'] != expected:

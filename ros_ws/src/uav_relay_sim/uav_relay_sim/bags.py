@@ -50,6 +50,13 @@ def default_topics(num_uavs):
     return topics
 
 
+def message_class(msgtype):
+    """Return the generated Python class of ``'pkg/msg/Name'``."""
+    package, _, name = msgtype.split('/')
+    module = __import__(f'{package}.msg', fromlist=[name])
+    return getattr(module, name)
+
+
 def uav_msgs_dir():
     """Return the installed ``share/uav_msgs/msg`` folder (the .msg files)."""
     for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):

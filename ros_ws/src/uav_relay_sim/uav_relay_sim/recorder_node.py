@@ -24,7 +24,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from uav_msgs.msg import Metrics
-from uav_relay_sim.bags import BagError, default_topics, qos_from_profile, SplitBagWriter
+from uav_relay_sim.bags import (BagError, default_topics, message_class, qos_from_profile,
+                                SplitBagWriter)
 from uav_relay_sim.params import ConfigError, sections_from_parameters
 from uav_relay_sim.swarm_messages import metrics_message
 from uav_relay_sim.world_config import WorldConfig
@@ -42,13 +43,6 @@ def subscription_qos(offered):
                                    else ReliabilityPolicy.BEST_EFFORT),
                       durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
                                   else DurabilityPolicy.VOLATILE))
-
-
-def message_class(msgtype):
-    """Return the Python class of ``'pkg/msg/Name'``."""
-    package, _, name = msgtype.split('/')
-    module = __import__(f'{package}.msg', fromlist=[name])
-    return getattr(module, name)
 
 
 class RecorderNode(Node):

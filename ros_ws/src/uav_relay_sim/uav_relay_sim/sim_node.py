@@ -13,9 +13,11 @@ simulator owns the curriculum (it shapes the rewards it computes). At the end it
 ``summary.json`` (the keys of ``uav_evaluate --json``) and ``mission.npz`` (trajectories
 of world 0 and the throughput per tick) into ``run_dir``.
 
-Topics are relative, so a namespace given with ``-r __ns:=/team_a`` moves the whole graph.
+Topics are relative to the node's namespace (the launcher starts every node at the root,
+agents under ``/uav_<i>``), except ``/clock``.
 """
 
+import functools
 import json
 from pathlib import Path
 import sys
@@ -87,7 +89,7 @@ class SimNode(Node):
             event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
             for i in range(wc.num_uavs)]
         self.action_subs = [self.create_subscription(
-            Action, f'uav_{i}/action', self._on_action, reliable(10),
+            Action, f'uav_{i}/action', functools.partial(self._on_action, i), reliable(10),
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
             for i in range(wc.num_uavs)]
         self.state_pub = self.create_publisher(WorldState, 'world_state', reliable(10))
@@ -112,17 +114,23 @@ class SimNode(Node):
         self.version_first_seen = {}  # weight version -> wall time (s) of its first action
 
     # ------------------------------------------------------------------- graph
-    def _on_action(self, message):
-        if message.tick != self.tick or message.agent_id >= self.num_uavs:
+    def _on_action(self, agent, message):
+        """Take agent ``agent``'s action (the topic says who sent it, not the message)."""
+        if message.tick != self.tick:
             self.counts['late_actions'] += 1
             return
         try:
+            if message.agent_id != agent:
+                raise MessageError(f'Action on uav_{agent}/action says agent {message.agent_id}')
             actions = read_action(message, self.num_worlds, self.world_config.num_actions)
         except MessageError as error:
             self.counts['bad_actions'] += 1
-            self.get_logger().warning(f'dropped an action: {error}')
+            if self.counts['bad_actions'] <= 10 or self.counts['bad_actions'] % 1000 == 0:
+                self.get_logger().warning(f'dropped action {self.counts["bad_actions"]}: '
+                                          f'{error}; uav_{agent} hovers this tick')
+            self.pending[agent] = None  # hover now, rather than wait for the timeout
             return
-        self.pending[message.agent_id] = (actions, message.policy_version, message.policy_name)
+        self.pending[agent] = (actions, message.policy_version, message.policy_name)
 
     def graph_ready(self):
         """Return what the graph still lacks (empty when every peer is matched)."""
@@ -195,7 +203,7 @@ class SimNode(Node):
             executor.spin_once(timeout_sec=remaining)
         actions = self.last_power_level.copy()  # hover = move 0 at the last level
         for agent in range(self.num_uavs):
-            if agent in self.pending:
+            if self.pending.get(agent) is not None:
                 chosen, version, name = self.pending[agent]
                 actions[:, agent] = chosen
                 self.versions[agent] = version

@@ -6,18 +6,21 @@ trainer_node: the centralized half of CTDE (transitions in, each agent's weights
 It alone sees the global state. Every ``transition`` (one per tick, all B worlds) goes into
 the prioritized replay (``uav_trainer.replay``) and owes ``training.updates_per_iteration``
 learner updates once ``training.learning_starts`` env steps are stored: the update-to-data
-ratio of ``uav_train``. A learner thread pays what is owed while the executor keeps
-receiving, so the simulator's loop never waits for learning (``transition`` is reliable
-keep_last: a trainer more than ``swarm.transition_depth`` ticks behind loses the oldest,
-counted in ``train/lost_ticks``). After every ``swarm.weights_every_updates`` updates it
-publishes each agent's actor on ``uav_<i>/policy`` (float32 tensors, a monotonic version,
-a sha256 digest; reliable + transient_local, depth 1). It checkpoints every
-``training.checkpoint_every`` env steps and on a stop, publishes its losses and versions
-on ``metrics``, and after the last tick (``swarm.mission_steps``) finishes the owed updates,
+ratio of ``uav_train``. The main thread pays what is owed while the executor keeps
+receiving in another thread, so the simulator's loop never waits for learning
+(``transition`` is reliable keep_last: a trainer more than ``swarm.transition_depth``
+ticks behind loses the oldest, counted in ``train/lost_ticks``). After every
+``swarm.weights_every_updates`` updates it publishes each agent's actor on
+``uav_<i>/policy`` (float32 tensors, a monotonic version, a sha256 digest; reliable +
+transient_local, depth 1); started from one of its checkpoints it goes on from the version
+saved there. It checkpoints every ``training.checkpoint_every`` env steps and on a stop,
+publishes its losses and versions on ``metrics``, and after the last tick
+(``swarm.mission_steps``, or when the simulator has left) finishes the owed updates,
 writes ``policy.pt`` and exits.
 """
 
 import contextlib
+import copy
 from pathlib import Path
 import sys
 import threading
@@ -51,7 +54,7 @@ WEIGHTS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 
 
 class TrainerNode(Node):
-    """Replay, critic, actors and learner; a learner thread; weights and metrics out."""
+    """Replay, critic, actors and learner; a receiving thread; weights and metrics out."""
 
     def __init__(self):
         """Read the parameters; build the learner (optionally from a checkpoint)."""
@@ -70,6 +73,7 @@ class TrainerNode(Node):
         self.learner = CTDELearner(self.learner_config, wc.num_uavs, wc.obs_dim, wc.state_dim,
                                    wc.num_actions, device=self.device, seed=self.config.seed)
         self.replay = make_replay(wc, self.config, self.learner_config)
+        self.version = 0
         if checkpoint:
             self._load(checkpoint)
         self.lock = threading.Lock()
@@ -79,7 +83,6 @@ class TrainerNode(Node):
         self.lost_ticks = 0
         self.bad_messages = 0
         self.owed = 0
-        self.version = 0
         self.updates_since_push = 0
         self.window = empty_window(wc.num_uavs)
         self.finished = threading.Event()
@@ -87,10 +90,10 @@ class TrainerNode(Node):
                             for i in range(wc.num_uavs)]
         self.metrics_pub = self.create_publisher(
             Metrics, 'metrics', QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
-        self.create_subscription(Transition, 'transition', self._on_transition,
-                                 QoSProfile(depth=self.swarm.transition_depth,
-                                            reliability=ReliabilityPolicy.RELIABLE,
-                                            history=HistoryPolicy.KEEP_LAST))
+        self.transition_sub = self.create_subscription(
+            Transition, 'transition', self._on_transition,
+            QoSProfile(depth=self.swarm.transition_depth, history=HistoryPolicy.KEEP_LAST,
+                       reliability=ReliabilityPolicy.RELIABLE))
         self.create_timer(self.swarm.metrics_period_s, self.publish_metrics)
         self.next_checkpoint = self.config.checkpoint_every
         self.publish_weights()
@@ -101,6 +104,8 @@ class TrainerNode(Node):
             self.learner.load_state_dict(payload['learner'])
             if 'replay' in payload and payload.get('source') == 'trainer_node':
                 self.replay.load_state_dict(to_arrays(payload['replay']))
+            # Go on from the version agents of that run hold: older ones are refused.
+            self.version = int(payload.get('weights_version', 0))
         elif payload['format'] == POLICY_FORMAT:
             self.learner.actors.load_state_dict(payload['actors'])
             self.learner.target_actors.load_state_dict(payload['actors'])
@@ -156,10 +161,19 @@ class TrainerNode(Node):
 
         :return: True if training completed, False if it was stopped.
         """
+        sim_seen = False
         while True:
             with self.wake:
                 while self.owed == 0 and not self.finished.is_set() and keep_going():
                     self.wake.wait(0.1)
+                    # The simulator waits for its transitions to be acknowledged before it
+                    # exits, so once its writer is gone nothing more is coming.
+                    writers = self.transition_sub.get_publisher_count()
+                    sim_seen = sim_seen or writers > 0
+                    if sim_seen and writers == 0 and not self.finished.is_set():
+                        self.get_logger().warning(
+                            f'the simulator left after tick {self.last_tick}; finishing')
+                        self.finished.set()
                 if not keep_going():
                     return False
                 if self.owed == 0:
@@ -224,7 +238,7 @@ class TrainerNode(Node):
         if self.run_dir is None:
             return None
         actors = self.learner.actors
-        with self.lock:
+        with self.lock:  # a consistent copy: the receiver updates the statistics in place
             payload = {
                 'format': CHECKPOINT_FORMAT, 'source': 'trainer_node',
                 'env_steps': self.env_steps, 'weights_version': self.version,
@@ -232,7 +246,7 @@ class TrainerNode(Node):
                 'actors_meta': {'num_agents': actors.num_agents, 'obs_dim': actors.obs_dim,
                                 'num_actions': actors.num_actions,
                                 'hidden': list(actors.hidden)},
-                'learner': self.learner.state_dict(),
+                'learner': copy.deepcopy(self.learner.state_dict()),
                 'replay': to_tensors(self.replay.state_dict()),
             }
         folder = self.run_dir / 'checkpoints'
@@ -243,16 +257,16 @@ class TrainerNode(Node):
         return path
 
     def finish(self):
-        """Publish the last weights and metrics; write the last checkpoint and policy.pt."""
-        with contextlib.suppress(Exception):  # the context may be shut down by a signal
-            self.publish_weights()
-            self.publish_metrics()
-        self.save_checkpoint()
+        """Write policy.pt (small, first), the last checkpoint; publish the last weights."""
         if self.run_dir is not None:
             save_policy(self.run_dir / 'policy.pt', self.learner.actors,
                         config_to_params(self.world_config),
                         extra={'env_steps': self.env_steps, 'source': 'trainer_node',
                                'weights_version': self.version})
+        self.save_checkpoint()
+        with contextlib.suppress(Exception):  # the context may be shut down by a signal
+            self.publish_weights()
+            self.publish_metrics()
 
 
 def spin(executor):
@@ -290,10 +304,10 @@ def main(args=None):
         node.get_logger().error(f'learner failed: {type(error).__name__}: {error}')
         status = 1
     finally:
+        executor.shutdown(timeout_sec=1.0)  # nothing changes the learner while it is saved
+        receiver.join(timeout=2.0)
         node.finish()
         time.sleep(0.2)  # let the last weights and metrics leave
-        executor.shutdown(timeout_sec=1.0)
-        receiver.join(timeout=2.0)
         node.destroy_node()
         rclpy.try_shutdown()
     return status

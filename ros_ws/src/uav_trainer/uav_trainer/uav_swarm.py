@@ -12,8 +12,9 @@ process started with ``--ros-args`` (namespace, the run's resolved params file, 
 ``-p`` values); their logs go to ``RUN/logs/<node>.log``. The simulator waits until the
 graph is connected; the monitor prints one status line per second and writes
 ``metrics.csv``. A node that dies makes the run fail loudly (its log's tail is shown);
-Ctrl-C or SIGTERM stops every process started here (SIGINT, then SIGKILL after 10 s). The
-last line printed is ``run folder: PATH``.
+Ctrl-C, SIGTERM or SIGHUP stops every process started here (SIGINT, then SIGKILL after
+30 s), and each node gets SIGTERM if the launcher itself is killed. The last line printed is
+``run folder: PATH``, also after a failure, which leaves a ``FAILED`` file in the folder.
 
 Without ``--domain-id`` a free ROS_DOMAIN_ID is reserved (``domain_coordinator``) and
 discovery stays on this host unless ROS_AUTOMATIC_DISCOVERY_RANGE / ROS_STATIC_PEERS say
@@ -22,6 +23,8 @@ otherwise; with ``--domain-id`` the caller's discovery settings are kept as they
 
 import argparse
 import contextlib
+import ctypes
+import ctypes.util
 import datetime
 import json
 import os
@@ -41,8 +44,9 @@ NODES = ('sim', 'agents', 'trainer', 'monitor')
 MODULES = {'sim': 'uav_relay_sim.sim_node', 'recorder': 'uav_relay_sim.recorder_node',
            'agent': 'uav_agent.agent_node',
            'trainer': 'uav_trainer.trainer_node', 'monitor': 'uav_trainer.monitor_node'}
-DEFAULT_POLICY = 'models/ctde_default.pt'
-STOP_TIMEOUT_S = 10.0
+REPO_ROOT = Path(os.environ.get('UAV_RELAY_MARL_ROOT', '.')).resolve()
+DEFAULT_POLICY = REPO_ROOT / 'models' / 'ctde_default.pt'
+STOP_TIMEOUT_S = 30.0  # a trainer saving a big replay on its way out needs time
 
 
 class RunFailed(RuntimeError):
@@ -130,6 +134,12 @@ def mission_sections(args, mode, checkpoint):
     return sections
 
 
+def die_with_parent():
+    """In a child before exec: get SIGTERM when the launcher dies, even by SIGKILL."""
+    libc = ctypes.CDLL(ctypes.util.find_library('c') or 'libc.so.6', use_errno=True)
+    libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
 class Swarm:
     """The processes of one run: started, watched, stopped together."""
 
@@ -147,7 +157,7 @@ class Swarm:
         process = subprocess.Popen(command, env=self.env, stdin=subprocess.DEVNULL,
                                    stdout=None if show_output else log,
                                    stderr=subprocess.STDOUT if not show_output else log,
-                                   start_new_session=True)
+                                   start_new_session=True, preexec_fn=die_with_parent)
         process.log = log
         process.command = command
         self.processes[name] = process
@@ -302,17 +312,21 @@ def ros_domain(domain_id):
         yield reserved
 
 
-def run(args):
-    """Run what the arguments ask for; return the run folder."""
+def default_run_dir(args):
+    """Return ``<repo>/runs/<time>-<mode>`` (the repository of env.sh, else the cwd)."""
     stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
-    label = args.mode or 'default'
-    run_dir = (args.run_dir or Path('runs') / f'{stamp}-{label}').resolve()
+    return REPO_ROOT / 'runs' / f'{stamp}-{args.mode or "default"}'
+
+
+def run(args, run_dir):
+    """Run what the arguments ask for into ``run_dir``."""
     with ros_domain(args.domain_id) as domain:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1')
-        if args.domain_id is None:
-            env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        if args.domain_id is None:  # a domain reserved on this host: stay on this host
+            env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+            env.pop('ROS_STATIC_PEERS', None)
         if args.mode is None:  # the default: the same mission, learned vs heuristic
-            checkpoint = args.checkpoint or Path(DEFAULT_POLICY)
+            checkpoint = args.checkpoint or DEFAULT_POLICY
             args.worlds = args.worlds or 16
             summaries = [('ctde', fly(args, 'execute', run_dir / 'ctde', env, checkpoint)),
                          ('safe_greedy', fly(args, 'baseline', run_dir / 'safe_greedy', env,
@@ -323,12 +337,11 @@ def run(args):
         else:
             checkpoint = args.checkpoint
             if args.mode == 'execute' and checkpoint is None:
-                checkpoint = Path(DEFAULT_POLICY)
+                checkpoint = DEFAULT_POLICY
             summary = fly(args, args.mode, run_dir, env, checkpoint, args.baseline)
             summaries = [(summary['policy'], summary)] if summary else []
     if summaries:
         print(format_results(summaries))
-    return run_dir
 
 
 def main(argv=None):
@@ -337,22 +350,28 @@ def main(argv=None):
 
     def stop(signum, frame):
         raise KeyboardInterrupt
-    signal.signal(signal.SIGTERM, stop)
+    for number in (signal.SIGTERM, signal.SIGHUP):  # SIGHUP: the ssh session went away
+        signal.signal(number, stop)
     # A launcher started in the background by a script inherits SIGINT as ignored.
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    run_dir = (args.run_dir.resolve() if args.run_dir else default_run_dir(args))
+    status, failure = 0, None
     try:
-        run_dir = run(args)
+        run(args, run_dir)
     except ConfigError as error:
         print(f'run_swarm: error: {error}', file=sys.stderr)
-        return 2
+        return 2  # nothing was started, no run folder was made
     except RunFailed as error:
         print(f'run_swarm: error: {error}', file=sys.stderr)
-        return 1
+        status, failure = 1, f'failed: {error}'
     except KeyboardInterrupt:
         print('run_swarm: stopped; every process it started is stopped', file=sys.stderr)
-        return 130
+        status, failure = 130, 'stopped before the end (SIGINT/SIGTERM)'
+    if failure is not None and run_dir.exists():
+        # Whatever the nodes wrote stays; this marks the folder as not a finished run.
+        (run_dir / 'FAILED').write_text(failure + '\n')
     print(f'run folder: {run_dir}')
-    return 0
+    return status
 
 
 if __name__ == '__main__':

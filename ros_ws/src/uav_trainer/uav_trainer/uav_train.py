@@ -4,10 +4,14 @@ uav_train: train the CTDE actors and critic in-process over the batched world.
     uav_train --config ros_ws/src/uav_trainer/config/train.yaml --run-dir runs/ctde
     uav_train --set training.total_env_steps=20000 --set learner.batch_size=64
     uav_train --resume runs/ctde/checkpoints/latest.pt --set training.total_env_steps=2e6
+    uav_train --from-bag runs/mission/bag [runs/other/bag ...] --run-dir runs/offline
 
 The run folder gets the resolved config (config.yaml), metrics.csv and TensorBoard events
 with namespaced keys, the baselines' evaluation on the same episodes (baselines.json),
-checkpoints, and at the end the actors alone (policy.pt) and summary.json.
+checkpoints, and at the end the actors alone (policy.pt) and summary.json. With
+``--from-bag`` the transitions come from recorded bags instead of the world
+(``uav_trainer.bag_training``): the budget is what the bags hold, and the world section is
+the recording run's (``BAG/../config.yaml``) unless ``--config`` says otherwise.
 """
 
 import argparse
@@ -17,6 +21,7 @@ from pathlib import Path
 import sys
 
 from tqdm import tqdm
+from uav_relay_sim.bags import BagError
 from uav_relay_sim.baselines import BaselineConfig, BASELINES, make_baseline
 from uav_relay_sim.curriculum import CurriculumConfig
 from uav_relay_sim.episode_metrics import METRIC_KEYS
@@ -24,6 +29,7 @@ from uav_relay_sim.evaluation import evaluate
 from uav_relay_sim.params import build_config, ConfigError, dump_params, load_params
 from uav_relay_sim.swarm_config import SwarmConfig
 from uav_relay_sim.world_config import WorldConfig
+from uav_trainer.bag_training import bag_env_steps, bag_transitions, TransitionTrainer
 from uav_trainer.learner import LearnerConfig
 from uav_trainer.training import TrainConfig, Trainer
 import yaml
@@ -89,22 +95,35 @@ def parse_args(argv):
                         help='override one value, e.g. training.total_env_steps=20000')
     parser.add_argument('--run-dir', type=Path, help='run folder (default: runs/<time>-train)')
     parser.add_argument('--resume', type=Path, help='continue from this checkpoint')
-    return parser.parse_args(argv)
+    parser.add_argument('--from-bag', type=Path, nargs='+', metavar='BAG',
+                        help='train offline from the transitions of recorded bags')
+    args = parser.parse_args(argv)
+    if args.resume and args.from_bag:
+        parser.error('--resume and --from-bag cannot be combined')
+    return args
 
 
 def main(argv=None):
     """Train; print the run folder at the end."""
     args = parse_args(argv)
     try:
+        extra = []
         if args.resume:
             run_dir = args.run_dir or args.resume.resolve().parent.parent
             config_paths = [run_dir / 'config.yaml', *args.config]
+        elif args.from_bag:
+            stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
+            run_dir = args.run_dir or Path('runs') / f'{stamp}-offline'
+            recorded = args.from_bag[0].resolve().parent / 'config.yaml'
+            config_paths = ([recorded] if recorded.exists() and not args.config
+                            else []) + args.config
+            extra = [f'training.total_env_steps={bag_env_steps(args.from_bag)}']
         else:
             stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
             run_dir = args.run_dir or Path('runs') / f'{stamp}-train'
             config_paths = args.config
-        sections = resolve_sections(config_paths, args.set)
-    except ConfigError as error:
+        sections = resolve_sections(config_paths, args.set + extra)
+    except (ConfigError, BagError) as error:
         print(f'uav_train: error: {error}', file=sys.stderr)
         return 2
     if not args.resume and (run_dir / 'metrics.csv').exists():
@@ -122,7 +141,12 @@ def main(argv=None):
         if not sys.stderr.isatty():
             print(f'uav_train: {env_steps}/{total_steps} steps: {status}', file=sys.stderr)
 
-    trainer = Trainer(sections, run_dir, progress=progress)
+    if args.from_bag:
+        trainer = TransitionTrainer(sections, run_dir,
+                                    bag_transitions(args.from_bag, sections['world']),
+                                    progress=progress)
+    else:
+        trainer = Trainer(sections, run_dir, progress=progress)
     try:
         if args.resume:
             trainer.load_checkpoint(args.resume)
