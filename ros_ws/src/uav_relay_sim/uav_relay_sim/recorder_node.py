@@ -67,6 +67,7 @@ class RecorderNode(Node):
                                      max_duration_s=float(value('split_max_duration_s', 0.0)))
         self.subscriptions_by_topic = {}
         self.last_message = time.monotonic()
+        self.started = (time.monotonic(), time.process_time())
         self.metrics_pub = self.create_publisher(
             Metrics, 'metrics', QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
         self.timers_ = [self.create_timer(0.1, self.discover),
@@ -135,8 +136,11 @@ def main(args=None):
             executor.spin_once(timeout_sec=0.05)
     finally:
         counts = node.close()
+        wall, cpu = (now - then for now, then in zip((time.monotonic(), time.process_time()),
+                                                     node.started))
         node.get_logger().info(f'bag closed: {sum(counts.values())} messages, '
-                               + ', '.join(f'{t} {n}' for t, n in counts.items()))
+                               + ', '.join(f'{t} {n}' for t, n in counts.items())
+                               + f'; cpu {cpu:.3f} s over {wall:.3f} s')
         executor.remove_node(node)
         node.destroy_node()
         rclpy.try_shutdown()

@@ -83,11 +83,15 @@ def bag_env_steps(paths):
     total = 0
     for path in paths:
         count = transition_topic(path)['message_count']
-        with AnyReader([Path(path)], default_typestore=store) as reader:
-            connections = [c for c in reader.connections if c.topic == TRANSITION_TOPIC]
-            for _, _, raw in reader.messages(connections=connections):
-                total += count * store.deserialize_cdr(raw, TRANSITION_TYPE).num_worlds
-                break
+        try:
+            with AnyReader([Path(path)], default_typestore=store) as reader:
+                connections = [c for c in reader.connections if c.topic == TRANSITION_TOPIC]
+                for _, _, raw in reader.messages(connections=connections):
+                    total += count * store.deserialize_cdr(raw, TRANSITION_TYPE).num_worlds
+                    break
+        except Exception as error:  # noqa: B902  (rosbags raises several kinds)
+            raise BagError(f'{path}: cannot be read ({type(error).__name__}: {error}); if '
+                           f'the recording was cut short, try: uav_bag recover {path}') from None
     return total
 
 
