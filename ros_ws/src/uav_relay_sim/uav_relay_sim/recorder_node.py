@@ -19,7 +19,6 @@ import sys
 import time
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -70,8 +69,6 @@ class RecorderNode(Node):
         self.started = (time.monotonic(), time.process_time())
         self.metrics_pub = self.create_publisher(
             Metrics, 'metrics', QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
-        self.timers_ = [self.create_timer(0.1, self.discover),
-                        self.create_timer(0.2, self.report)]
         self.get_logger().info(f'recording {len(self.wanted)} topics to {bag}')
 
     def discover(self):
@@ -86,9 +83,8 @@ class RecorderNode(Node):
             offered = [p.qos_profile for p in publishers]
             self.writer.add_topic(topic, msgtype, [qos_from_profile(p) for p in offered[:1]])
             self.subscriptions_by_topic[topic] = self.create_subscription(
-                message_class(msgtype), topic,
-                lambda data, topic=topic: self._on_message(topic, data),
-                subscription_qos(offered), raw=True)
+                message_class(msgtype), topic, lambda data: None, subscription_qos(offered),
+                raw=True)
             self.get_logger().info(f'recording {topic} ({msgtype})')
 
     def report(self):
@@ -100,9 +96,48 @@ class RecorderNode(Node):
             'recorder', 0, 0, {'recorder/matched_topics': matched,
                                'recorder/messages': sum(self.writer.counts.values())}, 0.0))
 
-    def _on_message(self, topic, data):
-        self.writer.write(topic, self.get_clock().now().nanoseconds, data)
+    def take_all(self):
+        """
+        Write every message waiting in the subscriptions' queues; return how many.
+
+        Messages are taken straight from each subscription (as the executor does inside),
+        not one executor wake-up per message: at the swarm's top rate that costs a fraction
+        of the CPU. Each gets its receive time (system clock, as ``ros2 bag record``).
+        """
+        taken = 0
+        for topic, subscription in self.subscriptions_by_topic.items():
+            while True:
+                with subscription.handle:
+                    result = subscription.handle.take_message(subscription.msg_type, True)
+                if result is None:
+                    break
+                data, info = result
+                self.writer.write(topic, info.get('received_timestamp') or time.time_ns(),
+                                  data)
+                taken += 1
+        if taken:
+            self.last_message = time.monotonic()
+        return taken
+
+    def run(self, stop):
+        """Record until ``stop`` is non-empty; then drain until the graph is quiet."""
+        next_discover = next_report = 0.0
+        while not stop:
+            now = time.monotonic()
+            if now >= next_discover:
+                self.discover()
+                next_discover = now + 0.1
+            if now >= next_report:
+                self.report()
+                next_report = now + 0.5
+            if not self.take_all():
+                time.sleep(0.005)  # queues hold DEPTH messages per topic: nothing is lost
+        deadline = time.monotonic() + 5.0  # well inside the launcher's stop timeout
         self.last_message = time.monotonic()
+        while (time.monotonic() - self.last_message < self.drain_quiet_s
+               and time.monotonic() < deadline):
+            if not self.take_all():
+                time.sleep(0.002)
 
     def close(self):
         """Close the bag; return ``{topic: messages recorded}``."""
@@ -122,18 +157,8 @@ def main(args=None):
         print(f'recorder_node: error: {error}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
     try:
-        while not stop:
-            executor.spin_once(timeout_sec=0.1)
-        for timer in node.timers_:  # its own reports would keep the graph from going quiet
-            timer.cancel()
-        deadline = time.monotonic() + 5.0  # well inside the launcher's 10 s
-        node.last_message = time.monotonic()
-        while (time.monotonic() - node.last_message < node.drain_quiet_s
-               and time.monotonic() < deadline):
-            executor.spin_once(timeout_sec=0.05)
+        node.run(stop)  # no executor: it only takes messages and asks the graph
     finally:
         counts = node.close()
         wall, cpu = (now - then for now, then in zip((time.monotonic(), time.process_time()),
@@ -141,7 +166,6 @@ def main(args=None):
         node.get_logger().info(f'bag closed: {sum(counts.values())} messages, '
                                + ', '.join(f'{t} {n}' for t, n in counts.items())
                                + f'; cpu {cpu:.3f} s over {wall:.3f} s')
-        executor.remove_node(node)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
