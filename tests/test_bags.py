@@ -205,6 +205,36 @@ def test_sigkill_then_recover_keeps_every_flushed_message(processes, ros_domain,
     assert ticks == list(range(len(ticks))) and len(ticks) > 20
 
 
+def test_sigterm_to_the_recorder_keeps_every_message_published(processes, ros_domain,
+                                                               tmp_path):
+    """The recorder alone gets SIGTERM after a mission: its counts equal the published ones."""
+    bag = tmp_path / 'bag'
+    common = ['--params-file', CONFIG, '-p', 'swarm.mission_steps:=150',
+              '-p', 'swarm.num_worlds:=4']
+    recorder = processes.start([sys.executable, '-m', 'uav_relay_sim.recorder_node',
+                                '--ros-args', *common, '-p', f'bag:={bag}'],
+                               ros_domain, 'recorder')
+    sim = processes.start([sys.executable, '-m', 'uav_relay_sim.sim_node', '--ros-args',
+                           *common, '-p', 'mode:=baseline', '-p', 'record:=true',
+                           '-p', f'run_dir:={tmp_path}'], ros_domain, 'sim')
+    for i in range(5):
+        processes.start([sys.executable, '-m', 'uav_agent.agent_node', '--ros-args', '-r',
+                         f'__ns:=/uav_{i}', *common, '-p', f'agent_id:={i}',
+                         '-p', 'mode:=baseline', '-p', 'policy:=random'],
+                        ros_domain, f'agent_{i}')
+    assert sim.wait(120) == 0, processes.logs()
+    recorder.send_signal(signal.SIGTERM)
+    assert recorder.wait(30) == 0, processes.logs()
+    counts = {e['topic_metadata']['name']: e['message_count']
+              for e in read_metadata(bag)['topics_with_message_count']}
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert summary['ticks'] == 150
+    agents = [f'/uav_{i}/{kind}' for i in range(5) for kind in ('observation', 'action')]
+    for topic in ('/transition', '/world_state', *agents):
+        assert counts[topic] == 150, topic
+    assert 'bag closed' in recorder.log_path.read_text()
+
+
 def in_process_transitions(world_config, policy_name, worlds, ticks, seed):
     """Yield the transitions sim_node produces for a baseline mission, computed here."""
     from uav_relay_sim.baselines import make_baseline
