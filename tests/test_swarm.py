@@ -7,8 +7,8 @@ nodes on a domain reserved for it, with localhost-only discovery, and stops them
 
 import json
 import os
-import re
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
@@ -137,6 +137,8 @@ def test_train_pushes_weights_that_every_agent_flies(ros_domain, ros_node, tmp_p
         assert re.search(r'flying weights v2$', log, re.M), log
     summary = json.loads((run_dir / 'summary.json').read_text())
     assert min(summary['policy_versions']) >= 2
+    # The trainer learned from every tick, not only those that came before the sim left.
+    assert 'training done: 2800 env steps' in (run_dir / 'logs' / 'trainer.log').read_text()
     assert summary['ticks'] == 700 and summary['fallbacks'] == 0
     assert (run_dir / 'checkpoints' / 'latest.pt').is_file()
     actors, world = load_actors(run_dir / 'policy.pt')

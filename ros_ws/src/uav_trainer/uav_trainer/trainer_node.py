@@ -19,6 +19,7 @@ publishes its losses and versions on ``metrics``, and after the last tick
 writes ``policy.pt`` and exits.
 """
 
+import collections
 import contextlib
 import copy
 from pathlib import Path
@@ -76,8 +77,7 @@ class TrainerNode(Node):
         self.version = 0
         if checkpoint:
             self._load(checkpoint)
-        self.lock = threading.Lock()
-        self.wake = threading.Condition(self.lock)
+        self.lock = threading.Lock()  # learner statistics, shared with the metrics timer
         self.env_steps = 0
         self.last_tick = -1
         self.lost_ticks = 0
@@ -86,6 +86,10 @@ class TrainerNode(Node):
         self.updates_since_push = 0
         self.window = empty_window(wc.num_uavs)
         self.finished = threading.Event()
+        self.inbox = collections.deque()
+        self.arrived = threading.Event()
+        self.last_receive = time.monotonic()
+        self.sim_seen = False
         self.weight_pubs = [self.create_publisher(PolicyWeights, f'uav_{i}/policy', WEIGHTS_QOS)
                             for i in range(wc.num_uavs)]
         self.metrics_pub = self.create_publisher(
@@ -115,6 +119,7 @@ class TrainerNode(Node):
 
     # ------------------------------------------------------------------- data in
     def _on_transition(self, message):
+        """Decode a tick's transitions and hand them to the learner (receiver thread)."""
         wc = self.world_config
         try:
             batch = read_transition(message, wc.num_uavs, wc.state_dim, wc.obs_dim,
@@ -123,10 +128,17 @@ class TrainerNode(Node):
             self.bad_messages += 1
             self.get_logger().warning(f'dropped a transition: {error}')
             return
-        with self.lock:
-            if message.tick > self.last_tick + 1:
-                self.lost_ticks += message.tick - self.last_tick - 1
-            self.last_tick = max(self.last_tick, message.tick)
+        self.inbox.append((message.tick, batch))  # a deque: no lock, never waits
+        self.last_receive = time.monotonic()
+        self.arrived.set()
+
+    def _ingest(self):
+        """Move every received tick into the replay (main thread: it alone mutates them)."""
+        while self.inbox:
+            tick, batch = self.inbox.popleft()
+            if tick > self.last_tick + 1:
+                self.lost_ticks += tick - self.last_tick - 1
+            self.last_tick = max(self.last_tick, tick)
             self.replay.add({
                 'state': batch['state'], 'observations': batch['observations'],
                 'actions': batch['actions'].astype(np.int64),
@@ -136,13 +148,13 @@ class TrainerNode(Node):
                 'next_observations': batch['next_observations'],
                 'next_action_mask': batch['next_action_mask'],
                 'terminated': batch['terminated']})
-            self.learner.observe(batch['next_state'], batch['next_observations'])
-            self.env_steps += message.num_worlds
-            if self.env_steps >= self.config.learning_starts:
-                self.owed += self.config.updates_per_iteration
+            with self.lock:
+                self.learner.observe(batch['next_state'], batch['next_observations'])
+                self.env_steps += len(batch['global_reward'])
+                if self.env_steps >= self.config.learning_starts:
+                    self.owed += self.config.updates_per_iteration
             if self.last_tick + 1 >= self.swarm.mission_steps:
                 self.finished.set()
-            self.wake.notify()
 
     # --------------------------------------------------------------- learning
     def beta(self):
@@ -151,43 +163,54 @@ class TrainerNode(Node):
         return linear_schedule(lc.per_beta_start, lc.per_beta_end,
                                self.config.total_env_steps, self.env_steps)
 
+    def _simulator_left(self):
+        """
+        Return True once the simulator's writer has come and gone and nothing is queued.
+
+        The simulator waits for its transitions to be acknowledged before it exits, but
+        acknowledged messages may still sit in this reader's queue: so the graph must also
+        have been quiet for a second with nothing left in the inbox.
+        """
+        writers = self.transition_sub.get_publisher_count()
+        self.sim_seen = self.sim_seen or writers > 0
+        return (self.sim_seen and writers == 0 and not self.inbox
+                and time.monotonic() - self.last_receive > 1.0)
+
     def learn(self, keep_going):
         """
         Pay the owed updates until the last tick is learned from or ``keep_going()`` fails.
 
         Runs in the main thread while the executor receives in another one: torch's
         intra-op threads serve only the main thread here (a learner in a worker thread ran
-        single-threaded, at half the speed).
+        single-threaded, at half the speed). The receiver only queues decoded ticks, so
+        it never waits for an update.
 
         :return: True if training completed, False if it was stopped.
         """
-        sim_seen = False
         while True:
-            with self.wake:
-                while self.owed == 0 and not self.finished.is_set() and keep_going():
-                    self.wake.wait(0.1)
-                    # The simulator waits for its transitions to be acknowledged before it
-                    # exits, so once its writer is gone nothing more is coming.
-                    writers = self.transition_sub.get_publisher_count()
-                    sim_seen = sim_seen or writers > 0
-                    if sim_seen and writers == 0 and not self.finished.is_set():
-                        self.get_logger().warning(
-                            f'the simulator left after tick {self.last_tick}; finishing')
-                        self.finished.set()
-                if not keep_going():
-                    return False
-                if self.owed == 0:
-                    return True  # finished, nothing owed
+            self._ingest()
+            if not keep_going():
+                return False
+            if self.owed == 0:
+                if self.finished.is_set():
+                    return True
+                if self._simulator_left():
+                    self.get_logger().warning(
+                        f'the simulator left after tick {self.last_tick}; finishing')
+                    self.finished.set()
+                    continue
+                self.arrived.wait(0.1)
+                self.arrived.clear()
+                continue
+            with self.lock:
                 learn_step(self.learner, self.replay, self.learner_config.batch_size,
                            self.beta(), self.window)
                 self.owed -= 1
-                self.updates_since_push += 1
-                push = self.updates_since_push >= self.swarm.weights_every_updates
-                checkpoint = self.env_steps >= self.next_checkpoint
-            if push:
+            self.updates_since_push += 1
+            if self.updates_since_push >= self.swarm.weights_every_updates:
                 self.updates_since_push = 0
                 self.publish_weights()
-            if checkpoint:
+            if self.env_steps >= self.next_checkpoint:
                 self.next_checkpoint += self.config.checkpoint_every
                 self.save_checkpoint()
 
