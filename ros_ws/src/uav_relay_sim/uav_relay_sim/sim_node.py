@@ -111,6 +111,7 @@ class SimNode(Node):
         self.trajectory = {'uav_positions': [], 'source_positions': [],
                            'destination_positions': []}
         self.tick_ms = []
+        self.episode_ends = []  # world 0: True where its episode ended at that tick
         self.version_first_seen = {}  # weight version -> wall time (s) of its first action
 
     # ------------------------------------------------------------------- graph
@@ -250,6 +251,7 @@ class SimNode(Node):
         self.throughput.append(step.info['throughput_mbps'].astype(np.float32))
         for key, values in self.trajectory.items():
             values.append(snapshot[key][0].astype(np.float32))
+        self.episode_ends.append(bool(done[0]))
         if self.clock_pub.get_subscription_count():
             clock = Clock()
             clock.clock.sec = int(self.sim_time())
@@ -334,6 +336,7 @@ class SimNode(Node):
             self.run_dir / 'mission.npz', throughput_mbps=np.stack(self.throughput),
             jammer_positions=self.world.jammers, area_size_m=self.world_config.area_size_m,
             step_duration_s=self.world_config.step_duration_s,
+            episode_ends=np.array(self.episode_ends, dtype=bool),
             **{k: np.stack(v) for k, v in self.trajectory.items()})
 
 

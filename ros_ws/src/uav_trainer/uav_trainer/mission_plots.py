@@ -3,9 +3,9 @@ PNG plots of a mission from its run folder: trajectories over the area, throughp
 
     python -m uav_trainer.mission_plots RUN_DIR
 
-Reads ``mission.npz`` (written by sim_node) and writes ``trajectories.png`` (world 0: UAV
-paths, ground users' paths, jammers, over the area) and ``throughput.png`` (sum rate per
-tick, world 0 and the mean over all worlds).
+Reads ``mission.npz`` (written by sim_node) and writes ``trajectories.png`` (world 0's
+first episode: UAV paths, ground users' paths, jammers, over the area) and
+``throughput.png`` (sum rate per tick, world 0 and the mean over all worlds).
 """
 
 import argparse
@@ -24,6 +24,10 @@ def plot_mission(run_dir):
     data = np.load(run_dir / 'mission.npz')
     uavs, sources = data['uav_positions'], data['source_positions']
     destinations, jammers = data['destination_positions'], data['jammer_positions']
+    ends = np.flatnonzero(data['episode_ends']) if 'episode_ends' in data else []
+    if len(ends):  # world 0's first episode only: later ones start elsewhere
+        last = ends[0] + 1
+        uavs, sources, destinations = uavs[:last], sources[:last], destinations[:last]
     size = float(data['area_size_m'])
     fig, ax = plt.subplots(figsize=(6.4, 6.0))
     for n in range(sources.shape[1]):
@@ -36,7 +40,7 @@ def plot_mission(run_dir):
         ax.plot(uavs[-1, i, 0], uavs[-1, i, 1], '^', color=line.get_color(), ms=7)
     ax.plot(jammers[:, 0], jammers[:, 1], 'rx', ms=10, mew=2, label='jammer')
     ax.set(xlim=(0, size), ylim=(0, size), xlabel='x (m)', ylabel='y (m)', aspect='equal',
-           title='World 0: UAVs (o start, ^ end), users (grey: S squares, D diamonds)')
+           title='World 0, first episode: UAVs (o start, ^ end), users (grey)')
     ax.legend(loc='upper right', fontsize=7)
     paths = [run_dir / 'trajectories.png', run_dir / 'throughput.png']
     fig.tight_layout()
