@@ -170,8 +170,9 @@ def test_sigkill_then_recover_keeps_every_flushed_message(processes, ros_domain,
     bag = tmp_path / 'bag'
     common = ['--params-file', CONFIG, '-p', 'swarm.mission_steps:=100000',
               '-p', 'swarm.num_worlds:=16']
+    # Splits of 3 MiB: the open split holds flushed 1 MiB chunks when the kill comes.
     processes.start([sys.executable, '-m', 'uav_relay_sim.recorder_node', '--ros-args',
-                     *common, '-p', f'bag:={bag}', '-p', 'split_max_bytes:=400000'],
+                     *common, '-p', f'bag:={bag}', '-p', 'split_max_bytes:=3000000'],
                     ros_domain, 'recorder')
     processes.start([sys.executable, '-m', 'uav_relay_sim.sim_node', '--ros-args', *common,
                      '-p', 'mode:=baseline', '-p', 'record:=true'], ros_domain, 'sim')
@@ -180,11 +181,15 @@ def test_sigkill_then_recover_keeps_every_flushed_message(processes, ros_domain,
                          f'__ns:=/uav_{i}', *common, '-p', f'agent_id:={i}',
                          '-p', 'mode:=baseline', '-p', 'policy:=random'],
                         ros_domain, f'agent_{i}')
-    deadline = time.monotonic() + 120
-    while len(list(bag.glob('*.mcap'))) < 2:  # at least two closed splits
+
+    def open_split_bytes():
+        files = list(bag.glob('.split_*/*.mcap'))
+        return files[0].stat().st_size if files else 0
+
+    deadline = time.monotonic() + 180
+    while len(list(bag.glob('*.mcap'))) < 1 or open_split_bytes() < 1.5 * 2**20:
         assert time.monotonic() < deadline, processes.logs()
-        time.sleep(0.2)
-    time.sleep(1.0)
+        time.sleep(0.1)
     recorder = processes.processes[0]
     recorder.send_signal(signal.SIGKILL)
     recorder.wait(10)
@@ -195,8 +200,11 @@ def test_sigkill_then_recover_keeps_every_flushed_message(processes, ros_domain,
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     salvaged = int(re.search(r'recovered (\d+) messages', result.stdout).group(1))
+    from_open_split = int(re.search(r'\.split_\d+/\S+: (\d+) messages',
+                                    result.stdout).group(1))
+    assert from_open_split > 0, result.stdout  # its flushed chunks were kept
     info = read_metadata(bag)
-    assert info['message_count'] == salvaged > 0 and len(info['files']) >= 3
+    assert info['message_count'] == salvaged > 0 and len(info['files']) >= 2
     ticks = []
     with AnyReader([bag], default_typestore=typestore()) as reader:
         transitions = [c for c in reader.connections if c.topic == '/transition']
@@ -322,6 +330,26 @@ def test_bad_bags_are_named_and_leave_no_finished_run(mission, tmp_path):
             bag.name, result.stderr)
         assert not (run_dir / 'summary.json').exists()
         assert not (run_dir / 'policy.pt').exists()
+
+
+def test_recover_keeps_what_a_file_cut_anywhere_still_holds(mission, tmp_path):
+    """A split cut at any byte: recover never fails and keeps every whole chunk before it."""
+    from uav_relay_sim.bags import scan_mcap
+    source = sorted((mission / 'bag').glob('*.mcap'))[0]
+    data = source.read_bytes()
+    whole = len(scan_mcap(source)[2])
+    previous = -1
+    for cut in (4, 20, len(data) // 3, 2 * len(data) // 3, len(data) - 30, len(data) - 1):
+        bag = tmp_path / f'cut_{cut}'
+        bag.mkdir()
+        (bag / 'cut_0.mcap').write_bytes(data[:cut])
+        report = recover(bag)
+        assert 0 <= report['messages'] <= whole
+        assert report['messages'] >= previous  # a longer file never yields fewer
+        previous = report['messages']
+        if report['messages']:
+            assert read_metadata(bag)['message_count'] == report['messages']
+    assert previous == whole  # only the footer was cut: nothing lost
 
 
 def test_split_writer_splits_and_recover_rebuilds_metadata(tmp_path):

@@ -108,7 +108,7 @@ class AgentNode(Node):
         # The lock-step topics skip rclpy's default QoS-event handlers (one entity less in
         # every wait); the simulator's end of them is fixed in sim_node.
         self.action_pub = self.create_publisher(
-            Action, 'action', reliable(10),
+            Action, 'action', reliable(100),  # history for a slow recorder, too
             event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
         self.create_subscription(
             Observation, 'observation', self._on_observation, reliable(10),

@@ -18,6 +18,7 @@ import functools
 import os
 from pathlib import Path
 import shutil
+import struct
 
 from mcap.exceptions import McapError
 from mcap.stream_reader import StreamReader
@@ -268,8 +269,8 @@ def scan_mcap(path):
                     channels[record.id] = record
                 elif kind == 'Message':
                     messages.append(record)
-        except (McapError, EOFError, ValueError, OSError) as failure:
-            error = f'{type(failure).__name__}: {failure}'
+        except (McapError, EOFError, ValueError, OSError, struct.error) as failure:
+            error = f'{type(failure).__name__}: {failure}'  # keep what was read before
     return schemas, channels, messages, error
 
 
@@ -302,7 +303,8 @@ def recover(path):
     if not files:
         raise BagError(f'{path}: no MCAP files to recover')
     report, splits = [], []
-    for index, source in enumerate(files):
+    for source in files:
+        index = len(splits)
         schemas, channels, messages, problem = scan_mcap(source)
         info = _rewrite(path, index, schemas, channels, messages)  # atomic replace
         target = path / f'{path.name}_{index}.mcap'
@@ -310,8 +312,12 @@ def recover(path):
             shutil.rmtree(source.parent, ignore_errors=True)  # a split left open
         elif source != target:
             source.unlink()
-        splits.append({'path': target.name, 'info': info})
-        report.append({'file': str(source), 'messages': len(messages), 'problem': problem})
+        if info['message_count']:
+            splits.append({'path': target.name, 'info': info})
+        else:
+            target.unlink()  # nothing in it (a split opened just before the crash)
+        report.append({'file': str(source), 'messages': info['message_count'],
+                       'problem': problem})
     write_metadata(path, splits)
     return {'files': report, 'messages': sum(r['messages'] for r in report)}
 
@@ -330,10 +336,14 @@ def _rewrite(path, index, schemas, channels, messages):
         if schema is None:
             continue
         qos_text = channel.metadata.get('offered_qos_profiles', '')
+        try:
+            rihs01 = store.hash_rihs01(schema.name)
+        except KeyError:
+            raise BagError(f'{path}: type {schema.name} is unknown to this build; cannot '
+                           'recover its topic') from None
         connections[channel_id] = writer.add_connection(
-            channel.topic, schema.name, msgdef=schema.data.decode(),
-            rihs01=store.hash_rihs01(schema.name), offered_qos_profiles=(
-                parse_qos(yaml.safe_load(qos_text)) if qos_text else ()))
+            channel.topic, schema.name, msgdef=schema.data.decode(), rihs01=rihs01,
+            offered_qos_profiles=(parse_qos(yaml.safe_load(qos_text)) if qos_text else ()))
     for message in messages:
         if message.channel_id in connections:
             writer.write(connections[message.channel_id], message.log_time, message.data)

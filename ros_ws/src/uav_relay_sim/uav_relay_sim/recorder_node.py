@@ -67,8 +67,11 @@ class RecorderNode(Node):
         self.subscriptions_by_topic = {}
         self.last_message = time.monotonic()
         self.started = (time.monotonic(), time.process_time())
-        self.metrics_pub = self.create_publisher(
-            Metrics, 'metrics', QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+        self.default_topics = not list(value('topics', []))
+        # Its status goes on a topic of its own, so it never records itself on /metrics.
+        self.status_pub = self.create_publisher(
+            Metrics, 'recorder/status',
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.get_logger().info(f'recording {len(self.wanted)} topics to {bag}')
 
     def discover(self):
@@ -76,24 +79,45 @@ class RecorderNode(Node):
         for topic, msgtype in self.wanted.items():
             if topic in self.subscriptions_by_topic:
                 continue
-            publishers = self.get_publishers_info_by_topic(topic)
+            publishers = self.others(topic)
             if not publishers:
                 continue
             msgtype = msgtype or publishers[0].topic_type
             offered = [p.qos_profile for p in publishers]
-            self.writer.add_topic(topic, msgtype, [qos_from_profile(p) for p in offered[:1]])
+            # One profile per publisher, as rosbag2 stores them.
+            self.writer.add_topic(topic, msgtype, [qos_from_profile(p) for p in offered])
             self.subscriptions_by_topic[topic] = self.create_subscription(
                 message_class(msgtype), topic, lambda data: None, subscription_qos(offered),
                 raw=True)
             self.get_logger().info(f'recording {topic} ({msgtype})')
 
+    def others(self, topic):
+        """Return the publishers of ``topic`` other than this node's own."""
+        me = (self.get_name(), self.get_namespace())
+        return [p for p in self.get_publishers_info_by_topic(topic)
+                if (p.node_name, p.node_namespace) != me]
+
     def report(self):
-        """Publish how many topics are matched with all their publishers (the sim waits)."""
-        matched = sum(1 for topic, subscription in self.subscriptions_by_topic.items()
-                      if subscription.get_publisher_count()
-                      >= len(self.get_publishers_info_by_topic(topic)))
-        self.metrics_pub.publish(metrics_message(
+        """
+        Publish on ``recorder/status`` how many wanted topics are matched and not yet.
+
+        A topic is matched once this node's subscription is matched with every publisher of
+        it; the simulator starts only when none with a publisher is unmatched.
+        """
+        matched = unmatched = 0
+        for topic in self.wanted:
+            publishers = len(self.others(topic))
+            if not publishers:
+                continue
+            subscription = self.subscriptions_by_topic.get(topic)
+            if subscription is not None and subscription.get_publisher_count() >= publishers:
+                matched += 1
+            else:
+                unmatched += 1
+        self.status_pub.publish(metrics_message(
             'recorder', 0, 0, {'recorder/matched_topics': matched,
+                               'recorder/unmatched_topics': unmatched,
+                               'recorder/default_topics': float(self.default_topics),
                                'recorder/messages': sum(self.writer.counts.values())}, 0.0))
 
     def take_all(self):
@@ -124,12 +148,15 @@ class RecorderNode(Node):
         next_discover = next_report = 0.0
         while not stop:
             now = time.monotonic()
+            # Graph queries cost milliseconds each: often while the graph forms, rarely once
+            # messages flow (a late publisher, e.g. a trainer, is still picked up).
+            recording = any(self.writer.counts.values())
             if now >= next_discover:
                 self.discover()
-                next_discover = now + 0.1
+                next_discover = now + (1.0 if recording else 0.1)
             if now >= next_report:
                 self.report()
-                next_report = now + 0.5
+                next_report = now + (5.0 if recording else 0.3)
             if not self.take_all():
                 time.sleep(0.005)  # queues hold DEPTH messages per topic: nothing is lost
         deadline = time.monotonic() + 5.0  # well inside the launcher's stop timeout

@@ -45,6 +45,9 @@ from uav_relay_sim.world_config import WorldConfig
 MODES = ('train', 'execute', 'baseline')
 SECTIONS = {'world': WorldConfig, 'curriculum': CurriculumConfig, 'swarm': SwarmConfig}
 IGNORED = ('qos_overrides', 'baselines', 'learner', 'training')
+# Reliable keep_last writers drop what a slow reader has not acknowledged once their history
+# is full: a recorder descheduled for a moment must not lose ticks (100 ticks of slack).
+WRITER_DEPTH = 100
 
 
 def reliable(depth):
@@ -85,20 +88,22 @@ class SimNode(Node):
         # The lock-step topics skip rclpy's default QoS-event handlers: each is one more
         # entity in every wait of the tick loop (both ends' QoS are fixed here).
         self.obs_pubs = [self.create_publisher(
-            Observation, f'uav_{i}/observation', reliable(10),
+            Observation, f'uav_{i}/observation', reliable(WRITER_DEPTH),
             event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
             for i in range(wc.num_uavs)]
         self.action_subs = [self.create_subscription(
             Action, f'uav_{i}/action', functools.partial(self._on_action, i), reliable(10),
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
             for i in range(wc.num_uavs)]
-        self.state_pub = self.create_publisher(WorldState, 'world_state', reliable(10))
+        self.state_pub = self.create_publisher(WorldState, 'world_state',
+                                               reliable(WRITER_DEPTH))
         self.transition_pub = self.create_publisher(Transition, 'transition',
                                                     reliable(sc.transition_depth))
         self.metrics_pub = self.create_publisher(Metrics, 'metrics', reliable(50))
-        self.recorder_matched = 0
+        self.recorder_status = {}
         if self.record:
-            self.create_subscription(Metrics, 'metrics', self._on_metrics, reliable(50))
+            self.create_subscription(Metrics, 'recorder/status', self._on_recorder_status,
+                                     reliable(10))
         self.clock_pub = self.create_publisher(Clock, '/clock', 10)
         self.tick = 0
         self.pending = {}
@@ -150,19 +155,32 @@ class SimNode(Node):
         return missing
 
     def _recorder_missing(self):
-        """Return what the recorder lacks: it reports its topics matched to all publishers."""
-        # world_state, transition, metrics, and each agent's observation and action (train:
-        # and policy): the recorder must hold all of them before tick 0 is published.
-        expected = 3 + self.num_uavs * (3 if self.mode == 'train' else 2)
-        if self.recorder_matched < expected:
-            return [f'recorder ({self.recorder_matched}/{expected} topics matched)']
-        return []
+        """
+        Return what the recording still lacks before tick 0 may be published.
 
-    def _on_metrics(self, message):
-        if message.source == 'recorder':
-            for metric in message.metrics:
-                if metric.key == 'recorder/matched_topics':
-                    self.recorder_matched = int(metric.value)
+        The recorder reports its subscriptions matched with every publisher. With the
+        default topics it must hold all of them (world_state, transition, metrics, every
+        agent's observation and action, and in train mode its policy), and, since DDS
+        matching is not symmetric, this side's writers must see its readers too. With a
+        topic list of the user's, it must hold every listed topic that has a publisher.
+        """
+        status = self.recorder_status
+        matched = status.get('recorder/matched_topics', 0)
+        if not status or status.get('recorder/unmatched_topics', 1) > 0 or not matched:
+            return [f'recorder (status {status or "not heard yet"})']
+        if not status.get('recorder/default_topics'):
+            return []
+        expected = 3 + self.num_uavs * (3 if self.mode == 'train' else 2)
+        if matched < expected:
+            return [f'recorder ({int(matched)}/{expected} topics matched)']
+        readers = [(self.state_pub, 1 + (self.num_uavs if self.mode == 'baseline' else 0)),
+                   (self.transition_pub, 1 + (self.mode == 'train'))]
+        readers += [(publisher, 2) for publisher in self.obs_pubs]
+        return [f'{p.topic_name} recorder' for p, count in readers
+                if p.get_subscription_count() < count]
+
+    def _on_recorder_status(self, message):
+        self.recorder_status = {m.key: m.value for m in message.metrics}
 
     def wait_for_graph(self, executor):
         """Spin until every peer is matched; raise TimeoutError naming what is missing."""

@@ -37,6 +37,10 @@ def open_reader(path, topics=None):
         raise BagError(f'{path}: cannot be read ({type(error).__name__}: {error}); if the '
                        f'recording was cut short, try: uav_bag recover {path}') from None
     connections = [c for c in reader.connections if not topics or c.topic in topics]
+    if not connections:
+        reader.close()
+        raise BagError(f'{path}: none of the topics {list(topics or [])} is in the bag '
+                       f'(it has {sorted({c.topic for c in reader.connections})})')
     return reader, connections
 
 

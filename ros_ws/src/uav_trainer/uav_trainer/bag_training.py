@@ -76,23 +76,15 @@ def bag_transitions(paths, world_config):
                            f'the recording was cut short, try: uav_bag recover {path}') from None
 
 
-def bag_env_steps(paths):
-    """Return the env steps a list of bags holds (transitions x worlds), reading headers."""
-    from rosbags.highlevel import AnyReader
-    store = typestore()
-    total = 0
-    for path in paths:
-        count = transition_topic(path)['message_count']
-        try:
-            with AnyReader([Path(path)], default_typestore=store) as reader:
-                connections = [c for c in reader.connections if c.topic == TRANSITION_TOPIC]
-                for _, _, raw in reader.messages(connections=connections):
-                    total += count * store.deserialize_cdr(raw, TRANSITION_TYPE).num_worlds
-                    break
-        except Exception as error:  # noqa: B902  (rosbags raises several kinds)
-            raise BagError(f'{path}: cannot be read ({type(error).__name__}: {error}); if '
-                           f'the recording was cut short, try: uav_bag recover {path}') from None
-    return total
+def check_bags(paths, world_config):
+    """
+    Read every transition of the bags once, checking them; return the env steps they hold.
+
+    Done before a run folder is made, so a bad bag stops the run before anything is written.
+
+    :raises BagError: as ``bag_transitions`` does.
+    """
+    return sum(len(batch['global_reward']) for batch in bag_transitions(paths, world_config))
 
 
 class TransitionTrainer(Trainer):

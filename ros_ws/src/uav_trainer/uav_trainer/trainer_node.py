@@ -32,6 +32,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+import torch
 from uav_agent.checkpoint_io import load_checkpoint, save_atomic, to_arrays, to_tensors
 from uav_agent.policy_file import CHECKPOINT_FORMAT, POLICY_FORMAT, save_policy
 from uav_agent.policy_weights import weights_message
@@ -90,6 +91,7 @@ class TrainerNode(Node):
         self.arrived = threading.Event()
         self.last_receive = time.monotonic()
         self.sim_seen = False
+        self.torch_threads = torch.get_num_threads()
         self.weight_pubs = [self.create_publisher(PolicyWeights, f'uav_{i}/policy', WEIGHTS_QOS)
                             for i in range(wc.num_uavs)]
         self.metrics_pub = self.create_publisher(
@@ -176,6 +178,19 @@ class TrainerNode(Node):
         return (self.sim_seen and writers == 0 and not self.inbox
                 and time.monotonic() - self.last_receive > 1.0)
 
+    def _share_cores(self):
+        """
+        Learn on one thread while ticks arrive, on all cores once the mission is over.
+
+        While the simulator runs, the learner shares the cores with it and the agents, and
+        torch's thread pool then waits on descheduled threads (a few updates per second
+        instead of a hundred here); alone, it is fastest on all of them.
+        """
+        busy = time.monotonic() - self.last_receive < 0.5
+        threads = 1 if busy else self.torch_threads
+        if threads != torch.get_num_threads():
+            torch.set_num_threads(threads)
+
     def learn(self, keep_going):
         """
         Pay the owed updates until the last tick is learned from or ``keep_going()`` fails.
@@ -202,6 +217,7 @@ class TrainerNode(Node):
                 self.arrived.wait(0.1)
                 self.arrived.clear()
                 continue
+            self._share_cores()
             with self.lock:
                 learn_step(self.learner, self.replay, self.learner_config.batch_size,
                            self.beta(), self.window)

@@ -10,8 +10,9 @@ The run folder gets the resolved config (config.yaml), metrics.csv and TensorBoa
 with namespaced keys, the baselines' evaluation on the same episodes (baselines.json),
 checkpoints, and at the end the actors alone (policy.pt) and summary.json. With
 ``--from-bag`` the transitions come from recorded bags instead of the world
-(``uav_trainer.bag_training``): the budget is what the bags hold, and the world section is
-the recording run's (``BAG/../config.yaml``) unless ``--config`` says otherwise.
+(``uav_trainer.bag_training``): the bags are checked whole before anything is written, the
+budget is what they hold, and the config is the recording run's (``BAG/../config.yaml``,
+every section) unless ``--config`` files are given.
 """
 
 import argparse
@@ -29,7 +30,7 @@ from uav_relay_sim.evaluation import evaluate
 from uav_relay_sim.params import build_config, ConfigError, dump_params, load_params
 from uav_relay_sim.swarm_config import SwarmConfig
 from uav_relay_sim.world_config import WorldConfig
-from uav_trainer.bag_training import bag_env_steps, bag_transitions, TransitionTrainer
+from uav_trainer.bag_training import bag_transitions, check_bags, TransitionTrainer
 from uav_trainer.learner import LearnerConfig
 from uav_trainer.training import TrainConfig, Trainer
 import yaml
@@ -107,7 +108,6 @@ def main(argv=None):
     """Train; print the run folder at the end."""
     args = parse_args(argv)
     try:
-        extra = []
         if args.resume:
             run_dir = args.run_dir or args.resume.resolve().parent.parent
             config_paths = [run_dir / 'config.yaml', *args.config]
@@ -117,12 +117,15 @@ def main(argv=None):
             recorded = args.from_bag[0].resolve().parent / 'config.yaml'
             config_paths = ([recorded] if recorded.exists() and not args.config
                             else []) + args.config
-            extra = [f'training.total_env_steps={bag_env_steps(args.from_bag)}']
         else:
             stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
             run_dir = args.run_dir or Path('runs') / f'{stamp}-train'
             config_paths = args.config
-        sections = resolve_sections(config_paths, args.set + extra)
+        sections = resolve_sections(config_paths, args.set)
+        if args.from_bag:  # every bag checked, and the budget it holds, before any output
+            total = check_bags(args.from_bag, sections['world'])
+            sections = resolve_sections(config_paths,
+                                        args.set + [f'training.total_env_steps={total}'])
     except (ConfigError, BagError) as error:
         print(f'uav_train: error: {error}', file=sys.stderr)
         return 2
