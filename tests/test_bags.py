@@ -7,7 +7,6 @@ offline, and feed it bad copies of itself.
 """
 
 import json
-from pathlib import Path
 import re
 import shutil
 import signal
@@ -404,4 +403,3 @@ def test_uav_bag_info_and_play_with_the_recorded_qos(mission, ros_node, ros_doma
     assert f'played {TICKS} messages' in output
     assert [m.tick for m in received] == list(range(TICKS))
     assert qos is not None and qos.reliability == ReliabilityPolicy.RELIABLE
-    assert Path(mission / 'bag').is_dir()

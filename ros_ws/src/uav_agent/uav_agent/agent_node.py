@@ -36,7 +36,7 @@ from uav_agent.schedules import linear_schedule
 from uav_msgs.msg import Action, Observation, PolicyWeights, WorldState
 from uav_relay_sim.baselines import BaselineConfig, BASELINES, make_baseline
 from uav_relay_sim.evaluation import PolicyView
-from uav_relay_sim.params import ConfigError, sections_from_parameters
+from uav_relay_sim.params import ConfigError, node_parameter, sections_from_parameters
 from uav_relay_sim.swarm_config import SwarmConfig
 from uav_relay_sim.swarm_messages import (action_message, MessageError, read_observation,
                                           read_world_state)
@@ -66,7 +66,7 @@ class AgentNode(Node):
         params = self.get_parameters_by_prefix('')
 
         def value(name, default):
-            return params[name].value if name in params else default
+            return node_parameter(params, name, default)
         self.agent_id = int(value('agent_id', 0))
         self.mode = str(value('mode', 'execute'))
         policy = str(value('policy', 'ctde'))

@@ -43,6 +43,13 @@ class BagError(ValueError):
     """A bag cannot be read or used; the message names the file and the problem."""
 
 
+def unreadable(path, error):
+    """Return the BagError for a bag whose files rosbags cannot read (cut short, corrupt)."""
+    return BagError(f'{path} ({", ".join(p.name for p in sorted(Path(path).glob("*.mcap")))}):'
+                    f' cannot be read ({type(error).__name__}: {error}); if the recording was '
+                    f'cut short, try: uav_bag recover {path}')
+
+
 def default_topics(num_uavs):
     """Return ``{topic: type}`` recorded by default for a swarm of ``num_uavs``."""
     topics = dict(RECORDED_TOPICS)

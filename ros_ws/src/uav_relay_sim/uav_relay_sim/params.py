@@ -100,6 +100,16 @@ def build_config(cls, values, section):
         raise ConfigError(f'{section}.{error}') from None
 
 
+def node_parameter(parameters, name, default):
+    """
+    Return the value of a node's own parameter, or ``default`` if it was not given.
+
+    :param parameters: ``Node.get_parameters_by_prefix('')`` (name -> rclpy Parameter).
+    """
+    parameter = parameters.get(name)
+    return default if parameter is None else parameter.value
+
+
 def sections_from_parameters(parameters, classes, ignore_prefixes=('qos_overrides',)):
     """
     Build config sections from a node's flat ROS parameters (``'world.num_uavs': 5``).

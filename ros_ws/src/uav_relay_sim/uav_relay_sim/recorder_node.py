@@ -25,7 +25,7 @@ from rclpy.signals import SignalHandlerOptions
 from uav_msgs.msg import Metrics
 from uav_relay_sim.bags import (BagError, default_topics, message_class, qos_from_profile,
                                 SplitBagWriter)
-from uav_relay_sim.params import ConfigError, sections_from_parameters
+from uav_relay_sim.params import ConfigError, node_parameter, sections_from_parameters
 from uav_relay_sim.swarm_messages import metrics_message
 from uav_relay_sim.world_config import WorldConfig
 
@@ -53,7 +53,7 @@ class RecorderNode(Node):
         params = self.get_parameters_by_prefix('')
 
         def value(name, default):
-            return params[name].value if name in params else default
+            return node_parameter(params, name, default)
         world = sections_from_parameters(params, {'world': WorldConfig}, IGNORED)['world']
         bag = str(value('bag', ''))
         if not bag:

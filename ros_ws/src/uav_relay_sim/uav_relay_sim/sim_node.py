@@ -34,7 +34,7 @@ from rosgraph_msgs.msg import Clock
 from uav_msgs.msg import Action, Metrics, Observation, Transition, WorldState
 from uav_relay_sim.curriculum import CurriculumConfig, HomeostaticController, WEIGHT_NAMES
 from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS, summarize
-from uav_relay_sim.params import ConfigError, sections_from_parameters
+from uav_relay_sim.params import ConfigError, node_parameter, sections_from_parameters
 from uav_relay_sim.swarm_config import SwarmConfig
 from uav_relay_sim.swarm_messages import (MessageError, metrics_message, observation_message,
                                           read_action, transition_message,
@@ -63,11 +63,11 @@ class SimNode(Node):
         """Read the parameters, build the world and the topics."""
         super().__init__('sim', automatically_declare_parameters_from_overrides=True)
         params = self.get_parameters_by_prefix('')
-        self.mode = str(getattr(params.get('mode'), 'value', 'execute'))
+        self.mode = str(node_parameter(params, 'mode', 'execute'))
         if self.mode not in MODES:
             raise ConfigError(f'mode must be one of {MODES}, got {self.mode!r}')
-        self.record = bool(getattr(params.get('record'), 'value', False))
-        run_dir = getattr(params.get('run_dir'), 'value', '')
+        self.record = bool(node_parameter(params, 'record', False))
+        run_dir = node_parameter(params, 'run_dir', '')
         self.run_dir = Path(run_dir) if run_dir else None
         sections = sections_from_parameters(params, SECTIONS, IGNORED)
         self.world_config, self.swarm = sections['world'], sections['swarm']

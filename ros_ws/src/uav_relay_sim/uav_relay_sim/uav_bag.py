@@ -17,7 +17,7 @@ from pathlib import Path
 import sys
 import time
 
-from uav_relay_sim.bags import BagError, read_metadata, recover
+from uav_relay_sim.bags import BagError, read_metadata, recover, unreadable
 
 
 def open_reader(path, topics=None):
@@ -34,8 +34,7 @@ def open_reader(path, topics=None):
     try:
         reader.open()
     except Exception as error:  # noqa: B902  (rosbags raises several kinds)
-        raise BagError(f'{path}: cannot be read ({type(error).__name__}: {error}); if the '
-                       f'recording was cut short, try: uav_bag recover {path}') from None
+        raise unreadable(path, error) from None
     connections = [c for c in reader.connections if not topics or c.topic in topics]
     if not connections:
         reader.close()

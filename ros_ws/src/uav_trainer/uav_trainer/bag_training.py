@@ -12,7 +12,7 @@ logs, checkpoints and ``policy.pt`` are those of ``uav_train``.
 from pathlib import Path
 
 import numpy as np
-from uav_relay_sim.bags import BagError, read_metadata, typestore
+from uav_relay_sim.bags import BagError, read_metadata, typestore, unreadable
 from uav_relay_sim.swarm_messages import MessageError, read_transition
 from uav_trainer.training import Trainer
 
@@ -72,8 +72,7 @@ def bag_transitions(paths, world_config):
         except BagError:
             raise
         except Exception as error:  # noqa: B902  (rosbags raises several kinds)
-            raise BagError(f'{path}: cannot be read ({type(error).__name__}: {error}); if '
-                           f'the recording was cut short, try: uav_bag recover {path}') from None
+            raise unreadable(path, error) from None
 
 
 def check_bags(paths, world_config):

@@ -21,6 +21,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from uav_msgs.msg import Metrics
+from uav_relay_sim.params import node_parameter
 from uav_relay_sim.swarm_messages import read_metrics
 
 COLUMNS = ('wall_s', 'source', 'tick', 'env_steps', 'key', 'value')
@@ -56,9 +57,8 @@ class MonitorNode(Node):
         """Open metrics.csv in the run folder (if given) and subscribe."""
         super().__init__('monitor', automatically_declare_parameters_from_overrides=True)
         params = self.get_parameters_by_prefix('')
-        run_dir = params['run_dir'].value if 'run_dir' in params else ''
-        self.mission_steps = int(params['mission_steps'].value
-                                 if 'mission_steps' in params else 0)
+        run_dir = node_parameter(params, 'run_dir', '')
+        self.mission_steps = int(node_parameter(params, 'mission_steps', 0))
         self.start = time.monotonic()
         self.latest = {}
         self.file = None

@@ -39,7 +39,8 @@ from uav_agent.policy_weights import weights_message
 from uav_agent.q_network import architecture_name
 from uav_agent.schedules import linear_schedule
 from uav_msgs.msg import Metrics, PolicyWeights, Transition
-from uav_relay_sim.params import config_to_params, ConfigError, sections_from_parameters
+from uav_relay_sim.params import (config_to_params, ConfigError, node_parameter,
+                                  sections_from_parameters)
 from uav_relay_sim.swarm_config import SwarmConfig
 from uav_relay_sim.swarm_messages import MessageError, metrics_message, read_transition
 from uav_relay_sim.world_config import WorldConfig
@@ -62,11 +63,11 @@ class TrainerNode(Node):
         """Read the parameters; build the learner (optionally from a checkpoint)."""
         super().__init__('trainer', automatically_declare_parameters_from_overrides=True)
         params = self.get_parameters_by_prefix('')
-        run_dir = params['run_dir'].value if 'run_dir' in params else ''
+        run_dir = node_parameter(params, 'run_dir', '')
         self.run_dir = Path(run_dir) if run_dir else None
         if self.run_dir is not None:
             self.run_dir.mkdir(parents=True, exist_ok=True)
-        checkpoint = params['checkpoint'].value if 'checkpoint' in params else ''
+        checkpoint = node_parameter(params, 'checkpoint', '')
         self.sections = sections_from_parameters(params, SECTIONS, IGNORED)
         wc, self.config = self.sections['world'], self.sections['training']
         self.learner_config, self.swarm = self.sections['learner'], self.sections['swarm']
