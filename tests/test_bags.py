@@ -122,8 +122,10 @@ def test_metadata_is_rosbag2_jazzy_version_9(mission):
             assert topic['type_description_hash'] == built['hash_string']
         profiles = topic['offered_qos_profiles']
         assert isinstance(profiles, list) and profiles
+        # Actions are latched (a recorder matched late gets tick 0 still), the rest not.
+        durability = 'transient_local' if topic['name'].endswith('/action') else 'volatile'
         for qos in profiles:
-            assert qos['reliability'] == 'reliable' and qos['durability'] == 'volatile'
+            assert qos['reliability'] == 'reliable' and qos['durability'] == durability
             assert qos['liveliness'] == 'automatic'
             assert set(qos['deadline']) == {'sec', 'nsec'}
     assert isinstance(info['duration']['nanoseconds'], int)
@@ -161,6 +163,53 @@ def test_stored_qos_is_what_the_live_publishers_offer(ros_domain, ros_node, tmp_
         assert stored[topic]['durability'] == profile.durability.name.lower(), topic
     assert stored['/uav_1/policy']['durability'] == 'transient_local'
     assert stored['/transition']['durability'] == 'volatile'
+
+
+def test_a_recorder_matched_after_the_first_action_still_records_it(processes, ros_domain,
+                                                                   ros_node, tmp_path):
+    """
+    An agent acts on tick 0 before the recorder exists; the bag still holds that action.
+
+    DDS matching is not symmetric: the recorder can hold an agent's writer while that
+    writer does not hold the recorder yet, and a volatile writer then never sends it tick 0.
+    """
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosbags.highlevel import AnyReader
+    from uav_msgs.msg import Action, Observation
+    from uav_relay_sim.swarm_messages import observation_message
+    from uav_relay_sim.world_config import load_world_config
+    world = load_world_config(CONFIG)
+    processes.start([sys.executable, '-m', 'uav_agent.agent_node', '--ros-args', '-r',
+                     '__ns:=/uav_0', '--params-file', CONFIG, '-p', 'agent_id:=0',
+                     '-p', 'mode:=execute'], ros_domain, 'agent_0')
+    node = ros_node('fake_sim')
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    observations = node.create_publisher(Observation, '/uav_0/observation', qos)
+    actions = []
+    node.create_subscription(Action, '/uav_0/action', actions.append, qos)
+    deadline = time.monotonic() + 60
+    while not actions:
+        assert time.monotonic() < deadline, processes.logs()
+        if observations.get_subscription_count():
+            observations.publish(observation_message(
+                0, 0, np.zeros((2, world.obs_dim), np.float32),
+                np.ones((2, world.num_actions), bool), np.ones(2, bool), 0.0))
+        ros_node.executor.spin_once(timeout_sec=0.5)
+    bag = tmp_path / 'bag'
+    recorder = processes.start([sys.executable, '-m', 'uav_relay_sim.recorder_node',
+                                '--ros-args', '--params-file', CONFIG, '-p', f'bag:={bag}',
+                                '-p', "topics:=['/uav_0/action']"], ros_domain, 'recorder')
+    deadline = time.monotonic() + 60
+    while 'recording /uav_0/action' not in recorder.log_path.read_text():
+        assert time.monotonic() < deadline, processes.logs()
+        time.sleep(0.1)
+    time.sleep(2.0)  # time for the late match and the resend of the history
+    recorder.send_signal(signal.SIGINT)
+    assert recorder.wait(30) == 0, processes.logs()
+    with AnyReader([bag], default_typestore=typestore()) as reader:
+        recorded = [reader.deserialize(raw, c.msgtype).tick
+                    for c, _, raw in reader.messages()]
+    assert recorded[:1] == [0], processes.logs()
 
 
 def test_sigkill_then_recover_keeps_every_flushed_message(processes, ros_domain, tmp_path):

@@ -51,10 +51,10 @@ WEIGHTS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST)
 
 
-def reliable(depth):
-    """Return a reliable, volatile, keep_last(depth) QoS profile."""
+def reliable(depth, durability=DurabilityPolicy.VOLATILE):
+    """Return a reliable, keep_last(depth) QoS profile, volatile unless told."""
     return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                      history=HistoryPolicy.KEEP_LAST)
+                      durability=durability, history=HistoryPolicy.KEEP_LAST)
 
 
 class AgentNode(Node):
@@ -107,8 +107,11 @@ class AgentNode(Node):
         self.world_states = {}
         # The lock-step topics skip rclpy's default QoS-event handlers (one entity less in
         # every wait); the simulator's end of them is fixed in sim_node.
+        # Transient-local, so a reader this writer matches late (DDS matching is not
+        # symmetric: a recorder can hold this writer before this writer holds it) still
+        # gets the actions already sent, up to the history of 100 kept for a slow recorder.
         self.action_pub = self.create_publisher(
-            Action, 'action', reliable(100),  # history for a slow recorder, too
+            Action, 'action', reliable(100, DurabilityPolicy.TRANSIENT_LOCAL),
             event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
         self.create_subscription(
             Observation, 'observation', self._on_observation, reliable(10),
