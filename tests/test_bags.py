@@ -165,8 +165,8 @@ def test_stored_qos_is_what_the_live_publishers_offer(ros_domain, ros_node, tmp_
     assert stored['/transition']['durability'] == 'volatile'
 
 
-def test_a_recorder_matched_late_still_records_the_first_action(processes, ros_domain,
-                                                               ros_node, tmp_path):
+def test_a_recorder_matched_late_still_records_the_first_action(
+        processes, ros_domain, ros_node, tmp_path):
     """
     An agent acts on tick 0 before the recorder exists; the bag still holds that action.
 

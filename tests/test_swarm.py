@@ -56,7 +56,7 @@ def test_baseline_mission_equals_in_process_evaluation(ros_domain, tmp_path):
     world = WorldConfig()
     _, reference = evaluate(make_baseline('safe_greedy', world, seed=4), world, 3, 4,
                             num_worlds=3)
-    assert summary['episodes'] == 3 and summary['fallbacks'] == 0
+    assert (summary['episodes'], summary['fallbacks']) == (3, 0), node_logs(tmp_path / 'run')
     assert summary['policy'] == 'safe_greedy'
     assert_same_metrics(summary, reference)
     for name in ('config.yaml', 'metrics.csv', 'mission.npz', 'trajectories.png',
@@ -75,7 +75,7 @@ def test_execute_from_checkpoint_equals_uav_evaluate(ros_domain, tmp_path):
                     '--episodes', '4', '--worlds', '4', '--seed', '2', '--json', evaluated],
                    check=True, capture_output=True, cwd=REPO_ROOT)
     reference = json.loads(evaluated.read_text())
-    assert summary['episodes'] == 4 and summary['fallbacks'] == 0
+    assert (summary['episodes'], summary['fallbacks']) == (4, 0), node_logs(tmp_path / 'run')
     assert summary['policy_versions'] == [0] * 5  # flown from the file, no trainer
     assert_same_metrics(summary, reference)
 

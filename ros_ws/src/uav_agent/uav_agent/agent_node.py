@@ -25,7 +25,8 @@ import sys
 import numpy as np
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 import torch
@@ -236,10 +237,14 @@ def main(args=None):
         print(f'agent_node: error: {error}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = SingleThreadedExecutor()
+    # The lock-step processes (sim, agents) spin rclpy's EventsExecutor: it dispatches each
+    # message from C++ instead of rebuilding a wait set in Python on every spin, which was
+    # most of a tick's CPU (B=1: about 165 -> 290 ticks/s on the 2-core machine).
+    executor = EventsExecutor()
     executor.add_node(node)
     try:
-        executor.spin()
+        while rclpy.ok():  # its spin() never dispatched a callback here (rclpy 7.1.6)
+            executor.spin_once(timeout_sec=1.0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -27,9 +27,10 @@ import numpy as np
 import rclpy
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from uav_msgs.msg import Action, Metrics, Observation, Transition, WorldState
 from uav_relay_sim.curriculum import CurriculumConfig, HomeostaticController, WEIGHT_NAMES
@@ -50,10 +51,10 @@ IGNORED = ('qos_overrides', 'baselines', 'learner', 'training')
 WRITER_DEPTH = 100
 
 
-def reliable(depth):
-    """Return a reliable, volatile, keep_last(depth) QoS profile."""
+def reliable(depth, durability=DurabilityPolicy.VOLATILE):
+    """Return a reliable, keep_last(depth) QoS profile, volatile unless told."""
     return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                      history=HistoryPolicy.KEEP_LAST)
+                      durability=durability, history=HistoryPolicy.KEEP_LAST)
 
 
 class SimNode(Node):
@@ -91,8 +92,13 @@ class SimNode(Node):
             Observation, f'uav_{i}/observation', reliable(WRITER_DEPTH),
             event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
             for i in range(wc.num_uavs)]
+        # Actions are transient_local at both ends: this side seeing an agent's writer (what
+        # graph_ready checks) does not mean that writer sees this reader yet (DDS matching
+        # is not symmetric), and a tick-0 action sent before it does would be lost to a
+        # volatile reader, stalling tick 0 for swarm.startup_timeout_s. Late ones are dropped.
         self.action_subs = [self.create_subscription(
-            Action, f'uav_{i}/action', functools.partial(self._on_action, i), reliable(10),
+            Action, f'uav_{i}/action', functools.partial(self._on_action, i),
+            reliable(10, DurabilityPolicy.TRANSIENT_LOCAL),
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
             for i in range(wc.num_uavs)]
         self.state_pub = self.create_publisher(WorldState, 'world_state',
@@ -361,7 +367,10 @@ class SimNode(Node):
 def main(args=None):
     """Run one mission; exit 0 when it completed, 1 on a timeout, 2 on a bad config."""
     rclpy.init(args=args)
-    executor = SingleThreadedExecutor()
+    # The lock-step processes (sim, agents) spin rclpy's EventsExecutor: it dispatches each
+    # message from C++ instead of rebuilding a wait set in Python on every spin, which was
+    # most of a tick's CPU (B=1: about 165 -> 290 ticks/s on the 2-core machine).
+    executor = EventsExecutor()
     try:
         node = SimNode()
     except (ConfigError, ValueError) as error:

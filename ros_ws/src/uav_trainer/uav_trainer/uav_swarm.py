@@ -179,8 +179,8 @@ class Swarm:
                                 f'{self.log_tail(name)}')
 
     def stop(self, names=None):
-        """SIGINT the named (default: all) process groups; SIGKILL what is left after 10 s."""
-        chosen = [p for n, p in self.processes.items() if names is None or n in names]
+        """SIGINT the named (default: all) process groups; SIGKILL what is left after 30 s."""
+        chosen = {n: p for n, p in self.processes.items() if names is None or n in names}
         # A second Ctrl-C or SIGTERM must not cut the stop short and leave orphans.
         handlers = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT,
                                                                   signal.SIGTERM)}
@@ -191,15 +191,17 @@ class Swarm:
                 signal.signal(number, handler)
 
     def _stop(self, chosen):
-        for process in chosen:
+        for process in chosen.values():
             if process.poll() is None:
                 with contextlib.suppress(ProcessLookupError):
                     os.killpg(process.pid, signal.SIGINT)
         deadline = time.monotonic() + STOP_TIMEOUT_S
-        for process in chosen:
+        for name, process in chosen.items():
             try:
                 process.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
+                print(f'run_swarm: {name} did not stop within {STOP_TIMEOUT_S:.0f} s of SIGINT;'
+                      ' killing it', file=sys.stderr, flush=True)
                 with contextlib.suppress(ProcessLookupError):
                     os.killpg(process.pid, signal.SIGKILL)
                 process.wait()
