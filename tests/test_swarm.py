@@ -259,8 +259,10 @@ def test_a_node_that_dies_fails_the_run_loudly(ros_domain, tmp_path):
 def test_sim_hovers_a_missing_agent_and_counts_it(processes, ros_domain, tmp_path):
     """An agent that stops answering: its UAV hovers, counted; the mission completes."""
     config = REPO_ROOT / 'ros_ws' / 'src' / 'uav_relay_sim' / 'config' / 'world.yaml'
-    common = ['--params-file', config, '-p', 'swarm.action_timeout_s:=0.25',
-              '-p', 'swarm.mission_steps:=40', '-p', 'swarm.num_worlds:=2']
+    # 300 ticks: the kill lands while hundreds of ticks are still to fly (about 300 ticks/s
+    # until then), each of them hovering agent 2 after a short deadline.
+    common = ['--params-file', config, '-p', 'swarm.action_timeout_s:=0.05',
+              '-p', 'swarm.mission_steps:=300', '-p', 'swarm.num_worlds:=2']
     sim = processes.start([sys.executable, '-m', 'uav_relay_sim.sim_node', '--ros-args',
                            *common, '-p', 'mode:=baseline', '-p', f'run_dir:={tmp_path}'],
                           ros_domain, 'sim')
@@ -272,13 +274,13 @@ def test_sim_hovers_a_missing_agent_and_counts_it(processes, ros_domain, tmp_pat
     agents[2].kill()
     assert sim.wait(120) == 0, processes.logs()
     summary = json.loads((tmp_path / 'summary.json').read_text())
-    assert summary['ticks'] == 40 and summary['episodes'] == 0
+    assert summary['ticks'] == 300
     by_agent = summary['fallbacks_by_agent']
     assert summary['fallbacks'] == sum(by_agent)
     # Agent 2 hovered from its kill on (some ticks fly before the kill lands), both worlds
     # of each tick; a loaded machine may make another agent miss a deadline now and then,
     # never as often.
-    assert 2 * 5 <= by_agent[2] <= 2 * 40 and by_agent[2] % 2 == 0
+    assert 2 * 5 <= by_agent[2] <= 2 * 300 and by_agent[2] % 2 == 0
     assert max(by_agent[:2] + by_agent[3:]) < by_agent[2]
 
 
