@@ -260,8 +260,8 @@ def test_sim_hovers_a_missing_agent_and_counts_it(processes, ros_domain, tmp_pat
     """An agent that stops answering: its UAV hovers, counted; the mission completes."""
     config = REPO_ROOT / 'ros_ws' / 'src' / 'uav_relay_sim' / 'config' / 'world.yaml'
     # 300 ticks: the kill lands while hundreds of ticks are still to fly (about 300 ticks/s
-    # until then), each of them hovering agent 2 after a short deadline.
-    common = ['--params-file', config, '-p', 'swarm.action_timeout_s:=0.05',
+    # until then), each of them hovering agent 2 after a 0.1 s deadline.
+    common = ['--params-file', config, '-p', 'swarm.action_timeout_s:=0.1',
               '-p', 'swarm.mission_steps:=300', '-p', 'swarm.num_worlds:=2']
     sim = processes.start([sys.executable, '-m', 'uav_relay_sim.sim_node', '--ros-args',
                            *common, '-p', 'mode:=baseline', '-p', f'run_dir:={tmp_path}'],

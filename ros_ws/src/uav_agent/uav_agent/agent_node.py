@@ -239,7 +239,7 @@ def main(args=None):
         return 2
     # The lock-step processes (sim, agents) spin rclpy's EventsExecutor: it dispatches each
     # message from C++ instead of rebuilding a wait set in Python on every spin, which was
-    # most of a tick's CPU (B=1: about 165 -> 290 ticks/s on the 2-core machine).
+    # most of a tick's CPU (scripts/bench_swarm.py measures the result).
     executor = EventsExecutor()
     executor.add_node(node)
     try:
