@@ -7,8 +7,9 @@ Benchmark the learner: stacked actors vs N separate networks, replay, training s
 Measured side by side in one run (interleaved, best of --repeats): actor updates per
 second (forward, backward and Adam step at batch 320) of the stacked actors and of N
 separate ``nn.Sequential`` networks with the same sizes, and their ratio; full CTDE learner
-updates per second; prioritized replay sample + priority update at batch 320 from a full
-200k buffer; and environment steps per second of the training loop once learning runs.
+updates per second and training-loop env steps per second, each for the defaults and for
+the released configuration (``config/ctde_release.yaml``: extended o_i, smaller MLPs);
+prioritized replay sample + priority update at batch 320 from a full 200k buffer.
 """
 
 import argparse
@@ -25,6 +26,8 @@ from uav_trainer.learner import CTDELearner
 from uav_trainer.replay import PrioritizedReplay
 from uav_trainer.training import Trainer
 from uav_trainer.uav_train import resolve_sections
+
+REPO = Path(__file__).resolve().parent.parent
 
 
 def best_rate(function, count, repeats):
@@ -70,6 +73,29 @@ def actor_benchmarks(agents, obs_dim, actions, hidden, batch, count, repeats):
     return rates['stacked'], rates['separate']
 
 
+def random_batch(rng, batch, n, o, s, a):
+    """Return a learner batch of random transitions."""
+    return {'state': rng.normal(size=(batch, s)).astype(np.float32),
+            'observations': rng.normal(size=(batch, n, o)).astype(np.float32),
+            'actions': rng.integers(0, a, (batch, n)),
+            'global_reward': rng.normal(size=batch).astype(np.float32),
+            'individual_rewards': rng.normal(size=(batch, n)).astype(np.float32),
+            'next_state': rng.normal(size=(batch, s)).astype(np.float32),
+            'next_observations': rng.normal(size=(batch, n, o)).astype(np.float32),
+            'next_action_mask': np.ones((batch, n, a), dtype=bool),
+            'terminated': np.zeros(batch, dtype=bool)}
+
+
+def ctde_update(world, learner_config, batch):
+    """Return a function that runs one full CTDE update of the learner of these configs."""
+    learner = CTDELearner(learner_config, world.num_uavs, world.obs_dim, world.state_dim,
+                          world.num_actions)
+    data = random_batch(np.random.default_rng(0), batch, world.num_uavs, world.obs_dim,
+                        world.state_dim, world.num_actions)
+    weights = np.ones(batch)
+    return lambda: learner.update(data, weights, env_steps=learner.updates * 16)
+
+
 def main(argv=None):
     """Measure, print, write the JSON."""
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
@@ -93,24 +119,25 @@ def main(argv=None):
               f'{world.num_uavs} separate {separate:,.0f} updates/s, '
               f'ratio {stacked / separate:.2f}x')
 
-    learner = CTDELearner(learner_config, world.num_uavs, world.obs_dim, world.state_dim,
-                          world.num_actions)
+    # The full CTDE update: the defaults (paper o_i, 128/256 MLPs) against the released
+    # configuration (extended o_i, 64/128 MLPs), interleaved so both see the same machine.
+    release = resolve_sections([REPO / 'ros_ws/src/uav_trainer/config/ctde_release.yaml'], [])
+    updates = {'default': ctde_update(world, learner_config, batch),
+               'release': ctde_update(release['world'], release['learner'], batch)}
+    rates = dict.fromkeys(updates, 0.0)
+    for _ in range(args.repeats):
+        for name, update in updates.items():
+            rates[name] = max(rates[name], best_rate(update, args.count, 1))
+    result['learner_updates_per_s'] = rates['default']
+    result['learner_updates_per_s_release'] = rates['release']
+    print(f'CTDE learner (critic + actors): defaults (hidden {learner_config.actor_hidden}/'
+          f'{learner_config.critic_hidden}) {rates["default"]:,.0f} updates/s, release '
+          f'(hidden {release["learner"].actor_hidden}/{release["learner"].critic_hidden}, '
+          f'o_i of {release["world"].obs_dim}) {rates["release"]:,.0f} updates/s, '
+          f'ratio {rates["release"] / rates["default"]:.2f}x')
     rng = np.random.default_rng(0)
     n, o, s, a = world.num_uavs, world.obs_dim, world.state_dim, world.num_actions
-    data = {'state': rng.normal(size=(batch, s)).astype(np.float32),
-            'observations': rng.normal(size=(batch, n, o)).astype(np.float32),
-            'actions': rng.integers(0, a, (batch, n)),
-            'global_reward': rng.normal(size=batch).astype(np.float32),
-            'individual_rewards': rng.normal(size=(batch, n)).astype(np.float32),
-            'next_state': rng.normal(size=(batch, s)).astype(np.float32),
-            'next_observations': rng.normal(size=(batch, n, o)).astype(np.float32),
-            'next_action_mask': np.ones((batch, n, a), dtype=bool),
-            'terminated': np.zeros(batch, dtype=bool)}
-    weights = np.ones(batch)
-    rate = best_rate(lambda: learner.update(data, weights), args.count, args.repeats)
-    result['learner_updates_per_s'] = rate
-    print(f'CTDE learner (critic + actors, hidden {learner_config.actor_hidden}): '
-          f'{rate:,.0f} updates/s')
+    data = random_batch(rng, batch, n, o, s, a)
 
     capacity = 200_000
     replay = PrioritizedReplay(capacity, {k: (v.shape[1:], v.dtype) for k, v in data.items()})
@@ -125,21 +152,24 @@ def main(argv=None):
     print(f'prioritized replay (200k, batch {batch}): sample + priority update '
           f'{1e6 / rate:,.0f} us')
 
-    with tempfile.TemporaryDirectory() as tmp:
-        trainer = Trainer(resolve_sections([], ['training.learning_starts=2000',
-                                                'training.total_env_steps=100000000']),
-                          Path(tmp))
-        while trainer.env_steps < 2000:
-            trainer.iterate()
-        iterations = 100
-        start = time.perf_counter()
-        for _ in range(iterations):
-            trainer.iterate()
-        rate = iterations * trainer.config.num_worlds / (time.perf_counter() - start)
-    result['training_env_steps_per_s'] = rate
-    print(f'training loop (B = {trainer.config.num_worlds}, '
-          f'{trainer.config.updates_per_iteration} update per iteration): '
-          f'{rate:,.0f} env-steps/s; 1.2e6 steps in {1.2e6 / rate / 60:.1f} min')
+    release_file = [REPO / 'ros_ws/src/uav_trainer/config/ctde_release.yaml']
+    for name, files in (('default', []), ('release', release_file)):
+        with tempfile.TemporaryDirectory() as tmp:
+            trainer = Trainer(resolve_sections(files, ['training.learning_starts=2000',
+                                                       'training.total_env_steps=100000000']),
+                              Path(tmp))
+            while trainer.env_steps < 2000:
+                trainer.iterate()
+            iterations = 100
+            start = time.perf_counter()
+            for _ in range(iterations):
+                trainer.iterate()
+            rate = iterations * trainer.config.num_worlds / (time.perf_counter() - start)
+        key = 'training_env_steps_per_s' + ('' if name == 'default' else '_release')
+        result[key] = rate
+        print(f'training loop, {name} config (B = {trainer.config.num_worlds}, '
+              f'{trainer.config.update_to_data_ratio:g} updates per env step): '
+              f'{rate:,.0f} env-steps/s; 1.2e6 steps in {1.2e6 / rate / 60:.1f} min')
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(result, indent=2) + '\n')

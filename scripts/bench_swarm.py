@@ -349,7 +349,7 @@ def measure(args, root):
     steps = (TRAIN_ENV_STEPS // 4 if args.quick else TRAIN_ENV_STEPS) // size
     # The same learning settings on both sides; no checkpoint before the end on either.
     settings = {'training.learning_starts': 2000,
-                'training.updates_per_iteration': max(1, round(size * UPDATES_PER_ENV_STEP)),
+                'training.update_to_data_ratio': UPDATES_PER_ENV_STEP,
                 'training.checkpoint_every': 10 * size * steps}
     graph = graph_training(root, size, steps, settings)
     print(f'online training through the graph, B={size} S={steps}: '

@@ -3,6 +3,10 @@
 Draw the paper's four figures and the results table from training run folders.
 
     python scripts/plot_results.py runs/ctde [more runs ...] [--out DIR] [--window 10]
+    python scripts/plot_results.py --seeds runs/release/seed_* --out docs/figures
+
+With ``--seeds`` the runs are training seeds of one configuration: each figure shows their
+mean (line) and range (band), training curves and greedy evaluations alike.
 
 Reads each run's metrics.csv (training curves: 'team/*' under epsilon-greedy exploration,
 'eval/*' greedy evaluations), baselines.json (every heuristic on the same evaluation
@@ -53,13 +57,38 @@ def smooth(values, window):
     return out
 
 
-def plot(runs, out, window):
-    """Draw the four figures."""
+def seed_band(ax, runs, column, window, color, label, marker=None):
+    """Plot the mean over seeds of one column (smoothed unless greedy) and its range."""
+    series = []
+    for run in runs:
+        m = read_metrics(run)
+        values = m[column] if marker else smooth(m[column], window)
+        keep = np.isfinite(values)
+        series.append(dict(zip(m['env_steps'][keep], values[keep])))
+    steps = sorted(set.intersection(*(set(s) for s in series)))
+    if not steps:
+        return
+    values = np.array([[s[step] for step in steps] for s in series])
+    ax.plot(steps, values.mean(axis=0), (marker or '') + '-', color=color, markersize=3,
+            label=f'{label} (mean of {len(runs)} seeds)')
+    ax.fill_between(steps, values.min(axis=0), values.max(axis=0), color=color, alpha=0.2)
+
+
+def plot(runs, out, window, seeds=False):
+    """Draw the four figures (``seeds``: the runs are seeds of one configuration)."""
     baselines = json.loads((runs[0] / 'baselines.json').read_text())
     colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
     for name, (key, ylabel, with_individual) in FIGURES.items():
         fig, ax = plt.subplots(figsize=(7, 4.2))
-        for run_index, run in enumerate(runs):
+        if seeds:
+            seed_band(ax, runs, f'team/{key}', window, 'tab:blue',
+                      'CTDE - global (training)' if key == 'global_reward'
+                      else 'CTDE (training)')
+            seed_band(ax, runs, f'eval/{key}', window, 'tab:cyan', 'CTDE (greedy)', 'o')
+            if with_individual:
+                seed_band(ax, runs, 'team/individual_reward', window, 'tab:purple',
+                          'CTDE - avg individual')
+        for run_index, run in enumerate([] if seeds else runs):
             m = read_metrics(run)
             steps = m['env_steps']
             label = run.name if len(runs) > 1 else 'CTDE'
@@ -109,6 +138,8 @@ def main(argv=None):
     parser.add_argument('runs', type=Path, nargs='+', help='training run folders')
     parser.add_argument('--out', type=Path, help='output folder (default: RUN/figures)')
     parser.add_argument('--window', type=int, default=10, help='moving-average window (rows)')
+    parser.add_argument('--seeds', action='store_true',
+                        help='the runs are seeds of one configuration: plot mean and range')
     args = parser.parse_args(argv)
     for run in args.runs:
         for name in ('metrics.csv', 'baselines.json', 'summary.json'):
@@ -118,7 +149,7 @@ def main(argv=None):
                 return 2
     out = args.out or args.runs[0] / 'figures'
     out.mkdir(parents=True, exist_ok=True)
-    plot(args.runs, out, max(1, args.window))
+    plot(args.runs, out, max(1, args.window), seeds=args.seeds)
     text = table(args.runs)
     (out / 'results.md').write_text(text)
     print(text, end='')

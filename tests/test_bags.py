@@ -305,8 +305,8 @@ def in_process_transitions(world_config, policy_name, worlds, ticks, seed):
         step = world.step(np.asarray(actions))
         yield {'state': current.state, 'observations': current.observations,
                'actions': step.info['applied_actions'],
-               'global_reward': step.global_reward.astype(np.float32),
-               'individual_rewards': step.individual_rewards.astype(np.float32),
+               'global_terms': step.info['global_terms'].astype(np.float32),
+               'individual_terms': step.info['individual_terms'].astype(np.float32),
                'next_state': step.state, 'next_observations': step.observations,
                'next_action_mask': step.action_mask, 'terminated': step.terminated,
                'truncated': step.truncated}
@@ -320,7 +320,7 @@ def test_offline_training_from_the_bag_equals_in_process_training(mission, tmp_p
     from uav_trainer.bag_training import TransitionTrainer
     from uav_trainer.uav_train import resolve_sections
     sets = ['training.learning_starts=64', 'learner.batch_size=16',
-            'training.updates_per_iteration=2', 'training.eval_episodes=1',
+            'training.update_to_data_ratio=1.0', 'training.eval_episodes=1',
             f'training.total_env_steps={WORLDS * TICKS}']
     result = subprocess.run(
         [sys.executable, '-m', 'uav_trainer.uav_train', '--from-bag', mission / 'bag',

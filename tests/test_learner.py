@@ -99,7 +99,7 @@ def test_polyak_every_target_update_every_steps():
     polyak(target, source, 0.01)
     assert all(torch.allclose(p, torch.full_like(p, 0.01)) for p in target.parameters())
     config = LearnerConfig(target_update_every=3, tau=0.5, actor_hidden=(4,),
-                           critic_hidden=(4,))
+                           critic_hidden=(4,), target_update_clock='updates')
     learner = CTDELearner(config, N, OBS, STATE, ACTIONS)
     before = learner.target_critic.net[0].weight.clone()
     data = batch()
@@ -108,6 +108,26 @@ def test_polyak_every_target_update_every_steps():
         learner.update(data, np.ones(B))
         changed = not torch.equal(before, learner.target_critic.net[0].weight)
         assert changed == (update == 3)
+    assert learner.soft_updates == 1
+
+
+@pytest.mark.parametrize('env_steps, soft_updates', [
+    # (env steps at each update, Polyak steps done after each): every 200 env steps,
+    # counted from the first update, however many worlds a tick has and however many
+    # updates each tick pays.
+    ((10_000, 10_016, 10_192, 10_208, 10_400), (0, 0, 0, 1, 2)),
+    ((256, 256, 512, 512, 768), (0, 0, 1, 1, 2)),  # B = 256, 2 updates per tick
+    ((0, 1_000, 1_000), (0, 5, 5)),  # a tick of 1,000 env steps owes 5 at once
+])
+def test_target_clock_counts_env_steps(env_steps, soft_updates):
+    """With the env-step clock, Polyak steps follow env steps, not updates."""
+    config = LearnerConfig(target_update_every=200, actor_hidden=(4,), critic_hidden=(4,))
+    learner = CTDELearner(config, N, OBS, STATE, ACTIONS)
+    done = []
+    for steps in env_steps:
+        learner.update(batch(), np.ones(B), env_steps=steps)
+        done.append(learner.soft_updates)
+    assert tuple(done) == soft_updates
 
 
 def test_non_finite_batch_is_skipped():

@@ -85,7 +85,9 @@ def test_transition_round_trip(stepped):
     _, first, step = stepped
     batch = {'state': first.state, 'observations': first.observations,
              'actions': step.info['applied_actions'], 'global_reward': step.global_reward,
-             'individual_rewards': step.individual_rewards, 'next_state': step.state,
+             'individual_rewards': step.individual_rewards,
+             'global_terms': step.info['global_terms'],
+             'individual_terms': step.info['individual_terms'], 'next_state': step.state,
              'next_observations': step.observations, 'next_action_mask': step.action_mask,
              'terminated': step.terminated, 'truncated': step.truncated,
              'policy_versions': np.arange(5, dtype=np.uint64)}

@@ -39,7 +39,7 @@ def test_all_policies_on_the_same_seeds(tmp_path):
     assert run('--policy', 'all', '--episodes', '2', '--seed', '3', '--json',
                str(out)).returncode == 0
     rows = json.loads(out.read_text())
-    assert [r['policy'] for r in rows] == list(BASELINES)
+    assert [r['policy'] for r in rows] == list(BASELINES) + ['planner']
     single = tmp_path / 'one.json'
     assert run('--policy', 'spacing_coop', '--episodes', '2', '--seed', '3', '--json',
                str(single), '--worlds', '1').returncode == 0

@@ -5,6 +5,8 @@ uav_evaluate: fly a policy for E episodes and report the paper's metrics.
     uav_evaluate --policy all --episodes 20 --seed 7 --json all.json
     uav_evaluate --checkpoint models/ctde_default.pt --episodes 20 --seed 7 --json ctde.json
 
+``planner`` is the centralized model-based reference (global knowledge, the world as its
+model; ``uav_relay_sim.planner``), not a baseline: ``--policy all`` adds it last, labelled.
 Prints a table (mean +- 95 % CI half-width per metric); the JSON holds, per policy,
 ``{"policy", "episodes", "seed", "<metric>": {"mean": x, "ci95": y}, ...}`` (a list of
 those for ``--policy all``). Every policy flies the same episodes (same seed). A
@@ -23,8 +25,10 @@ from uav_relay_sim.baselines import BASELINES, load_baseline_config, make_baseli
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
 from uav_relay_sim.params import ConfigError, load_params
+from uav_relay_sim.planner import PLANNER_NAME, PlannerPolicy
 from uav_relay_sim.world_config import load_world_config, WorldConfig
 
+POLICIES = (*BASELINES, PLANNER_NAME)
 TABLE_KEYS = ('throughput_mbps', 'collision_rate', 'collision_penalty', 'jammer_distance_m',
               'global_reward')
 
@@ -32,7 +36,8 @@ TABLE_KEYS = ('throughput_mbps', 'collision_rate', 'collision_penalty', 'jammer_
 def parse_args(argv):
     """Parse the command line."""
     parser = argparse.ArgumentParser(prog='uav_evaluate', description=__doc__.splitlines()[1])
-    parser.add_argument('--policy', help=f'a baseline ({", ".join(BASELINES)}) or "all"')
+    parser.add_argument('--policy', help=f'a baseline ({", ".join(BASELINES)}), the '
+                        f'{PLANNER_NAME} reference, or "all" (every one of them)')
     parser.add_argument('--checkpoint', type=Path,
                         help='fly a trained policy (policy file or training checkpoint)')
     parser.add_argument('--episodes', type=int, default=20, help='episodes per policy')
@@ -49,8 +54,8 @@ def parse_args(argv):
         parser.error('--seed must be >= 0')
     if (args.policy is None) == (args.checkpoint is None):
         parser.error('give exactly one of --policy and --checkpoint')
-    if args.policy and args.policy != 'all' and args.policy not in BASELINES:
-        parser.error(f'unknown policy {args.policy!r} (known: {", ".join(BASELINES)}, all)')
+    if args.policy and args.policy != 'all' and args.policy not in POLICIES:
+        parser.error(f'unknown policy {args.policy!r} (known: {", ".join(POLICIES)}, all)')
     return args
 
 
@@ -84,9 +89,16 @@ def resolve_policies(args):
                               f'{actors.obs_dim} inputs do not fit this world')
         return world_config, [('ctde', GreedyActorPolicy(actors))]
     world_config = load_world_config(args.config) if args.config else WorldConfig()
-    names = list(BASELINES) if args.policy == 'all' else [args.policy]
-    return world_config, [(name, make_baseline(name, world_config, baseline_config,
-                                               seed=args.seed)) for name in names]
+    names = list(POLICIES) if args.policy == 'all' else [args.policy]
+    return world_config, [(name, make_policy(name, world_config, baseline_config, args.seed))
+                          for name in names]
+
+
+def make_policy(name, world_config, baseline_config, seed):
+    """Return a baseline or the planner reference by name."""
+    if name == PLANNER_NAME:
+        return PlannerPolicy(world_config, baseline_config)
+    return make_baseline(name, world_config, baseline_config, seed=seed)
 
 
 def main(argv=None):

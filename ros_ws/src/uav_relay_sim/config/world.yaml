@@ -62,6 +62,12 @@
       obs_num_users: 4
       # Order of the K users in o_i: 'distance' (nearest first) or 'index' (S_1..S_C, D_1..D_C).
       obs_order: distance
+      # o_i: 'paper' (own state, K users) or 'extended' (+ users' roles and partners, M UAVs).
+      obs_mode: paper
+      # M: other UAVs (nearest first) whose relative positions the 'extended' o_i holds.
+      obs_num_uavs: 2
+      # R_i of r_i: 'relay' (what UAV i relays; paper) or 'marginal' (team - team without i).
+      credit: relay
       # Inter-UAV distance at which the spacing part of R_coop saturates, in m.
       ideal_spacing_m: 30.0
       # Weight of total throughput (per Mbit/s) in the global reward R_t (initial value).
@@ -94,7 +100,11 @@
       enabled: true
       # *paper*: fraction of the training steps after which the controller starts.
       enable_fraction: 0.8
-      # Target of the moving average of P_col per step (risk the swarm may keep taking).
+      # 'measured': set_point_margin x the P_col average at the start; 'fixed': set_point.
+      set_point_mode: measured
+      # Measured mode: the set point is this times the swarm's P_col average at the start.
+      set_point_margin: 1.25
+      # Fixed mode: the P_col moving average the swarm may keep (risk it may take).
       set_point: 0.1
       # Log-weight change per 100 updates per unit of relative error (an integral gain).
       gain: 0.05

@@ -3,9 +3,14 @@ The homeostatic curriculum: reward weights that shift from safety to performance
 
 Before ``enable_step`` the weights stay at their initial, safety-heavy values. From then on
 the controller watches an exponential moving average of the collision-risk penalty P_col
-and keeps it near a set point: while the swarm is safer than the set point it lowers the
-safety weights (w_col, alpha_col) and raises the throughput weight w_thr, and the other way
-round, multiplicatively, within bounds. The world reads the weights from ``weights()``.
+and keeps it below a set point: while the swarm is safer than the set point it lowers the
+safety weights (w_col, alpha_col) and raises the throughput weights (w_thr, alpha_thr),
+multiplicatively, within bounds; only while P_col is above the set point does it shift back
+toward safety. The set point is by default *measured*: ``set_point_margin`` times the
+swarm's own P_col average when the controller starts, so "safe" means "no riskier than the
+policy the safety-heavy weights produced" (a fixed number has no meaning across worlds: 0.1
+was below what even the safest heuristic flies here, which turned the curriculum around).
+The learner reads the weights from ``weights()`` when it samples a batch.
 """
 
 import dataclasses
@@ -24,8 +29,12 @@ class CurriculumConfig:
     """Run the controller at all (off: the world's initial weights throughout)."""
     enable_fraction: float = 0.8
     """*paper*: fraction of the training steps after which the controller starts."""
+    set_point_mode: str = 'measured'
+    """'measured': set_point_margin x the P_col average at the start; 'fixed': set_point."""
+    set_point_margin: float = 1.25
+    """Measured mode: the set point is this times the swarm's P_col average at the start."""
     set_point: float = 0.1
-    """Target of the moving average of P_col per step (risk the swarm may keep taking)."""
+    """Fixed mode: the P_col moving average the swarm may keep (risk it may take)."""
     gain: float = 0.05
     """Log-weight change per 100 updates per unit of relative error (an integral gain)."""
     ema_decay: float = 0.99
@@ -39,6 +48,9 @@ class CurriculumConfig:
         """Check ranges; a bad value is a ConfigError naming the field."""
         check(0.0 <= self.enable_fraction <= 1.0, 'enable_fraction', 'must be in [0, 1]')
         check(self.set_point > 0, 'set_point', 'must be > 0')
+        check(self.set_point_mode in ('measured', 'fixed'), 'set_point_mode',
+              f"must be 'measured' or 'fixed', got {self.set_point_mode!r}")
+        check(self.set_point_margin > 0, 'set_point_margin', 'must be > 0')
         check(self.gain >= 0, 'gain', 'must be >= 0')
         check(0.0 <= self.ema_decay < 1.0, 'ema_decay', 'must be in [0, 1)')
         check(0 < self.min_scale <= 1.0, 'min_scale', 'must be in (0, 1]')
@@ -66,6 +78,13 @@ class HomeostaticController:
         self.enable_step = int(math.ceil(config.enable_fraction * total_steps))
         self.log_scale = 0.0
         self.ema = None
+        self.measured = None  # the measured set point, fixed when the controller starts
+
+    def set_point(self):
+        """Return the P_col set point in force (NaN while a measured one is not yet fixed)."""
+        if self.config.set_point_mode == 'fixed':
+            return self.config.set_point
+        return math.nan if self.measured is None else self.measured
 
     def update(self, step, collision_penalty):
         """
@@ -80,7 +99,11 @@ class HomeostaticController:
         self.ema = (collision_penalty if self.ema is None
                     else decay * self.ema + (1.0 - decay) * collision_penalty)
         if self.config.enabled and step >= self.enable_step:
-            error = (self.config.set_point - self.ema) / self.config.set_point
+            if self.config.set_point_mode == 'measured' and self.measured is None:
+                # A swarm with no risk at all still needs a positive set point.
+                self.measured = max(self.config.set_point_margin * self.ema, 1e-6)
+            set_point = self.set_point()
+            error = (set_point - self.ema) / set_point
             self.log_scale += self.config.gain * 0.01 * max(-1.0, min(1.0, error))
             low = math.log(self.config.min_scale)
             high = math.log(self.config.max_scale)
@@ -99,10 +122,13 @@ class HomeostaticController:
 
     def state_dict(self):
         """Return the controller's state as plain values (for checkpoints)."""
-        return {'log_scale': self.log_scale, 'ema': self.ema, 'enable_step': self.enable_step}
+        return {'log_scale': self.log_scale, 'ema': self.ema, 'enable_step': self.enable_step,
+                'measured': self.measured}
 
     def load_state_dict(self, state):
         """Restore the state saved by ``state_dict``."""
         self.log_scale = float(state['log_scale'])
         self.ema = None if state['ema'] is None else float(state['ema'])
         self.enable_step = int(state['enable_step'])
+        measured = state.get('measured')
+        self.measured = None if measured is None else float(measured)

@@ -22,6 +22,8 @@ class PolicyView(NamedTuple):
     """``(B, N, num_actions)`` bool safety mask."""
     snapshot: dict
     """``RelayWorld.snapshot()``: global positions (for heuristic baselines)."""
+    world: object = None
+    """The RelayWorld itself: only the planner reference reads it (its model)."""
 
 
 def evaluate(policy, world_config, episodes, seed, num_worlds=32, progress=None):
@@ -48,7 +50,7 @@ def evaluate(policy, world_config, episodes, seed, num_worlds=32, progress=None)
         accumulator = EpisodeAccumulator(len(ids))
         finished = {}
         while len(finished) < len(ids):
-            actions = policy(PolicyView(observations, mask, world.snapshot()))
+            actions = policy(PolicyView(observations, mask, world.snapshot(), world))
             step = world.step(np.asarray(actions))
             for record in accumulator.add(step):
                 finished.setdefault(record.pop('world'), record)

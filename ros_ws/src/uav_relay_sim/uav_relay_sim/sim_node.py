@@ -8,8 +8,8 @@ worlds in one message) and the global state (``world_state``), waits for every a
 action of tick t, steps the world, and publishes the transition (``transition``),
 ``/clock`` and, every ``swarm.metrics_period_s``, its metrics. An agent whose action of
 tick t has not come within ``swarm.action_timeout_s`` hovers (Stay at the power level it
-used last; counted in ``sim/fallbacks``) and the mission goes on. In train mode the
-simulator owns the curriculum (it shapes the rewards it computes). At the end it writes
+used last; counted in ``sim/fallbacks``) and the mission goes on. Transitions carry the
+unweighted reward terms; the trainer's curriculum weights them. At the end it writes
 ``summary.json`` (the keys of ``uav_evaluate --json``) and ``mission.npz`` (trajectories
 of world 0 and the throughput per tick) into ``run_dir``.
 
@@ -33,7 +33,6 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from uav_msgs.msg import Action, Metrics, Observation, Transition, WorldState
-from uav_relay_sim.curriculum import CurriculumConfig, HomeostaticController, WEIGHT_NAMES
 from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS, summarize
 from uav_relay_sim.params import ConfigError, node_parameter, sections_from_parameters
 from uav_relay_sim.swarm_config import SwarmConfig
@@ -44,8 +43,8 @@ from uav_relay_sim.world import RelayWorld
 from uav_relay_sim.world_config import WorldConfig
 
 MODES = ('train', 'execute', 'baseline')
-SECTIONS = {'world': WorldConfig, 'curriculum': CurriculumConfig, 'swarm': SwarmConfig}
-IGNORED = ('qos_overrides', 'baselines', 'learner', 'training')
+SECTIONS = {'world': WorldConfig, 'swarm': SwarmConfig}
+IGNORED = ('qos_overrides', 'baselines', 'learner', 'training', 'curriculum')
 # Reliable keep_last writers drop what a slow reader has not acknowledged once their history
 # is full: a recorder descheduled for a moment must not lose ticks (100 ticks of slack).
 WRITER_DEPTH = 100
@@ -78,11 +77,6 @@ class SimNode(Node):
         self.current = self.world.reset(sc.seed, world_ids=np.arange(sc.num_worlds))
         self.episode_start = np.ones(sc.num_worlds, dtype=bool)
         self.accumulator = EpisodeAccumulator(sc.num_worlds)
-        self.curriculum = None
-        if self.mode == 'train':
-            initial = {k: getattr(wc, k) for k in WEIGHT_NAMES}
-            self.curriculum = HomeostaticController(sections['curriculum'], initial,
-                                                    sc.mission_steps * sc.num_worlds)
         # Hover fallback: Stay (move 0) at the level each UAV used last; lowest at first.
         self.last_power_level = np.zeros((sc.num_worlds, wc.num_uavs), dtype=np.int64)
 
@@ -262,15 +256,13 @@ class SimNode(Node):
             self.transition_pub.publish(transition_message(self.tick - 1, {
                 'state': before.state, 'observations': before.observations,
                 'actions': applied, 'global_reward': step.global_reward,
-                'individual_rewards': step.individual_rewards, 'next_state': step.state,
+                'individual_rewards': step.individual_rewards,
+                'global_terms': step.info['global_terms'],
+                'individual_terms': step.info['individual_terms'], 'next_state': step.state,
                 'next_observations': step.observations, 'next_action_mask': step.action_mask,
                 'terminated': step.terminated, 'truncated': step.truncated,
                 'policy_versions': self.versions,
             }, self.sim_time()))
-        if self.curriculum is not None:
-            weights = self.curriculum.update((self.tick - 1) * self.num_worlds,
-                                             float(step.info['collision_penalty'].mean()))
-            self.world.set_reward_weights(weights)
         self.records.extend(self.accumulator.add(step))
         self.throughput.append(step.info['throughput_mbps'].astype(np.float32))
         for key, values in self.trajectory.items():
@@ -296,8 +288,6 @@ class SimNode(Node):
             'sim/policy_version_max': float(self.versions.max()),
             **{f'sim/{k}': v for k, v in self.counts.items()},
         }
-        if self.curriculum is not None:
-            values.update({f'curriculum/{k}': v for k, v in self.curriculum.weights().items()})
         self.metrics_pub.publish(metrics_message('sim', self.tick, self.tick * self.num_worlds,
                                                  values, self.sim_time()))
 

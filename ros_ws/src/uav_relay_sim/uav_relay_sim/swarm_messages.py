@@ -13,6 +13,7 @@ import array
 from geometry_msgs.msg import Point
 import numpy as np
 from uav_msgs.msg import Action, Metric, Metrics, Observation, Transition, WorldState
+from uav_relay_sim.world import GLOBAL_TERMS, INDIVIDUAL_TERMS
 
 _TYPECODES = {np.float32: 'f', np.float64: 'd', np.uint8: 'B', np.uint32: 'I',
               np.uint64: 'Q'}
@@ -169,10 +170,11 @@ def read_world_state(message):
 
 # ------------------------------------------------------------------------- transitions
 TRANSITION_FIELDS = {
-    # field: (dtype, shape in terms of B, N, S, O, A)
+    # field: (dtype, shape in terms of B, N, S, O, A; G and I: the reward terms of R and r_i)
     'state': (np.float32, 'BS'), 'observations': (np.float32, 'BNO'),
     'actions': (np.uint8, 'BN'), 'global_reward': (np.float32, 'B'),
-    'individual_rewards': (np.float32, 'BN'), 'next_state': (np.float32, 'BS'),
+    'individual_rewards': (np.float32, 'BN'), 'global_terms': (np.float32, 'BG'),
+    'individual_terms': (np.float32, 'BNI'), 'next_state': (np.float32, 'BS'),
     'next_observations': (np.float32, 'BNO'), 'next_action_mask': (bool, 'BNA'),
     'terminated': (bool, 'B'), 'truncated': (bool, 'B'), 'policy_versions': (np.uint64, 'N'),
 }
@@ -209,7 +211,7 @@ def read_transition(message, num_agents, state_dim, obs_dim, num_actions):
         raise MessageError(f'Transition of (agents, state, obs, actions) = {dims}, expected '
                            f'{(num_agents, state_dim, obs_dim, num_actions)}')
     sizes = {'B': message.num_worlds, 'N': num_agents, 'S': state_dim, 'O': obs_dim,
-             'A': num_actions}
+             'A': num_actions, 'G': len(GLOBAL_TERMS), 'I': len(INDIVIDUAL_TERMS)}
     batch = {field: read(message, field, dtype, tuple(sizes[d] for d in dims))
              for field, (dtype, dims) in TRANSITION_FIELDS.items()}
     if batch['actions'].size and batch['actions'].max() >= num_actions:

@@ -77,6 +77,33 @@ class Step(NamedTuple):
     """Per-world diagnostics; see ``RelayWorld.step``."""
 
 
+GLOBAL_TERMS = ('throughput_mbps', 'cooperation', 'collision_penalty', 'flight_penalty')
+"""The unweighted terms of R_t, in the order of ``info['global_terms']``."""
+INDIVIDUAL_TERMS = ('credit_throughput_mbps', 'assign_bonus', 'collision_penalty')
+"""The unweighted terms of r_i, in the order of ``info['individual_terms']``."""
+
+
+def weighted_rewards(global_terms, individual_terms, weights):
+    """
+    Weight the reward terms: the one formula of R_t and r_i, for the world and the replay.
+
+    R_t = w_thr thr + w_coop R_coop - w_col P_col - w_fly P_fly and
+    r_i = alpha_thr R_i + alpha_assign B_assign(i) - alpha_col P_col.
+
+    :param global_terms: ``(..., 4)`` in the order of GLOBAL_TERMS.
+    :param individual_terms: ``(..., N, 3)`` in the order of INDIVIDUAL_TERMS.
+    :param weights: mapping with every name of ``curriculum.WEIGHT_NAMES``.
+    :return: ``(R (...), r (..., N))``.
+    """
+    w = weights
+    g, i = global_terms, individual_terms
+    global_reward = (w['w_thr'] * g[..., 0] + w['w_coop'] * g[..., 1]
+                     - w['w_col'] * g[..., 2] - w['w_fly'] * g[..., 3])
+    individual = (w['alpha_thr'] * i[..., 0] + w['alpha_assign'] * i[..., 1]
+                  - w['alpha_col'] * i[..., 2])
+    return global_reward, individual
+
+
 def nearest_indices(squared_distances, k, out=None):
     """
     Return the indices of the k smallest values along the last axis, smallest first.
@@ -179,6 +206,12 @@ class RelayWorld:
         base = (np.arange(3)[:, None] * origins + uav) * m * b  # (3, N)
         base = base[:, None, :, None] + world[None, :, None, None]
         self._rel_base = np.repeat(base, self.config.obs_num_users, axis=3)
+        # The extended o_i: each user's partner (S_n <-> D_n), and the M nearest UAVs as nodes
+        # (users + j) of the same offsets, (3, B, N, M).
+        self._partner = np.concatenate((np.arange(self.num_pairs) + self.num_pairs,
+                                        np.arange(self.num_pairs)))
+        self._uav_rel_base = np.repeat(base, self.config.obs_uavs, axis=3) + users * b
+        self._packed_uav = np.empty((b, n, n), dtype=np.int64)
         # Action mask (B, N, A) from the move mask (7, N, B): action a is move a // P.
         bb, nn, aa = np.meshgrid(world, uav, np.arange(self.num_actions), indexing='ij')
         self._mask_index = ((aa // self.num_power_levels) * n + nn) * b + bb
@@ -333,12 +366,16 @@ class RelayWorld:
             'reward_collision': -w['w_col'] * collision_penalty,
             'reward_flight': -w['w_fly'] * flight_penalty,
         }
-        global_reward = (terms['reward_throughput'] + terms['reward_cooperation']
-                         + terms['reward_collision'] + terms['reward_flight'])
         assign_bonus = np.minimum(load, self._fair_share) / self._fair_share
-        individual = (w['alpha_thr'] * radio['uav_throughput_mbps']
-                      + w['alpha_assign'] * assign_bonus
-                      - w['alpha_col'] * collision_penalty)
+        if c.credit == 'marginal':
+            credit = self._marginal_throughput(alive, radio['throughput_mbps'])
+        else:
+            credit = radio['uav_throughput_mbps']
+        global_terms = np.stack((radio['throughput_mbps'], cooperation, collision_penalty,
+                                 flight_penalty), axis=-1)  # (B, 4)
+        individual_terms = np.stack((credit.T, assign_bonus.T, np.broadcast_to(
+            collision_penalty, (self.num_uavs, self.num_worlds)).T), axis=-1)  # (B, N, 3)
+        global_reward, individual = weighted_rewards(global_terms, individual_terms, w)
 
         terminated = ~self._any_alive
         truncated = (self.step_count >= c.episode_length) & self._any_alive
@@ -351,9 +388,20 @@ class RelayWorld:
             'flight_penalty': flight_penalty, 'cooperation': cooperation,
             'jammer_distance_m': self.jammer_distance(), 'energy_j': self._energy.T.copy(),
             'applied_actions': safe, 'masked': masked, **terms,
+            'global_terms': global_terms, 'individual_terms': individual_terms,
         }
-        return Step(self._obs, self._state, self._mask, global_reward, individual.T,
+        return Step(self._obs, self._state, self._mask, global_reward, individual,
                     terminated, truncated, info)
+
+    def _marginal_throughput(self, alive, throughput):
+        """Each UAV's marginal contribution: team throughput minus it without that UAV."""
+        marginal = np.empty((self.num_uavs, self.num_worlds))
+        for i in range(self.num_uavs):
+            without = alive.copy()
+            without[i] = False
+            rest = self._radio(without, without.any(axis=0))['throughput_mbps']
+            marginal[i] = throughput - rest
+        return marginal
 
     def _check_actions(self, actions):
         actions = np.asarray(actions)
@@ -489,14 +537,31 @@ class RelayWorld:
         gain_k = gain.reshape(-1)[at[0]]  # (B, N, K)
         obs = np.empty((b, n, self.obs_dim), dtype=np.float32)
         obs[..., :5] = self._uav.transpose(2, 1, 0)  # position, energy, tau_stay
-        per_user = obs[..., 5:].reshape(b, n, k, 4)
+        per_user = obs[..., 5:5 + 4 * k].reshape(b, n, k, 4)
         per_user[..., :3] = rel_k.transpose(1, 2, 3, 0)
         per_user[..., 3] = channel.to_db(gain_k)
+        if c.obs_mode == 'extended':
+            self._extend_observation(obs, order, offsets)
         state = np.empty((b, self.state_dim), dtype=np.float32)
         state[:, :3 * n].reshape(b, n, 3)[...] = pos.transpose(2, 1, 0)
         state[:, 3 * n:5 * n].reshape(b, 2, n)[...] = self._uav[3:].transpose(2, 0, 1)
         state[:, 5 * n:].reshape(b, users, 3)[...] = self._users.transpose(2, 1, 0)
         self._obs, self._state = obs, state
+
+    def _extend_observation(self, obs, order, offsets):
+        """Fill the extended part of o_i: user roles, their partners, the M nearest UAVs."""
+        b, n, k = self.num_worlds, self.num_uavs, self.config.obs_num_users
+        start = 5 + 4 * k
+        per_user = obs[..., start:start + 4 * k].reshape(b, n, k, 4)
+        per_user[..., 0] = np.where(order < self.num_pairs, 1.0, -1.0)
+        flat = offsets.reshape(-1)
+        partner = self._partner[order] * b + self._rel_base  # (3, B, N, K)
+        per_user[..., 1:] = flat[partner].transpose(1, 2, 3, 0)
+        m = self.config.obs_uavs
+        if m:
+            nearest = nearest_indices(self._d2_uu.transpose(2, 0, 1), m, out=self._packed_uav)
+            at = nearest * b + self._uav_rel_base  # (3, B, N, M)
+            obs[..., start + 4 * k:] = flat[at].transpose(1, 2, 3, 0).reshape(b, n, 3 * m)
 
     def current(self):
         """Return the current observations, state and action masks (copies)."""

@@ -81,6 +81,12 @@ class WorldConfig:
     """K: ground users (sources and destinations) in each UAV's local observation."""
     obs_order: str = 'distance'
     """Order of the K users in o_i: 'distance' (nearest first) or 'index' (S_1..S_C, D_1..D_C)."""
+    obs_mode: str = 'paper'
+    """o_i: 'paper' (own state, K users) or 'extended' (+ users' roles and partners, M UAVs)."""
+    obs_num_uavs: int = 2
+    """M: other UAVs (nearest first) whose relative positions the 'extended' o_i holds."""
+    credit: str = 'relay'
+    """R_i of r_i: 'relay' (what UAV i relays; paper) or 'marginal' (team - team without i)."""
     ideal_spacing_m: float = 30.0
     """Inter-UAV distance at which the spacing part of R_coop saturates, in m."""
 
@@ -134,6 +140,11 @@ class WorldConfig:
               'ground users must be below the lowest UAV altitude')
         check(self.obs_order in ('distance', 'index'), 'obs_order',
               f"must be 'distance' or 'index', got {self.obs_order!r}")
+        check(self.obs_mode in ('paper', 'extended'), 'obs_mode',
+              f"must be 'paper' or 'extended', got {self.obs_mode!r}")
+        check(self.obs_num_uavs >= 0, 'obs_num_uavs', f'must be >= 0, got {self.obs_num_uavs}')
+        check(self.credit in ('relay', 'marginal'), 'credit',
+              f"must be 'relay' or 'marginal', got {self.credit!r}")
         check(self.risk_distance_m > self.collision_distance_m, 'risk_distance_m',
               'must be larger than collision_distance_m')
         cell = self.area_size_m / self.grid_cells()
@@ -157,9 +168,20 @@ class WorldConfig:
         return len(MOVE_NAMES) * len(self.power_levels_w)
 
     @property
+    def obs_uavs(self):
+        """Other UAVs in the extended o_i: M, at most N_U - 1 (0 for the paper's o_i)."""
+        return min(self.obs_num_uavs, self.num_uavs - 1) if self.obs_mode == 'extended' else 0
+
+    @property
     def obs_dim(self):
-        """Own x, y, z, energy, tau_stay; then dx, dy, dz, gain_db per observed user."""
-        return 5 + 4 * self.obs_num_users
+        """
+        Own x, y, z, energy, tau_stay; then dx, dy, dz, gain_db per observed user.
+
+        The 'extended' o_i appends, per observed user, its role (+1 source, -1 destination)
+        and its partner's dx, dy, dz; then dx, dy, dz of the M nearest other UAVs.
+        """
+        extended = self.obs_mode == 'extended'
+        return 5 + 4 * self.obs_num_users * (1 + extended) + 3 * self.obs_uavs
 
     @property
     def state_dim(self):

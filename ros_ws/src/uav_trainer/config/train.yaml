@@ -14,8 +14,10 @@
       batch_size: 320
       # *paper*: Polyak rate of the target networks.
       tau: 0.01
-      # *paper*: learner updates between two Polyak steps.
+      # *paper*: steps between two Polyak steps, counted on target_update_clock.
       target_update_every: 200
+      # What target_update_every counts: 'env_steps' (the paper's clock) or 'updates'.
+      target_update_clock: env_steps
       # lambda: weight of the global advantage A in the actor target (paper: a hyperparameter).
       advantage_weight: 0.5
       # Hidden layer widths of every actor MLP.
@@ -39,8 +41,8 @@
       total_env_steps: 1200000
       # B: worlds stepped together per iteration.
       num_worlds: 16
-      # Learner updates per iteration (the update-to-data ratio is this / num_worlds).
-      updates_per_iteration: 1
+      # Learner updates per environment step (1/16: one per iteration of 16 worlds), any B.
+      update_to_data_ratio: 0.0625
       # Environment steps collected before the first update.
       learning_starts: 10000
       # Replay capacity, in transitions.

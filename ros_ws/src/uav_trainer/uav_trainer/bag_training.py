@@ -4,9 +4,11 @@ Offline training: the CTDE learner fed transitions from recorded bags, no simula
 ``uav_train --from-bag RUN/bag [MORE ...]`` reads every ``/transition`` message (one per
 tick, all B worlds; recorded by ``run_swarm.sh --record`` in any mode, baselines included)
 in tick order, bag after bag, and trains exactly as ``trainer_node`` does online: each
-message goes into the prioritized replay and, once ``training.learning_starts`` env steps
-are stored, owes ``training.updates_per_iteration`` updates, paid at once. The run folder,
-logs, checkpoints and ``policy.pt`` are those of ``uav_train``.
+message goes through the one learning path (``uav_trainer.learning.LearningCore``: replay,
+curriculum, ``training.update_to_data_ratio`` updates per env step once
+``training.learning_starts`` are stored, paid at once). The run folder, logs, checkpoints
+and ``policy.pt`` are those of ``uav_train``. Transitions carry the unweighted reward
+terms, so the curriculum weights them here exactly as it does online.
 """
 
 from pathlib import Path
@@ -104,17 +106,7 @@ class TransitionTrainer(Trainer):
         if batch is None:
             raise BagError(f'the bags end at {self.env_steps} env steps, before '
                            f'training.total_env_steps = {self.config.total_env_steps}')
-        self.replay.add({
-            'state': batch['state'], 'observations': batch['observations'],
-            'actions': batch['actions'].astype(np.int64),
-            'global_reward': batch['global_reward'],
-            'individual_rewards': batch['individual_rewards'],
-            'next_state': batch['next_state'], 'next_observations': batch['next_observations'],
-            'next_action_mask': batch['next_action_mask'], 'terminated': batch['terminated']})
-        self.learner.observe(batch['next_state'], batch['next_observations'])
-        self.env_steps += len(batch['global_reward'])
+        self.core.add({**batch, 'actions': batch['actions'].astype(np.int64)})
         self.iteration += 1
-        if self.env_steps >= self.config.learning_starts:
-            for _ in range(self.config.updates_per_iteration):
-                self._learn()
+        self.core.learn_owed()
         return []

@@ -8,7 +8,10 @@ For a prioritized minibatch of transitions (s, {o_i}, {a_i}, R, {r_i}, s', {o'_i
 * Double DQN      a*  = argmax_a Q_theta_i(o'_i, a) over the actions allowed at s'
 * actor target    y_q = r_i + lambda A + gamma Q_theta'_i(o'_i, a*) (IS-weighted Huber loss)
 * targets         phi' <- tau phi + (1 - tau) phi', theta'_i likewise, every
-                  ``target_update_every`` updates.
+                  ``target_update_every`` environment steps (the paper's table: "200 steps"
+                  beside "1.2e6 total training steps"), whatever the number of worlds and the
+                  update-to-data ratio; ``target_update_clock: updates`` counts learner
+                  updates instead (the literal reading kept for ablation).
 
 A terminated transition does not bootstrap (the gamma terms vanish); a truncated one does.
 Priorities are the TD errors: (|y_v - V(s)| + mean_i |y_q,i - Q_i(o_i, a_i)|) / 2. A batch
@@ -40,7 +43,9 @@ class LearnerConfig:
     tau: float = 0.01
     """*paper*: Polyak rate of the target networks."""
     target_update_every: int = 200
-    """*paper*: learner updates between two Polyak steps."""
+    """*paper*: steps between two Polyak steps, counted on target_update_clock."""
+    target_update_clock: str = 'env_steps'
+    """What target_update_every counts: 'env_steps' (the paper's clock) or 'updates'."""
     advantage_weight: float = 0.5
     """lambda: weight of the global advantage A in the actor target (paper: a hyperparameter)."""
     actor_hidden: tuple[int, ...] = (128, 128)
@@ -68,6 +73,8 @@ class LearnerConfig:
         check(self.batch_size >= 1, 'batch_size', 'must be >= 1')
         check(0 < self.tau <= 1, 'tau', 'must be in (0, 1]')
         check(self.target_update_every >= 1, 'target_update_every', 'must be >= 1')
+        check(self.target_update_clock in ('env_steps', 'updates'), 'target_update_clock',
+              f"must be 'env_steps' or 'updates', got {self.target_update_clock!r}")
         check(self.advantage_weight >= 0, 'advantage_weight', 'must be >= 0')
         for key in ('actor_hidden', 'critic_hidden'):
             check(len(getattr(self, key)) >= 1 and min(getattr(self, key)) >= 1, key,
@@ -123,6 +130,8 @@ class CTDELearner:
         self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr)
         self.updates = 0
         self.skipped_batches = 0
+        self.soft_updates = 0
+        self.clock = None  # env steps at the last update (for the env-step target clock)
 
     def observe(self, states, observations):
         """
@@ -168,29 +177,31 @@ class CTDELearner:
                    + gamma * not_done * next_q)
         return {'y_v': y_v, 'advantage': advantage, 'next_action': next_action, 'y_q': y_q}
 
-    def update(self, batch, weights):
+    def update(self, batch, weights, env_steps=None):
         """
-        One critic and one actor step on a minibatch.
+        One critic and one actor step on a minibatch, then the Polyak steps now due.
 
         :param batch: dict of tensors as in ``targets`` plus ``actions (B, N)`` int64.
         :param weights: ``(B,)`` importance-sampling weights.
+        :param env_steps: environment steps collected so far: the target clock when
+            ``target_update_clock`` is 'env_steps' (None: the clock does not move).
         :return: dict of ``td_errors (B,)`` (for the priorities, None if skipped) and
             scalar diagnostics: ``critic_loss``, ``actor_loss``, ``agent_losses (N,)``,
-            ``value``, ``advantage``, ``skipped`` (bool).
+            ``value``, ``advantage``, ``q_abs`` (mean |Q_theta_i(o_i, a_i)|, the Q scale),
+            ``skipped`` (bool).
         """
         batch = {k: torch.as_tensor(v, device=self.device) for k, v in batch.items()}
         weights = torch.as_tensor(weights, device=self.device, dtype=torch.float32)
         delta = self.config.huber_delta
-        size = weights.shape[0]
 
         value = self.critic(batch['state'])
-        # One forward of the online actors over o and o' (o' only selects a*, no gradient).
-        both = torch.cat([batch['observations'], batch['next_observations']]).transpose(0, 1)
-        q_all = self.actors(both)  # (N, 2B, A)
-        target = self.targets(batch, value=value, next_q_online=q_all[:, size:])
+        # o' only selects a*: its forward stays out of the graph, so the backward pass
+        # covers the B rows of o alone (a forward of o and o' together backpropagated 2B).
+        q_all = self.actors(batch['observations'].transpose(0, 1))  # (N, B, A)
+        target = self.targets(batch, value=value)
         critic_error = target['y_v'] - value
         critic_loss = (weights * huber(critic_error, delta)).mean()
-        q = q_all[:, :size].gather(-1, batch['actions'].t()[..., None].long())[..., 0]
+        q = q_all.gather(-1, batch['actions'].t()[..., None].long())[..., 0]
         actor_error = target['y_q'] - q  # (N, B)
         agent_losses = (weights * huber(actor_error, delta)).mean(dim=1)
         actor_loss = agent_losses.sum()  # each agent's loss touches only its own theta_i
@@ -204,23 +215,39 @@ class CTDELearner:
             self.actor_optimizer.zero_grad(set_to_none=True)
             return {'td_errors': None, 'skipped': True, 'critic_loss': float('nan'),
                     'actor_loss': float('nan'), 'agent_losses': None,
-                    'value': float('nan'), 'advantage': float('nan')}
+                    'value': float('nan'), 'advantage': float('nan'), 'q_abs': float('nan')}
         if self.config.max_grad_norm > 0:
             torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.config.max_grad_norm)
             torch.nn.utils.clip_grad_norm_(self.actors.parameters(), self.config.max_grad_norm)
         self.critic_optimizer.step()
         self.actor_optimizer.step()
         self.updates += 1
-        if self.updates % self.config.target_update_every == 0:
-            polyak(self.target_critic, self.critic, self.config.tau)
-            polyak(self.target_actors, self.actors, self.config.tau)
+        for _ in range(self._soft_updates_due(env_steps)):
+            self.soft_update()
         td = 0.5 * (critic_error.detach().abs() + actor_error.detach().abs().mean(dim=0))
         return {'td_errors': td.cpu().numpy(), 'skipped': False,
                 'critic_loss': float(critic_loss.detach()),
                 'actor_loss': float(actor_loss.detach()),
                 'agent_losses': agent_losses.detach().cpu().numpy(),
                 'value': float(value.detach().mean()),
-                'advantage': float(target['advantage'].mean())}
+                'advantage': float(target['advantage'].mean()),
+                'q_abs': float(q.detach().abs().mean())}
+
+    def _soft_updates_due(self, env_steps):
+        """Polyak steps owed after this update: multiples of the period crossed since the last."""
+        every = self.config.target_update_every
+        if self.config.target_update_clock == 'updates':
+            return int(self.updates % every == 0)
+        if env_steps is None:
+            return 0  # no env steps given: the clock does not move (e.g. a lone update)
+        previous, self.clock = self.clock, int(env_steps)
+        return 0 if previous is None else max(0, env_steps // every - previous // every)
+
+    def soft_update(self):
+        """One Polyak step of both targets: phi' <- tau phi + (1 - tau) phi', theta' likewise."""
+        polyak(self.target_critic, self.critic, self.config.tau)
+        polyak(self.target_actors, self.actors, self.config.tau)
+        self.soft_updates += 1
 
     def _finite(self, *losses):
         """Return True when every loss and every gradient is finite."""
@@ -245,7 +272,8 @@ class CTDELearner:
                 'target_critic': self.target_critic.state_dict(),
                 'actor_optimizer': self.actor_optimizer.state_dict(),
                 'critic_optimizer': self.critic_optimizer.state_dict(),
-                'updates': self.updates, 'skipped_batches': self.skipped_batches}
+                'updates': self.updates, 'skipped_batches': self.skipped_batches,
+                'soft_updates': self.soft_updates, 'clock': self.clock}
 
     def load_state_dict(self, state):
         """Restore what ``state_dict`` returned."""
@@ -257,3 +285,6 @@ class CTDELearner:
         self.critic_optimizer.load_state_dict(state['critic_optimizer'])
         self.updates = int(state['updates'])
         self.skipped_batches = int(state['skipped_batches'])
+        self.soft_updates = int(state.get('soft_updates', 0))
+        clock = state.get('clock')
+        self.clock = None if clock is None else int(clock)

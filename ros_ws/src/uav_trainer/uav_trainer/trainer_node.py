@@ -4,10 +4,10 @@ trainer_node: the centralized half of CTDE (transitions in, each agent's weights
     trainer_node --ros-args --params-file run/config.yaml -p run_dir:=run
 
 It alone sees the global state. Every ``transition`` (one per tick, all B worlds) goes into
-the prioritized replay (``uav_trainer.replay``) and owes ``training.updates_per_iteration``
-learner updates once ``training.learning_starts`` env steps are stored: the update-to-data
-ratio of ``uav_train``. The main thread pays what is owed while the executor keeps
-receiving in another thread, so the simulator's loop never waits for learning
+the one learning path of ``uav_train`` (``uav_trainer.learning.LearningCore``: prioritized
+replay, curriculum, ``training.update_to_data_ratio`` updates per env step once
+``training.learning_starts`` are stored). The main thread pays what is owed while the
+executor keeps receiving in another thread, so the simulator's loop never waits for learning
 (``transition`` is reliable keep_last: a trainer more than ``swarm.transition_depth``
 ticks behind loses the oldest, counted in ``train/lost_ticks``). After every
 ``swarm.weights_every_updates`` updates it publishes each agent's actor on
@@ -33,24 +33,24 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 import torch
-from uav_agent.checkpoint_io import load_checkpoint, save_atomic, to_arrays, to_tensors
+from uav_agent.checkpoint_io import load_checkpoint, save_atomic
 from uav_agent.policy_file import CHECKPOINT_FORMAT, POLICY_FORMAT, save_policy
 from uav_agent.policy_weights import weights_message
 from uav_agent.q_network import architecture_name
-from uav_agent.schedules import linear_schedule
 from uav_msgs.msg import Metrics, PolicyWeights, Transition
+from uav_relay_sim.curriculum import CurriculumConfig
 from uav_relay_sim.params import (config_to_params, ConfigError, node_parameter,
                                   sections_from_parameters)
 from uav_relay_sim.swarm_config import SwarmConfig
 from uav_relay_sim.swarm_messages import MessageError, metrics_message, read_transition
 from uav_relay_sim.world_config import WorldConfig
-from uav_trainer.learner import CTDELearner, LearnerConfig
-from uav_trainer.training import (empty_window, learn_step, make_replay, resolve_device,
-                                  TrainConfig)
+from uav_trainer.learner import LearnerConfig
+from uav_trainer.learning import LearningCore, resolve_device
+from uav_trainer.training import checkpoint_payload, load_core, TrainConfig
 
 SECTIONS = {'world': WorldConfig, 'learner': LearnerConfig, 'training': TrainConfig,
-            'swarm': SwarmConfig}
-IGNORED = ('qos_overrides', 'curriculum', 'baselines')
+            'curriculum': CurriculumConfig, 'swarm': SwarmConfig}
+IGNORED = ('qos_overrides', 'baselines')
 WEIGHTS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          history=HistoryPolicy.KEEP_LAST)
@@ -73,20 +73,17 @@ class TrainerNode(Node):
         self.learner_config, self.swarm = self.sections['learner'], self.sections['swarm']
         self.world_config = wc
         self.device = resolve_device(self.config.device)
-        self.learner = CTDELearner(self.learner_config, wc.num_uavs, wc.obs_dim, wc.state_dim,
-                                   wc.num_actions, device=self.device, seed=self.config.seed)
-        self.replay = make_replay(wc, self.config, self.learner_config)
+        self.core = LearningCore(wc, self.learner_config, self.config,
+                                 self.sections['curriculum'], device=self.device)
+        self.learner, self.replay = self.core.learner, self.core.replay
         self.version = 0
         if checkpoint:
             self._load(checkpoint)
         self.lock = threading.Lock()  # learner statistics, shared with the metrics timer
-        self.env_steps = 0
         self.last_tick = -1
         self.lost_ticks = 0
         self.bad_messages = 0
-        self.owed = 0
         self.updates_since_push = 0
-        self.window = empty_window(wc.num_uavs)
         self.finished = threading.Event()
         self.inbox = collections.deque()
         self.arrived = threading.Event()
@@ -108,9 +105,7 @@ class TrainerNode(Node):
     def _load(self, path):
         payload = load_checkpoint(path)
         if payload['format'] == CHECKPOINT_FORMAT:
-            self.learner.load_state_dict(payload['learner'])
-            if 'replay' in payload and payload.get('source') == 'trainer_node':
-                self.replay.load_state_dict(to_arrays(payload['replay']))
+            load_core(self.core, payload, replay=payload.get('source') == 'trainer_node')
             # Go on from the version agents of that run hold: older ones are refused.
             self.version = int(payload.get('weights_version', 0))
         elif payload['format'] == POLICY_FORMAT:
@@ -142,29 +137,16 @@ class TrainerNode(Node):
             if tick > self.last_tick + 1:
                 self.lost_ticks += tick - self.last_tick - 1
             self.last_tick = max(self.last_tick, tick)
-            self.replay.add({
-                'state': batch['state'], 'observations': batch['observations'],
-                'actions': batch['actions'].astype(np.int64),
-                'global_reward': batch['global_reward'],
-                'individual_rewards': batch['individual_rewards'],
-                'next_state': batch['next_state'],
-                'next_observations': batch['next_observations'],
-                'next_action_mask': batch['next_action_mask'],
-                'terminated': batch['terminated']})
             with self.lock:
-                self.learner.observe(batch['next_state'], batch['next_observations'])
-                self.env_steps += len(batch['global_reward'])
-                if self.env_steps >= self.config.learning_starts:
-                    self.owed += self.config.updates_per_iteration
+                self.core.add({**batch, 'actions': batch['actions'].astype(np.int64)})
             if self.last_tick + 1 >= self.swarm.mission_steps:
                 self.finished.set()
 
     # --------------------------------------------------------------- learning
-    def beta(self):
-        """Importance-sampling exponent at the current env step."""
-        lc = self.learner_config
-        return linear_schedule(lc.per_beta_start, lc.per_beta_end,
-                               self.config.total_env_steps, self.env_steps)
+    @property
+    def env_steps(self):
+        """Environment steps received so far."""
+        return self.core.env_steps
 
     def _simulator_left(self):
         """
@@ -207,7 +189,7 @@ class TrainerNode(Node):
             self._ingest()
             if not keep_going():
                 return False
-            if self.owed == 0:
+            if self.core.owed == 0:
                 if self.finished.is_set():
                     return True
                 if self._simulator_left():
@@ -220,9 +202,7 @@ class TrainerNode(Node):
                 continue
             self._share_cores()
             with self.lock:
-                learn_step(self.learner, self.replay, self.learner_config.batch_size,
-                           self.beta(), self.window)
-                self.owed -= 1
+                self.core.learn_one()
             self.updates_since_push += 1
             if self.updates_since_push >= self.swarm.weights_every_updates:
                 self.updates_since_push = 0
@@ -257,19 +237,14 @@ class TrainerNode(Node):
     def publish_metrics(self):
         """Publish the learner's statistics since the last call."""
         with self.lock:
-            window, self.window = self.window, empty_window(self.world_config.num_uavs)
-            values = {'train/updates': self.learner.updates, 'train/owed_updates': self.owed,
-                      'train/weights_version': self.version,
-                      'train/replay_size': len(self.replay),
-                      'train/skipped_batches': self.learner.skipped_batches,
-                      'train/lost_ticks': self.lost_ticks, 'train/beta': self.beta(),
-                      'train/bad_messages': self.bad_messages}
+            values, _ = self.core.take_window()
+            values.update({'train/owed_updates': self.core.owed,
+                           'train/weights_version': self.version,
+                           'train/replay_size': len(self.replay),
+                           'train/lost_ticks': self.lost_ticks,
+                           'train/bad_messages': self.bad_messages})
             tick, env_steps = self.last_tick, self.env_steps
-        if window['updates']:
-            values['losses/critic'] = window['critic_loss'] / window['updates']
-            values['losses/actor'] = window['actor_loss'] / window['updates']
-            for i, loss in enumerate(window['agent_losses'] / window['updates']):
-                values[f'agent_{i}/q_loss'] = float(loss)
+        values = {k: v for k, v in values.items() if v == v}  # NaN: nothing to report yet
         self.metrics_pub.publish(metrics_message('trainer', max(tick, 0), env_steps, values,
                                                  0.0))
 
@@ -277,18 +252,10 @@ class TrainerNode(Node):
         """Write checkpoints/step_<n>.pt and latest.pt atomically; return the path."""
         if self.run_dir is None:
             return None
-        actors = self.learner.actors
         with self.lock:  # a consistent copy: the receiver updates the statistics in place
-            payload = {
-                'format': CHECKPOINT_FORMAT, 'source': 'trainer_node',
-                'env_steps': self.env_steps, 'weights_version': self.version,
-                'configs': {name: config_to_params(cfg) for name, cfg in self.sections.items()},
-                'actors_meta': {'num_agents': actors.num_agents, 'obs_dim': actors.obs_dim,
-                                'num_actions': actors.num_actions,
-                                'hidden': list(actors.hidden)},
-                'learner': copy.deepcopy(self.learner.state_dict()),
-                'replay': to_tensors(self.replay.state_dict()),
-            }
+            payload = copy.deepcopy(checkpoint_payload(
+                self.core, self.sections,
+                {'source': 'trainer_node', 'weights_version': self.version}))
         folder = self.run_dir / 'checkpoints'
         path = folder / f'step_{payload["env_steps"]:09d}.pt'
         save_atomic(payload, path)

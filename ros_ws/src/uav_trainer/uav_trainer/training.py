@@ -1,10 +1,11 @@
 """
 In-process CTDE training over the batched world: collect, learn, log, evaluate, save.
 
-One iteration steps all B worlds once (B environment steps) with epsilon-greedy actors,
-stores the transitions (the actions as applied after the safety mask), updates the
-curriculum from the step's mean collision-risk penalty, and runs ``updates_per_iteration``
-learner updates once ``learning_starts`` steps are stored. Everything that shapes the
+One iteration steps all B worlds once (B environment steps) with epsilon-greedy actors and
+hands the transitions (the actions as applied after the safety mask, the reward *terms*)
+to the one learning path (``uav_trainer.learning.LearningCore``), which stores them, feeds
+the curriculum and owes ``update_to_data_ratio`` learner updates per env step once
+``learning_starts`` steps are stored; they are paid at once. Everything that shapes the
 future (networks, optimizers, replay, world, random generators, curriculum) is in the
 checkpoint, so a resumed run continues bit for bit like an uninterrupted one.
 """
@@ -21,13 +22,12 @@ from uav_agent.checkpoint_io import load_checkpoint, save_atomic, to_arrays, to_
 from uav_agent.policy_file import CHECKPOINT_FORMAT, GreedyActorPolicy, save_policy
 from uav_agent.q_network import epsilon_greedy
 from uav_agent.schedules import linear_schedule
-from uav_relay_sim.curriculum import HomeostaticController, WEIGHT_NAMES
+from uav_relay_sim.curriculum import WEIGHT_NAMES
 from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
 from uav_relay_sim.params import build_config, check, config_to_params
 from uav_relay_sim.world import RelayWorld
-from uav_trainer.learner import CTDELearner
-from uav_trainer.replay import PrioritizedReplay
+from uav_trainer.learning import LearningCore, resolve_device, value_calibration
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,8 +38,8 @@ class TrainConfig:
     """*paper*: environment steps of the whole run (summed over worlds)."""
     num_worlds: int = 16
     """B: worlds stepped together per iteration."""
-    updates_per_iteration: int = 1
-    """Learner updates per iteration (the update-to-data ratio is this / num_worlds)."""
+    update_to_data_ratio: float = 0.0625
+    """Learner updates per environment step (1/16: one per iteration of 16 worlds), any B."""
     learning_starts: int = 10_000
     """Environment steps collected before the first update."""
     buffer_size: int = 200_000
@@ -70,7 +70,8 @@ class TrainConfig:
         for key in ('total_env_steps', 'num_worlds', 'buffer_size', 'log_every', 'eval_every',
                     'eval_episodes', 'checkpoint_every'):
             check(getattr(self, key) >= 1, key, 'must be >= 1')
-        for key in ('updates_per_iteration', 'learning_starts', 'seed', 'eval_seed'):
+        check(self.update_to_data_ratio > 0, 'update_to_data_ratio', 'must be > 0')
+        for key in ('learning_starts', 'seed', 'eval_seed'):
             check(getattr(self, key) >= 0, key, 'must be >= 0')
         check(0 <= self.epsilon_end <= self.epsilon_start <= 1, 'epsilon_end',
               'needs 0 <= epsilon_end <= epsilon_start <= 1')
@@ -83,68 +84,18 @@ def load_train_config(values):
     return build_config(TrainConfig, values, 'training')
 
 
-def resolve_device(name):
-    """Return the torch device for 'auto', 'cpu' or 'cuda' (cuda must then exist)."""
-    if name == 'auto':
-        return 'cuda' if torch.cuda.is_available() else 'cpu'
-    if name == 'cuda' and not torch.cuda.is_available():
-        raise ValueError('training.device is cuda but no CUDA device is available')
-    return name
-
-
 def metric_columns(num_agents):
     """Return the metrics.csv columns, namespaced like 'team/throughput_mbps'."""
     columns = ['env_steps', 'iteration', 'wall_s']
     columns += [f'team/{k}' for k in METRIC_KEYS] + [f'eval/{k}' for k in METRIC_KEYS]
     columns += ['losses/critic', 'losses/actor'] + [f'agent_{i}/q_loss'
                                                     for i in range(num_agents)]
-    columns += ['train/value', 'train/advantage', 'train/epsilon', 'train/beta',
-                'train/updates', 'train/skipped_batches', 'train/episodes',
-                'train/env_steps_per_s', 'curriculum/collision_ema']
+    columns += ['train/value', 'train/advantage', 'train/q_abs', 'train/epsilon', 'train/beta',
+                'train/updates', 'train/soft_updates', 'train/skipped_batches',
+                'train/episodes', 'train/env_steps_per_s', 'eval/value_s0', 'eval/mc_return',
+                'eval/value_calibration', 'curriculum/collision_ema', 'curriculum/set_point']
     columns += [f'curriculum/{k}' for k in WEIGHT_NAMES]
     return columns
-
-
-def make_replay(world_config, train_config, learner_config):
-    """Return the prioritized replay of one transition per world step (the learner's input)."""
-    wc = world_config
-    n, a = wc.num_uavs, wc.num_actions
-    return PrioritizedReplay(train_config.buffer_size, {
-        'state': ((wc.state_dim,), np.float32),
-        'observations': ((n, wc.obs_dim), np.float32),
-        'actions': ((n,), np.int64),
-        'global_reward': ((), np.float32),
-        'individual_rewards': ((n,), np.float32),
-        'next_state': ((wc.state_dim,), np.float32),
-        'next_observations': ((n, wc.obs_dim), np.float32),
-        'next_action_mask': ((n, a), bool),
-        'terminated': ((), bool),
-    }, alpha=learner_config.per_alpha, epsilon=learner_config.per_epsilon,
-        seed=train_config.seed + 1)
-
-
-def empty_window(num_agents):
-    """Return empty sums of the learner's statistics between two log rows."""
-    return {'records': [], 'updates': 0, 'critic_loss': 0.0, 'actor_loss': 0.0,
-            'value': 0.0, 'advantage': 0.0, 'agent_losses': np.zeros(num_agents)}
-
-
-def learn_step(learner, replay, batch_size, beta, window):
-    """
-    Run one learner update on a prioritized batch; add its statistics to ``window``.
-
-    :return: False if the learner skipped the batch (non-finite loss or gradient).
-    """
-    sample = replay.sample(batch_size, beta)
-    result = learner.update(sample.data, sample.weights)
-    if result['skipped']:
-        return False
-    replay.update_priorities(sample.indices, result['td_errors'])
-    window['updates'] += 1
-    for key in ('critic_loss', 'actor_loss', 'value', 'advantage'):
-        window[key] += result[key]
-    window['agent_losses'] = window['agent_losses'] + result['agent_losses']
-    return True
 
 
 class Trainer:
@@ -168,21 +119,22 @@ class Trainer:
         c, wc = self.config, self.world_config
         self.device = resolve_device(c.device)
         self.world = RelayWorld(wc, c.num_worlds)
-        self.learner = CTDELearner(self.learner_config, wc.num_uavs, wc.obs_dim, wc.state_dim,
-                                   wc.num_actions, device=self.device, seed=c.seed)
-        self.replay = make_replay(wc, c, self.learner_config)
-        initial = {k: getattr(wc, k) for k in WEIGHT_NAMES}
-        self.curriculum = HomeostaticController(sections['curriculum'], initial,
-                                                c.total_env_steps)
+        self.core = LearningCore(wc, self.learner_config, c, sections['curriculum'],
+                                 device=self.device)
+        self.learner, self.replay = self.core.learner, self.core.replay
+        self.curriculum = self.core.curriculum
         self.generator = torch.Generator().manual_seed(c.seed + 2)
-        self.env_steps = 0
         self.iteration = 0
         self.episodes = 0
         self.accumulator = EpisodeAccumulator(c.num_worlds)
         self.current = self.world.reset(c.seed)
-        self._window = self._empty_window()
         self.wall_offset = 0.0
         self.columns = metric_columns(wc.num_uavs)
+
+    @property
+    def env_steps(self):
+        """Environment steps collected so far (summed over worlds)."""
+        return self.core.env_steps
 
     # --------------------------------------------------------------- the loop
     def epsilon(self):
@@ -193,48 +145,32 @@ class Trainer:
 
     def beta(self):
         """Importance-sampling exponent at the current step."""
-        lc = self.learner_config
-        return linear_schedule(lc.per_beta_start, lc.per_beta_end,
-                               self.config.total_env_steps, self.env_steps)
+        return self.core.beta()
 
     def iterate(self):
         """Step every world once, store the transitions, learn; return finished episodes."""
-        c = self.config
         observations, mask = self.current.observations, self.current.action_mask
         q_values = self.learner.act(observations).cpu()
         actions = epsilon_greedy(q_values, torch.as_tensor(mask), self.epsilon(),
                                  self.generator).numpy()
         state = self.current.state
         step = self.world.step(actions)
-        self.replay.add({
+        self.core.add({
             'state': state, 'observations': observations,
-            'actions': step.info['applied_actions'], 'global_reward': step.global_reward,
-            'individual_rewards': step.individual_rewards, 'next_state': step.state,
+            'actions': step.info['applied_actions'],
+            'global_terms': step.info['global_terms'],
+            'individual_terms': step.info['individual_terms'], 'next_state': step.state,
             'next_observations': step.observations, 'next_action_mask': step.action_mask,
             'terminated': step.terminated,
         })
-        self.learner.observe(step.state, step.observations)
-        weights = self.curriculum.update(self.env_steps,
-                                         float(step.info['collision_penalty'].mean()))
-        self.world.set_reward_weights(weights)
-        self.env_steps += c.num_worlds
         self.iteration += 1
         records = self.accumulator.add(step)
         self.episodes += len(records)
-        self._window['records'].extend(records)
+        self.core.window['records'].extend(records)
         done = step.terminated | step.truncated
         self.current = self.world.reset_worlds(done) if done.any() else step
-        if self.env_steps >= c.learning_starts and len(self.replay) >= 1:
-            for _ in range(c.updates_per_iteration):
-                self._learn()
+        self.core.learn_owed()
         return records
-
-    def _learn(self):
-        learn_step(self.learner, self.replay, self.learner_config.batch_size, self.beta(),
-                   self._window)
-
-    def _empty_window(self):
-        return empty_window(self.world_config.num_uavs)
 
     def evaluate_greedy(self):
         """Fly the current actors greedily on the evaluation episodes; return the summary."""
@@ -243,6 +179,9 @@ class Trainer:
             _, summary = evaluate(policy, self.world_config, self.config.eval_episodes,
                                   self.config.eval_seed,
                                   num_worlds=min(self.config.eval_episodes, 64))
+            summary['calibration'] = value_calibration(
+                self.learner, self.world_config, self.core.reward_weights(),
+                self.config.eval_episodes, self.config.eval_seed, policy)
         finally:
             self.learner.actors.to(self.device)
         return summary
@@ -286,11 +225,11 @@ class Trainer:
                  f"R {row['team/global_reward']:.2f}", f"eps {row['train/epsilon']:.2f}"]
         if not math.isnan(row['eval/throughput_mbps']):
             parts.append(f"greedy thr {row['eval/throughput_mbps']:.2f}")
+            parts.append(f"V/MC {row['eval/value_calibration']:.2f}")
         return ', '.join(parts)
 
     def _log_row(self, evaluation, rate):
-        window = self._window
-        records = window['records']
+        stats, records = self.core.take_window()
         row = {column: math.nan for column in self.columns}
         row.update({'env_steps': self.env_steps, 'iteration': self.iteration,
                     'wall_s': self.wall_offset})
@@ -299,24 +238,11 @@ class Trainer:
                 row[f'team/{key}'] = float(np.mean([r[key] for r in records]))
             if evaluation is not None:
                 row[f'eval/{key}'] = evaluation[key]['mean']
-        updates = window['updates']
-        if updates:
-            row['losses/critic'] = window['critic_loss'] / updates
-            row['losses/actor'] = window['actor_loss'] / updates
-            row['train/value'] = window['value'] / updates
-            row['train/advantage'] = window['advantage'] / updates
-            for i, loss in enumerate(window['agent_losses'] / updates):
-                row[f'agent_{i}/q_loss'] = float(loss)
-        row.update({'train/epsilon': self.epsilon(), 'train/beta': self.beta(),
-                    'train/updates': self.learner.updates,
-                    'train/skipped_batches': self.learner.skipped_batches,
-                    'train/episodes': self.episodes, 'train/env_steps_per_s': rate,
-                    'curriculum/collision_ema': (self.curriculum.ema
-                                                 if self.curriculum.ema is not None
-                                                 else math.nan)})
-        for key, value in self.curriculum.weights().items():
-            row[f'curriculum/{key}'] = value
-        self._window = self._empty_window()
+        if evaluation is not None:
+            row.update({f'eval/{k}': v for k, v in evaluation['calibration'].items()})
+        row.update(stats)
+        row.update({'train/epsilon': self.epsilon(), 'train/episodes': self.episodes,
+                    'train/env_steps_per_s': rate})
         return row
 
     # ----------------------------------------------------------- run folder
@@ -339,21 +265,11 @@ class Trainer:
 
     def save_checkpoint(self):
         """Write the full state atomically to checkpoints/step_<n>.pt and latest.pt."""
-        actors = self.learner.actors
-        payload = {
-            'format': CHECKPOINT_FORMAT,
-            'env_steps': self.env_steps, 'iteration': self.iteration,
-            'episodes': self.episodes, 'wall_s': self.wall_offset,
-            'configs': {name: config_to_params(cfg) for name, cfg in self.sections.items()},
-            'actors_meta': {'num_agents': actors.num_agents, 'obs_dim': actors.obs_dim,
-                            'num_actions': actors.num_actions, 'hidden': list(actors.hidden)},
-            'learner': self.learner.state_dict(),
-            'replay': to_tensors(self.replay.state_dict()),
+        payload = checkpoint_payload(self.core, self.sections, {
+            'iteration': self.iteration, 'episodes': self.episodes, 'wall_s': self.wall_offset,
             'world': to_tensors(self.world.state_dict()),
-            'curriculum': self.curriculum.state_dict(),
             'generator': self.generator.get_state(),
-            'accumulator': to_tensors(self.accumulator.state_dict()),
-        }
+            'accumulator': to_tensors(self.accumulator.state_dict())})
         path = self.checkpoint_path()
         save_atomic(payload, path)
         save_atomic(payload, self.run_dir / 'checkpoints' / 'latest.pt')
@@ -380,18 +296,11 @@ class Trainer:
                                  if saved.get(k) != current.get(k))
                 raise ValueError(f'{path}: was trained with other {name} settings '
                                  f'({", ".join(changed)})')
-        self.learner.load_state_dict(payload['learner'])
-        self.replay.load_state_dict(to_arrays(payload['replay']))
+        load_core(self.core, payload)
         self.world.load_state_dict(to_arrays(payload['world']))
         self.current = self.world.current()
-        self.curriculum.load_state_dict(payload['curriculum'])
-        # A resumed run may have a new budget: the curriculum, like epsilon and beta,
-        # follows the budget of this run (enabled after enable_fraction of it).
-        self.curriculum.enable_step = math.ceil(
-            self.sections['curriculum'].enable_fraction * self.config.total_env_steps)
         self.generator.set_state(payload['generator'])
         self.accumulator.load_state_dict(to_arrays(payload['accumulator']))
-        self.env_steps = int(payload['env_steps'])
         self.iteration = int(payload['iteration'])
         self.episodes = int(payload['episodes'])
         self.wall_offset = float(payload['wall_s'])
@@ -413,3 +322,33 @@ class Trainer:
         """Write the actors alone (what execution needs) as a small policy file."""
         save_policy(path, self.learner.actors, config_to_params(self.world_config),
                     extra={'env_steps': self.env_steps, 'seed': self.config.seed})
+
+
+def checkpoint_payload(core, sections, extra):
+    """
+    Return the checkpoint of a learning core: the one layout every trainer writes.
+
+    :param sections: the run's config sections (saved as plain values).
+    :param extra: what the caller adds (its own counters and state).
+    """
+    actors = core.learner.actors
+    state = core.state_dict()
+    return {
+        'format': CHECKPOINT_FORMAT,
+        'env_steps': core.env_steps,
+        'configs': {name: config_to_params(cfg) for name, cfg in sections.items()},
+        'actors_meta': {'num_agents': actors.num_agents, 'obs_dim': actors.obs_dim,
+                        'num_actions': actors.num_actions, 'hidden': list(actors.hidden)},
+        'learner': state['learner'], 'replay': to_tensors(state['replay']),
+        'curriculum': state['curriculum'],
+        'counters': {k: state[k] for k in ('env_steps', 'learned_env_steps', 'attempted')},
+        **extra,
+    }
+
+
+def load_core(core, payload, replay=True):
+    """Restore a learning core from ``checkpoint_payload``'s layout."""
+    core.load_state_dict({'learner': payload['learner'],
+                          'replay': to_arrays(payload['replay']) if replay else None,
+                          'curriculum': payload['curriculum'], **payload['counters']},
+                         replay=replay)

@@ -1,0 +1,230 @@
+"""
+The one learning path: transitions -> prioritized replay -> owed updates -> the learner.
+
+In-process training (``uav_trainer.training``), the trainer node and offline training from
+bags (``uav_trainer.bag_training``) all hand each tick's transitions to ``LearningCore.add``
+and pay the updates it owes with ``learn_one``/``learn_owed``, so the three cannot drift
+apart. What the core owns, and all three share:
+
+* **The update-to-data ratio** ``training.update_to_data_ratio``: learner updates per
+  environment step, counted from ``training.learning_starts``, whatever the number of
+  worlds per tick (1/16: one update per iteration of 16 worlds).
+* **Reward terms, weighted when sampled.** The replay stores the unweighted terms of R_t
+  and r_i (``world.GLOBAL_TERMS``, ``world.INDIVIDUAL_TERMS``); each sampled batch is
+  weighted with the curriculum's current weights (``world.weighted_rewards``), so a change
+  of weights never leaves stale rewards in the buffer.
+* **The curriculum** (``uav_relay_sim.curriculum``), fed each tick's mean P_col.
+* **The target clock**: every update tells the learner how many env steps were collected,
+  and the learner's Polyak steps follow ``learner.target_update_every`` env steps.
+"""
+
+import math
+
+import numpy as np
+import torch
+from uav_agent.schedules import linear_schedule
+from uav_relay_sim.curriculum import HomeostaticController, WEIGHT_NAMES
+from uav_relay_sim.world import GLOBAL_TERMS, INDIVIDUAL_TERMS, weighted_rewards
+from uav_trainer.learner import CTDELearner
+from uav_trainer.replay import PrioritizedReplay
+
+TRANSITION_KEYS = ('state', 'observations', 'actions', 'global_terms', 'individual_terms',
+                   'next_state', 'next_observations', 'next_action_mask', 'terminated')
+"""What ``LearningCore.add`` takes, batch-first (one row per world)."""
+
+
+def resolve_device(name):
+    """Return the torch device for 'auto', 'cpu' or 'cuda' (cuda must then exist)."""
+    if name == 'auto':
+        return 'cuda' if torch.cuda.is_available() else 'cpu'
+    if name == 'cuda' and not torch.cuda.is_available():
+        raise ValueError('training.device is cuda but no CUDA device is available')
+    return name
+
+
+def make_replay(world_config, train_config, learner_config):
+    """Return the prioritized replay of one transition per world step (the learner's input)."""
+    wc = world_config
+    n, a = wc.num_uavs, wc.num_actions
+    return PrioritizedReplay(train_config.buffer_size, {
+        'state': ((wc.state_dim,), np.float32),
+        'observations': ((n, wc.obs_dim), np.float32),
+        'actions': ((n,), np.int64),
+        'global_terms': ((len(GLOBAL_TERMS),), np.float32),
+        'individual_terms': ((n, len(INDIVIDUAL_TERMS)), np.float32),
+        'next_state': ((wc.state_dim,), np.float32),
+        'next_observations': ((n, wc.obs_dim), np.float32),
+        'next_action_mask': ((n, a), bool),
+        'terminated': ((), bool),
+    }, alpha=learner_config.per_alpha, epsilon=learner_config.per_epsilon,
+        seed=train_config.seed + 1)
+
+
+def empty_window(num_agents):
+    """Return empty sums of the learner's statistics between two log rows."""
+    return {'records': [], 'updates': 0, 'critic_loss': 0.0, 'actor_loss': 0.0,
+            'value': 0.0, 'advantage': 0.0, 'q_abs': 0.0, 'agent_losses': np.zeros(num_agents)}
+
+
+class LearningCore:
+    """Replay, learner, curriculum and the update-to-data accounting of one training run."""
+
+    def __init__(self, world_config, learner_config, train_config, curriculum_config,
+                 device='cpu'):
+        """
+        Build the learner (initial weights from ``training.seed``), replay and curriculum.
+
+        :param world_config: a WorldConfig (dimensions and the initial reward weights).
+        """
+        wc, c = world_config, train_config
+        self.world_config, self.learner_config, self.config = wc, learner_config, c
+        self.learner = CTDELearner(learner_config, wc.num_uavs, wc.obs_dim, wc.state_dim,
+                                   wc.num_actions, device=device, seed=c.seed)
+        self.replay = make_replay(wc, c, learner_config)
+        initial = {k: getattr(wc, k) for k in WEIGHT_NAMES}
+        self.curriculum = HomeostaticController(curriculum_config, initial, c.total_env_steps)
+        self.env_steps = 0
+        self.learned_env_steps = 0  # env steps stored once learning started: they owe updates
+        self.attempted = 0  # updates tried (a skipped non-finite batch is still paid)
+        self.window = empty_window(wc.num_uavs)
+
+    # ---------------------------------------------------------------- data in
+    def add(self, batch):
+        """
+        Store one tick's transitions (all worlds), update statistics and the curriculum.
+
+        :param batch: mapping of every name in TRANSITION_KEYS, batch-first; ``actions``
+            as applied after the safety mask.
+        """
+        size = len(batch['terminated'])
+        self.replay.add({k: batch[k] for k in TRANSITION_KEYS})
+        self.learner.observe(batch['next_state'], batch['next_observations'])
+        self.curriculum.update(self.env_steps, float(np.mean(batch['global_terms'][:, 2])))
+        self.env_steps += size
+        if self.env_steps >= self.config.learning_starts:
+            self.learned_env_steps += size
+
+    @property
+    def owed(self):
+        """Return the updates owed: ratio x env steps since learning started, minus paid."""
+        due = math.floor(self.learned_env_steps * self.config.update_to_data_ratio + 1e-9)
+        return max(0, due - self.attempted) if len(self.replay) else 0
+
+    # --------------------------------------------------------------- learning
+    def beta(self):
+        """Importance-sampling exponent at the current env step."""
+        lc = self.learner_config
+        return linear_schedule(lc.per_beta_start, lc.per_beta_end,
+                               self.config.total_env_steps, self.env_steps)
+
+    def reward_weights(self):
+        """Return the weights a sampled batch's reward terms get now (the curriculum's)."""
+        return self.curriculum.weights()
+
+    def learn_one(self):
+        """
+        Run one learner update on a prioritized batch, its terms weighted now.
+
+        :return: False if the learner skipped the batch (non-finite loss or gradient).
+        """
+        self.attempted += 1
+        sample = self.replay.sample(self.learner_config.batch_size, self.beta())
+        data = dict(sample.data)
+        global_reward, individual = weighted_rewards(data.pop('global_terms'),
+                                                     data.pop('individual_terms'),
+                                                     self.reward_weights())
+        data['global_reward'], data['individual_rewards'] = global_reward, individual
+        result = self.learner.update(data, sample.weights, env_steps=self.env_steps)
+        if result['skipped']:
+            return False
+        self.replay.update_priorities(sample.indices, result['td_errors'])
+        window = self.window
+        window['updates'] += 1
+        for key in ('critic_loss', 'actor_loss', 'value', 'advantage', 'q_abs'):
+            window[key] += result[key]
+        window['agent_losses'] = window['agent_losses'] + result['agent_losses']
+        return True
+
+    def learn_owed(self):
+        """Pay every owed update."""
+        while self.owed:
+            self.learn_one()
+
+    def take_window(self):
+        """Return the statistics since the last call as means, and start a new window."""
+        window, self.window = self.window, empty_window(self.world_config.num_uavs)
+        updates = window['updates']
+        stats = {'train/updates': self.learner.updates,
+                 'train/soft_updates': self.learner.soft_updates,
+                 'train/skipped_batches': self.learner.skipped_batches,
+                 'train/beta': self.beta(),
+                 'curriculum/collision_ema': (self.curriculum.ema
+                                              if self.curriculum.ema is not None else math.nan),
+                 'curriculum/set_point': self.curriculum.set_point()}
+        stats.update({f'curriculum/{k}': v for k, v in self.curriculum.weights().items()})
+        if updates:
+            stats.update({'losses/critic': window['critic_loss'] / updates,
+                          'losses/actor': window['actor_loss'] / updates,
+                          'train/value': window['value'] / updates,
+                          'train/advantage': window['advantage'] / updates,
+                          'train/q_abs': window['q_abs'] / updates})
+            for i, loss in enumerate(window['agent_losses'] / updates):
+                stats[f'agent_{i}/q_loss'] = float(loss)
+        return stats, window['records']
+
+    # ------------------------------------------------------------ checkpoints
+    def state_dict(self):
+        """Return the learner, replay, curriculum and counters (for a checkpoint)."""
+        return {'learner': self.learner.state_dict(), 'replay': self.replay.state_dict(),
+                'curriculum': self.curriculum.state_dict(), 'env_steps': self.env_steps,
+                'learned_env_steps': self.learned_env_steps, 'attempted': self.attempted}
+
+    def load_state_dict(self, state, replay=True):
+        """Restore ``state_dict``'s content (without the replay when ``replay`` is False)."""
+        self.learner.load_state_dict(state['learner'])
+        if replay:
+            self.replay.load_state_dict(state['replay'])
+        self.curriculum.load_state_dict(state['curriculum'])
+        # A resumed run may have a new budget: the curriculum, like epsilon and beta,
+        # follows the budget of this run (enabled after enable_fraction of it).
+        self.curriculum.enable_step = math.ceil(
+            self.curriculum.config.enable_fraction * self.config.total_env_steps)
+        self.env_steps = int(state['env_steps'])
+        self.learned_env_steps = int(state['learned_env_steps'])
+        self.attempted = int(state['attempted'])
+
+
+@torch.no_grad()
+def value_calibration(learner, world_config, weights, episodes, seed, policy):
+    """
+    Compare the critic's V(s_0) with the discounted Monte-Carlo return of greedy episodes.
+
+    The episodes are those of the greedy evaluation (episode e is world e of ``seed``), their
+    returns sum_t gamma^t R_t under the reward ``weights`` the learner currently uses.
+
+    :param policy: the greedy policy (``PolicyView -> actions``).
+    :return: ``{'value_s0', 'mc_return', 'value_calibration'}`` (means over the episodes;
+        calibration = value_s0 / mc_return).
+    """
+    from uav_relay_sim.evaluation import PolicyView
+    from uav_relay_sim.world import RelayWorld
+    gamma = learner.config.gamma
+    world = RelayWorld(world_config, episodes)
+    current = world.reset(seed, world_ids=np.arange(episodes))
+    state = torch.as_tensor(current.state, device=learner.device)
+    value = float(learner.critic(state).mean())
+    returns = np.zeros(episodes)
+    discount = np.ones(episodes)
+    running = np.ones(episodes, dtype=bool)
+    observations, mask = current.observations, current.action_mask
+    while running.any():
+        step = world.step(np.asarray(policy(PolicyView(observations, mask, world.snapshot()))))
+        reward, _ = weighted_rewards(step.info['global_terms'], step.info['individual_terms'],
+                                     weights)
+        returns += np.where(running, discount * reward, 0.0)
+        discount *= gamma
+        running &= ~(step.terminated | step.truncated)
+        observations, mask = step.observations, step.action_mask
+    mc_return = float(returns.mean())
+    return {'value_s0': value, 'mc_return': mc_return,
+            'value_calibration': value / mc_return if mc_return else math.nan}

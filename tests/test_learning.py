@@ -1,0 +1,243 @@
+"""The one learning path: update-to-data ratio, target clock, reward terms, curriculum."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from uav_relay_sim.curriculum import CurriculumConfig, HomeostaticController, WEIGHT_NAMES
+from uav_relay_sim.world import weighted_rewards
+from uav_relay_sim.world_config import WorldConfig
+from uav_trainer.bag_training import TransitionTrainer
+from uav_trainer.learner import LearnerConfig
+from uav_trainer.learning import LearningCore
+from uav_trainer.training import TrainConfig, Trainer
+from uav_trainer.uav_train import resolve_sections
+
+WORLD = WorldConfig()
+INITIAL = {k: getattr(WORLD, k) for k in WEIGHT_NAMES}
+
+
+def synthetic_batch(rng, worlds, world=WORLD):
+    """Return one tick of random transitions of ``worlds`` worlds."""
+    n, o, s, a = world.num_uavs, world.obs_dim, world.state_dim, world.num_actions
+    return {'state': rng.normal(size=(worlds, s)).astype(np.float32),
+            'observations': rng.normal(size=(worlds, n, o)).astype(np.float32),
+            'actions': rng.integers(0, a, (worlds, n)),
+            'global_terms': rng.random((worlds, 4)).astype(np.float32),
+            'individual_terms': rng.random((worlds, n, 3)).astype(np.float32),
+            'next_state': rng.normal(size=(worlds, s)).astype(np.float32),
+            'next_observations': rng.normal(size=(worlds, n, o)).astype(np.float32),
+            'next_action_mask': np.ones((worlds, n, a), dtype=bool),
+            'terminated': np.zeros(worlds, dtype=bool)}
+
+
+def small_core(budget, worlds, ratio, learning_starts=0, clock='env_steps', every=200,
+               curriculum=None):
+    """Return a LearningCore with tiny networks."""
+    learner = LearnerConfig(batch_size=8, actor_hidden=(4,), critic_hidden=(4,),
+                            target_update_every=every, target_update_clock=clock)
+    train = TrainConfig(total_env_steps=budget, num_worlds=worlds, buffer_size=4096,
+                        update_to_data_ratio=ratio, learning_starts=learning_starts)
+    return LearningCore(WORLD, learner, train, curriculum or CurriculumConfig(enabled=False))
+
+
+@pytest.mark.parametrize('worlds, ratio, learning_starts, updates, soft_updates', [
+    # 3,072 env steps: updates = ratio x (env steps once learning runs); Polyak steps
+    # every 64 env steps counted from the first update, for any B and ratio.
+    (16, 1 / 16, 0, 192, 48),
+    (64, 1 / 16, 0, 192, 47),  # the first update comes at 64 env steps
+    (16, 1 / 8, 0, 384, 48),
+    (256, 1 / 16, 0, 192, 44),  # the first update comes at 256
+    (16, 1 / 16, 512, 161, 40),  # learning starts with the tick that reaches 512
+])
+def test_updates_and_soft_updates_follow_env_steps(worlds, ratio, learning_starts, updates,
+                                                   soft_updates):
+    """The update count follows the ratio and the target clock env steps, whatever B is."""
+    rng = np.random.default_rng(0)
+    budget = 3072
+    core = small_core(budget, worlds, ratio, learning_starts, every=64)
+    while core.env_steps < budget:
+        core.add(synthetic_batch(rng, worlds))
+        core.learn_owed()
+    assert core.learner.updates == updates
+    assert core.learner.soft_updates == soft_updates
+
+
+def test_the_literal_clock_counts_updates():
+    """target_update_clock: updates keeps the old reading (every N learner updates)."""
+    rng = np.random.default_rng(0)
+    core = small_core(3072, 16, 1 / 8, clock='updates', every=64)
+    while core.env_steps < 3072:
+        core.add(synthetic_batch(rng, 16))
+        core.learn_owed()
+    assert core.learner.updates == 384 and core.learner.soft_updates == 6
+
+
+def test_stored_terms_are_weighted_when_sampled():
+    """Changing the weights re-weights every stored transition: no stale rewards."""
+    rng = np.random.default_rng(1)
+    core = small_core(1000, 4, 1.0)
+    core.add(synthetic_batch(rng, 4))
+    seen = []
+    sample, update = core.replay.sample, core.learner.update
+
+    def sample_spy(size, beta):
+        drawn = sample(size, beta)
+        seen.append({'indices': drawn.indices})
+        return drawn
+
+    def update_spy(batch, weights, env_steps=None):
+        seen[-1].update(R=batch['global_reward'].copy(), r=batch['individual_rewards'].copy())
+        return update(batch, weights, env_steps)
+    core.replay.sample, core.learner.update = sample_spy, update_spy
+    core.learn_one()
+    changed = dict(INITIAL, w_thr=3.0, w_col=0.5, alpha_thr=2.0, alpha_col=0.25)
+    core.curriculum.weights = lambda: changed
+    core.learn_one()
+    storage = core.replay.storage
+    for drawn, weights in zip(seen, (INITIAL, changed)):
+        at = drawn['indices']
+        reward, individual = weighted_rewards(storage['global_terms'][at],
+                                              storage['individual_terms'][at], weights)
+        np.testing.assert_array_equal(drawn['R'], reward)
+        np.testing.assert_array_equal(drawn['r'], individual)
+    assert storage['global_terms'].shape[1:] == (4,)
+
+
+def test_world_rewards_are_the_weighted_terms():
+    """R_t and r_i of a world step equal weighted_rewards of its terms (one formula)."""
+    from uav_relay_sim.world import RelayWorld
+    for credit in ('relay', 'marginal'):
+        world = RelayWorld(WorldConfig(credit=credit), 8)
+        world.reset(3)
+        step = world.step(np.random.default_rng(0).integers(0, 21, (8, 5)))
+        reward, individual = weighted_rewards(step.info['global_terms'],
+                                              step.info['individual_terms'], INITIAL)
+        np.testing.assert_array_equal(reward, step.global_reward)
+        np.testing.assert_array_equal(individual, step.individual_rewards)
+        np.testing.assert_allclose(step.info['global_terms'][:, 0],
+                                   step.info['throughput_mbps'])
+
+
+def test_marginal_credit_is_the_team_loss_without_the_uav():
+    """credit: marginal = team throughput minus the team's throughput with that UAV gone."""
+    from uav_relay_sim.world import RelayWorld
+    config = WorldConfig(credit='marginal')
+    world = RelayWorld(config, 4)
+    world.reset(5)
+    step = world.step(np.full((4, 5), 20))
+    credit = step.info['individual_terms'][..., 0]
+    for i in range(5):
+        # The same step with UAV i's battery empty: it relays nothing.
+        alone = RelayWorld(config, 4)
+        alone.reset(5)
+        state = alone.state_dict()
+        state['uav'][3, i] = 0.0
+        alone.load_state_dict(state)
+        without = alone.step(np.full((4, 5), 20)).info['throughput_mbps']
+        np.testing.assert_allclose(credit[:, i], step.info['throughput_mbps'] - without,
+                                   atol=1e-9)
+
+
+def test_curriculum_shifts_to_performance_once_safe_and_back_only_above_the_set_point():
+    """A synthetic P_col trace: safe -> weights move to throughput; risky -> back."""
+    config = CurriculumConfig(enable_fraction=0.5, gain=5.0, set_point_margin=1.25)
+    controller = HomeostaticController(config, INITIAL, total_steps=2000)
+    for step in range(1000):  # before the start: nothing moves, the P_col level is 0.2
+        weights = controller.update(step, 0.2)
+    assert weights == controller.initial
+    weights = controller.update(1000, 0.2)
+    assert controller.set_point() == pytest.approx(1.25 * controller.ema)
+    for step in range(1001, 1400):  # as safe as before the start: performance
+        weights = controller.update(step, 0.2)
+    assert weights['w_thr'] > INITIAL['w_thr'] and weights['w_col'] < INITIAL['w_col']
+    assert weights['alpha_thr'] > INITIAL['alpha_thr']
+    assert weights['alpha_col'] < INITIAL['alpha_col']
+    peak = weights['w_thr']
+    for step in range(1400, 1500):  # a little riskier, still below the set point
+        weights = controller.update(step, 0.24)
+    assert weights['w_thr'] >= peak
+    for step in range(1500, 2000):  # well above the set point: back toward safety
+        weights = controller.update(step, 0.6)
+    assert weights['w_thr'] < peak and weights['w_col'] > INITIAL['w_col'] / 4
+
+
+def test_fixed_set_point_keeps_the_old_rule():
+    """set_point_mode: fixed uses the configured value from the start."""
+    config = CurriculumConfig(enable_fraction=0.0, set_point_mode='fixed', set_point=0.1,
+                              gain=5.0)
+    controller = HomeostaticController(config, INITIAL, total_steps=100)
+    for step in range(100):
+        weights = controller.update(step, 0.3)
+    assert controller.set_point() == 0.1 and weights['w_col'] > INITIAL['w_col']
+
+
+TINY = ['training.total_env_steps=640', 'training.num_worlds=8',
+        'training.learning_starts=96', 'training.buffer_size=2000',
+        'training.log_every=160', 'training.eval_every=320', 'training.eval_episodes=2',
+        'training.checkpoint_every=320', 'learner.batch_size=32',
+        'learner.actor_hidden=[16]', 'learner.critic_hidden=[16]',
+        'learner.target_update_every=40', 'world.episode_length=20',
+        'curriculum.enable_fraction=0.5', 'curriculum.gain=50.0',
+        'training.update_to_data_ratio=0.25']
+
+
+def test_in_process_and_transition_trainers_share_one_path(tmp_path):
+    """The same transitions give the same updates in uav_train and in the offline trainer."""
+    sections = resolve_sections([], TINY)
+    online = Trainer(sections, tmp_path / 'online')
+    recorded = []
+    add = online.core.add
+
+    def record(batch):
+        recorded.append({k: np.array(v, copy=True) for k, v in batch.items()})
+        add(batch)
+    online.core.add = record
+    online.run()
+    offline = TransitionTrainer(sections, tmp_path / 'offline', iter(recorded))
+    offline.run()
+    assert online.learner.updates == offline.learner.updates == 138  # (640 - 96 + 8) / 4
+    assert online.learner.soft_updates == offline.learner.soft_updates > 0
+    assert online.curriculum.weights() == offline.curriculum.weights()
+    assert online.curriculum.weights() != online.curriculum.initial
+    for (name, a), b in zip(online.learner.state_dict()['actors'].items(),
+                            offline.learner.state_dict()['actors'].values()):
+        assert torch.equal(a, b), name
+    for a, b in zip(online.learner.critic.parameters(), offline.learner.critic.parameters()):
+        assert torch.equal(a, b)
+
+
+def test_metrics_log_value_calibration_and_soft_updates(tmp_path):
+    """metrics.csv carries V(s_0), the Monte-Carlo return, their ratio and the Polyak count."""
+    import csv
+    trainer = Trainer(resolve_sections([], TINY), tmp_path / 'run')
+    trainer.run()
+    rows = list(csv.DictReader(open(tmp_path / 'run' / 'metrics.csv')))
+    last = rows[-1]
+    assert int(last['train/soft_updates']) == trainer.learner.soft_updates > 0
+    value, mc = float(last['eval/value_s0']), float(last['eval/mc_return'])
+    assert math.isfinite(value) and mc > 0
+    assert float(last['eval/value_calibration']) == pytest.approx(value / mc)
+    assert float(last['train/q_abs']) > 0
+
+
+def test_a_single_uav_learns_to_beat_random(tmp_path):
+    """A short run on one UAV and one pair: the greedy policy clearly beats random."""
+    from uav_relay_sim.baselines import make_baseline
+    from uav_relay_sim.evaluation import evaluate
+    sets = ['world.num_uavs=1', 'world.num_pairs=1', 'world.obs_num_users=2',
+            'training.total_env_steps=12000', 'training.num_worlds=16',
+            'training.learning_starts=1000', 'training.update_to_data_ratio=0.125',
+            'training.epsilon_fraction=0.4', 'training.eval_every=100000',
+            'training.eval_episodes=16', 'training.log_every=4000', 'learner.batch_size=64',
+            'learner.actor_hidden=[32,32]', 'learner.critic_hidden=[32,32]',
+            'learner.target_update_every=50', 'learner.tau=0.05',
+            'world.episode_length=50', 'curriculum.enabled=false']
+    sections = resolve_sections([], sets)
+    trainer = Trainer(sections, tmp_path / 'run')
+    trainer.run()
+    greedy = trainer.evaluate_greedy()['throughput_mbps']['mean']
+    _, random = evaluate(make_baseline('random', sections['world'], seed=0),
+                         sections['world'], 16, sections['training'].eval_seed)
+    assert greedy > 1.5 * random['throughput_mbps']['mean'], (greedy, random)
