@@ -39,6 +39,7 @@ TICKS = 800
 # update per tick once learning_starts env steps are stored: from tick 8 on).
 MISSION = ['train', '--worlds', str(WORLDS), '--steps', str(TICKS),
            '--set', 'training.learning_starts=32', '--set', 'learner.batch_size=16',
+           '--set', 'training.update_to_data_ratio=0.25',
            '--set', f'swarm.weights_every_updates={WEIGHTS_EVERY}']
 MISSION_TIMEOUT_S = 300.0
 STOP_TIMEOUT_S = 30.0  # more than the launcher's own 10 s for stopping its nodes

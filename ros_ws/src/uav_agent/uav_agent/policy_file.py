@@ -12,7 +12,7 @@ from uav_agent.checkpoint_io import load_checkpoint, save_atomic
 from uav_agent.q_network import agent_actor, masked_argmax, StackedQNetwork
 
 POLICY_FORMAT = 'uav-relay-marl/ctde-policy'
-CHECKPOINT_FORMAT = 'uav-relay-marl/ctde-checkpoint'
+CHECKPOINT_FORMAT = 'uav-relay-marl/ctde-checkpoint-v2'  # v2: reward terms in the replay
 
 
 def save_policy(path, actors, world_params, extra=None):

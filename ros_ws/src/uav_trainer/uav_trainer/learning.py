@@ -31,6 +31,7 @@ from uav_trainer.replay import PrioritizedReplay
 TRANSITION_KEYS = ('state', 'observations', 'actions', 'global_terms', 'individual_terms',
                    'next_state', 'next_observations', 'next_action_mask', 'terminated')
 """What ``LearningCore.add`` takes, batch-first (one row per world)."""
+_P_COL = GLOBAL_TERMS.index('collision_penalty')
 
 
 def resolve_device(name):
@@ -99,7 +100,7 @@ class LearningCore:
         size = len(batch['terminated'])
         self.replay.add({k: batch[k] for k in TRANSITION_KEYS})
         self.learner.observe(batch['next_state'], batch['next_observations'])
-        self.curriculum.update(self.env_steps, float(np.mean(batch['global_terms'][:, 2])))
+        self.curriculum.update(self.env_steps, float(np.mean(batch['global_terms'][:, _P_COL])))
         self.env_steps += size
         if self.env_steps >= self.config.learning_starts:
             self.learned_env_steps += size
@@ -171,6 +172,13 @@ class LearningCore:
             for i, loss in enumerate(window['agent_losses'] / updates):
                 stats[f'agent_{i}/q_loss'] = float(loss)
         return stats, window['records']
+
+    def restart_counting(self):
+        """Count env steps, owed updates, the target clock and the curriculum from zero."""
+        self.env_steps = self.learned_env_steps = self.attempted = 0
+        self.learner.clock = None
+        config, initial = self.curriculum.config, self.curriculum.initial
+        self.curriculum = HomeostaticController(config, initial, self.config.total_env_steps)
 
     # ------------------------------------------------------------ checkpoints
     def state_dict(self):

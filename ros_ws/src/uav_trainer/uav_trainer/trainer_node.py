@@ -21,7 +21,6 @@ writes ``policy.pt`` and exits.
 
 import collections
 import contextlib
-import copy
 from pathlib import Path
 import sys
 import threading
@@ -105,7 +104,15 @@ class TrainerNode(Node):
     def _load(self, path):
         payload = load_checkpoint(path)
         if payload['format'] == CHECKPOINT_FORMAT:
-            load_core(self.core, payload, replay=payload.get('source') == 'trainer_node')
+            try:
+                load_core(self.core, payload, replay=payload.get('source') == 'trainer_node')
+            except KeyError as error:
+                raise ValueError(f'{path}: not a checkpoint of this version (no {error})') \
+                    from None
+            # A mission is a new budget (the launcher sets training.total_env_steps to it):
+            # keep the networks, optimizers and (a trainer_node's own) replay, but count env
+            # steps, owed updates, the target clock and the curriculum from this mission on.
+            self.core.restart_counting()
             # Go on from the version agents of that run hold: older ones are refused.
             self.version = int(payload.get('weights_version', 0))
         elif payload['format'] == POLICY_FORMAT:
@@ -252,10 +259,11 @@ class TrainerNode(Node):
         """Write checkpoints/step_<n>.pt and latest.pt atomically; return the path."""
         if self.run_dir is None:
             return None
-        with self.lock:  # a consistent copy: the receiver updates the statistics in place
-            payload = copy.deepcopy(checkpoint_payload(
-                self.core, self.sections,
-                {'source': 'trainer_node', 'weights_version': self.version}))
+        with self.lock:
+            version = self.version
+        # The main thread alone changes the learning core (and saves), so no copy is needed.
+        payload = checkpoint_payload(self.core, self.sections,
+                                     {'source': 'trainer_node', 'weights_version': version})
         folder = self.run_dir / 'checkpoints'
         path = folder / f'step_{payload["env_steps"]:09d}.pt'
         save_atomic(payload, path)
