@@ -57,7 +57,15 @@
       # Apply the safety mask to every policy's actions (the paper's setting); off for study.
       safety_mask: true
       # K: ground users (sources and destinations) in each UAV's local observation.
-      obs_num_users: 4
+      obs_num_users: 10
+      # Order of the K users in o_i: 'distance' (nearest first) or 'index' (S_1..S_C, D_1..D_C).
+      obs_order: index
+      # o_i: 'paper' (own state, K users) or 'extended' (+ users' roles and partners, M UAVs).
+      obs_mode: extended
+      # M: other UAVs (nearest first) whose relative positions the 'extended' o_i holds.
+      obs_num_uavs: 2
+      # R_i of r_i: 'relay' (what UAV i relays; paper) or 'marginal' (team - team without i).
+      credit: marginal
       # Inter-UAV distance at which the spacing part of R_coop saturates, in m.
       ideal_spacing_m: 30.0
       # Weight of total throughput (per Mbit/s) in the global reward R_t (initial value).
@@ -79,10 +87,14 @@
       enabled: true
       # *paper*: fraction of the training steps after which the controller starts.
       enable_fraction: 0.8
-      # Target of the moving average of P_col per step (risk the swarm may keep taking).
+      # 'measured': set_point_margin x the P_col average at the start; 'fixed': set_point.
+      set_point_mode: measured
+      # Measured mode: the set point is this times the swarm's P_col average at the start.
+      set_point_margin: 1.25
+      # Fixed mode: the P_col moving average the swarm may keep (risk it may take).
       set_point: 0.1
-      # Log-weight change per step per unit of relative error (a small integral gain).
-      gain: 0.5
+      # Log-weight change per 100 updates per unit of relative error (an integral gain).
+      gain: 0.05
       # Decay of the moving average of P_col (about 100 steps of memory).
       ema_decay: 0.99
       # Lowest factor the safety weights may fall to, relative to their initial values.
@@ -111,14 +123,16 @@
       batch_size: 320
       # *paper*: Polyak rate of the target networks.
       tau: 0.01
-      # *paper*: learner updates between two Polyak steps.
+      # *paper*: steps between two Polyak steps, counted on target_update_clock.
       target_update_every: 200
+      # What target_update_every counts: 'env_steps' (the paper's clock) or 'updates'.
+      target_update_clock: env_steps
       # lambda: weight of the global advantage A in the actor target (paper: a hyperparameter).
-      advantage_weight: 0.5
+      advantage_weight: 0.0
       # Hidden layer widths of every actor MLP.
-      actor_hidden: [128, 128]
+      actor_hidden: [64, 64]
       # Hidden layer widths of the critic MLP.
-      critic_hidden: [256, 256]
+      critic_hidden: [128, 128]
       # Huber loss threshold between the quadratic and the linear part.
       huber_delta: 1.0
       # Gradient norm clip of each optimizer step (0: no clipping).
@@ -136,8 +150,8 @@
       total_env_steps: 1200000
       # B: worlds stepped together per iteration.
       num_worlds: 16
-      # Learner updates per iteration (the update-to-data ratio is this / num_worlds).
-      updates_per_iteration: 1
+      # Learner updates per environment step (1/16: one per iteration of 16 worlds), any B.
+      update_to_data_ratio: 0.0625
       # Environment steps collected before the first update.
       learning_starts: 10000
       # Replay capacity, in transitions.
@@ -149,7 +163,7 @@
       # Fraction of the run over which epsilon decays linearly.
       epsilon_fraction: 0.5
       # Seed of the run (world, networks, exploration, replay).
-      seed: 0
+      seed: 2
       # Environment steps between two rows of metrics.csv.
       log_every: 5000
       # Environment steps between two greedy evaluations (also done at the end).
@@ -159,6 +173,26 @@
       # Seed of the evaluation episodes (shared with the baselines' evaluation).
       eval_seed: 1000
       # Environment steps between two checkpoints (also one at the end).
-      checkpoint_every: 100000
+      checkpoint_every: 300000
       # 'cpu', 'cuda' or 'auto' (cuda when available).
       device: auto
+    swarm:
+      # B: worlds the simulator steps per tick (one Observation per agent carries all B).
+      num_worlds: 1
+      # Ticks of a mission (each steps all B worlds once); in train mode, of the training.
+      mission_steps: 100
+      # Seed of the mission's worlds (world b is world b of this seed, as in uav_evaluate).
+      seed: 0
+      # Wall time the simulator waits for an agent's action of a tick before the fallback.
+      action_timeout_s: 1.0
+      # Wall time to wait for the graph (and for the first actions) before giving up.
+      startup_timeout_s: 60.0
+      # What a missing action becomes: 'hover' = Stay at the power level that UAV used last (the
+      # lowest level before its first action). Every fallback is counted in sim/fallbacks.
+      fallback: hover
+      # Wall time between two Metrics messages of the simulator and of the trainer.
+      metrics_period_s: 0.5
+      # The trainer publishes new weights to every agent after this many learner updates.
+      weights_every_updates: 100
+      # History depth of /transition (reliable, keep_last): ticks a slow trainer may lag.
+      transition_depth: 1000

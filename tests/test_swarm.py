@@ -16,6 +16,7 @@ import time
 
 from conftest import REPO_ROOT, ros_environment
 import numpy as np
+import torch
 from uav_agent.policy_file import load_actors
 from uav_relay_sim.baselines import make_baseline
 from uav_relay_sim.episode_metrics import METRIC_KEYS
@@ -328,9 +329,14 @@ def test_rejected_weights_leave_the_agent_flying_its_previous_ones(processes, ro
         assert time.monotonic() < deadline, processes.logs()
         ros_node.executor.spin_once(timeout_sec=0.1)
 
-    actors, _ = load_actors(POLICY)
-    good = {k: v.numpy() for k, v in actors.agent_tensors(0).items()}
+    from uav_agent.q_network import StackedQNetwork
     world = WorldConfig()
+    # Actors of the agent's own default architecture in the world.yaml world (the released
+    # model flies another observation), with their normalisation statistics set.
+    actors = StackedQNetwork(5, world.obs_dim, world.num_actions, (128, 128),
+                             generator=torch.Generator().manual_seed(4))
+    actors.obs_norm.update(torch.randn(200, 5, world.obs_dim) * 20)
+    good = {k: v.numpy() for k, v in actors.agent_tensors(0).items()}
     arch = 'mlp:128-128'
 
     def send(version, tensors, digest_of=None, expect='rejected weights'):

@@ -14,7 +14,7 @@ from uav_relay_sim.swarm_messages import (action_message, MessageError, observat
                                           read_world_state, transition_message,
                                           world_state_message)
 from uav_relay_sim.world import RelayWorld
-from uav_relay_sim.world_config import WorldConfig
+from uav_relay_sim.world_config import load_world_config, WorldConfig
 from workspace import REPO_ROOT
 
 OBS_DIM = WorldConfig().obs_dim
@@ -105,14 +105,16 @@ def test_transition_round_trip(stepped):
 
 def test_weights_over_the_wire_give_the_same_actor():
     """Exported, sent, checked and loaded: the agent's actor computes the same Q-values."""
-    actors, _ = load_actors(REPO_ROOT / 'models' / 'ctde_default.pt')
+    actors, trained_world = load_actors(REPO_ROOT / 'models' / 'ctde_default.pt')
+    obs_dim = load_world_config(overrides=trained_world).obs_dim
     tensors = {k: v.numpy() for k, v in actors.agent_tensors(3).items()}
-    message = weights_message(3, 9, 'mlp:128-128', OBS_DIM, 21, tensors)
+    architecture = 'mlp:' + '-'.join(str(w) for w in actors.hidden)
+    message = weights_message(3, 9, architecture, obs_dim, 21, tensors)
     decoded = read_weights_message(message)
-    actor = QNetwork(OBS_DIM, 21)
+    actor = QNetwork(obs_dim, 21, actors.hidden)
     check_weights(decoded, 3, 8, actor.expected_shapes())
     actor.load_tensors(decoded['tensors'])
-    observations = torch.randn(64, OBS_DIM) * 30
+    observations = torch.randn(64, obs_dim) * 30
     with torch.no_grad():
         assert torch.equal(actor(observations), agent_actor(actors, 3)(observations))
     message.tensors[0].data = message.tensors[0].data[:-1]
