@@ -11,11 +11,11 @@
       obs_num_users: 10
       obs_order: index
       # Plus each user's role and partner and the 2 nearest UAVs: the shared P_col of r_i
-      # becomes observable (collision penalty 0.14 -> 0.05 and lower than every heuristic's).
+      # becomes observable (ablation at 250k steps: collision penalty 0.24 -> 0.14).
       obs_mode: extended
       obs_num_uavs: 2
       # r_i credits a UAV with what the team would lose without it, not with the pairs it
-      # happens to relay: taking another UAV's pair no longer pays.
+      # happens to relay: taking another UAV's pair no longer pays (P_col 0.14 -> 0.05).
       credit: marginal
     learner:
       # lambda = 0: the lambda A term slowed learning in this world (TRIALS.md).
