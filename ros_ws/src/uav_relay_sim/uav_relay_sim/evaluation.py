@@ -26,7 +26,8 @@ class PolicyView(NamedTuple):
     """The RelayWorld itself: only the planner reference reads it (its model)."""
 
 
-def evaluate(policy, world_config, episodes, seed, num_worlds=32, progress=None):
+def evaluate(policy, world_config, episodes, seed, num_worlds=32, progress=None,
+             observer=None):
     """
     Fly ``episodes`` episodes with ``policy``; return per-episode records and the summary.
 
@@ -36,6 +37,9 @@ def evaluate(policy, world_config, episodes, seed, num_worlds=32, progress=None)
     :param seed: evaluation seed; episode e is world e of this seed.
     :param num_worlds: episodes flown side by side in one batch.
     :param progress: optional callable ``(episodes_done)`` called after each batch.
+    :param observer: optional object with ``reset(ids, reset)`` and ``step(ids, step)``,
+        called with each batch's episode ids at its start and after every step (a world
+        goes on stepping after its episode ended, until the whole batch has).
     :return: ``(records, summary)``: a list of per-episode metric dicts (in episode order,
         each with ``episode``) and ``{metric: {'mean', 'ci95'}}``.
     """
@@ -46,12 +50,16 @@ def evaluate(policy, world_config, episodes, seed, num_worlds=32, progress=None)
         ids = np.arange(start, min(start + num_worlds, episodes))
         world = RelayWorld(world_config, len(ids))
         current = world.reset(seed, world_ids=ids)
+        if observer is not None:
+            observer.reset(ids, current)
         observations, mask = current.observations, current.action_mask
         accumulator = EpisodeAccumulator(len(ids))
         finished = {}
         while len(finished) < len(ids):
             actions = policy(PolicyView(observations, mask, world.snapshot(), world))
             step = world.step(np.asarray(actions))
+            if observer is not None:
+                observer.step(ids, step)
             for record in accumulator.add(step):
                 finished.setdefault(record.pop('world'), record)
             observations, mask = step.observations, step.action_mask

@@ -202,37 +202,40 @@ class LearningCore:
         self.attempted = int(state['attempted'])
 
 
-@torch.no_grad()
-def value_calibration(learner, world_config, weights, episodes, seed, policy):
+class ValueCalibration:
     """
-    Compare the critic's V(s_0) with the discounted Monte-Carlo return of greedy episodes.
+    An ``evaluate`` observer: the critic's V(s_0) against the episodes' Monte-Carlo return.
 
-    The episodes are those of the greedy evaluation (episode e is world e of ``seed``), their
-    returns sum_t gamma^t R_t under the reward ``weights`` the learner currently uses.
-
-    :param policy: the greedy policy (``PolicyView -> actions``).
-    :return: ``{'value_s0', 'mc_return', 'value_calibration'}`` (means over the episodes;
-        calibration = value_s0 / mc_return).
+    Each episode's return is sum_t gamma^t R_t under the reward ``weights`` the learner
+    uses now (from the step's reward terms); ``result()`` gives the means over episodes.
     """
-    from uav_relay_sim.evaluation import PolicyView
-    from uav_relay_sim.world import RelayWorld
-    gamma = learner.config.gamma
-    world = RelayWorld(world_config, episodes)
-    current = world.reset(seed, world_ids=np.arange(episodes))
-    state = torch.as_tensor(current.state, device=learner.device)
-    value = float(learner.critic(state).mean())
-    returns = np.zeros(episodes)
-    discount = np.ones(episodes)
-    running = np.ones(episodes, dtype=bool)
-    observations, mask = current.observations, current.action_mask
-    while running.any():
-        step = world.step(np.asarray(policy(PolicyView(observations, mask, world.snapshot()))))
+
+    def __init__(self, learner, weights):
+        """Watch episodes for ``learner``'s critic, with the learner's current ``weights``."""
+        self.learner, self.weights = learner, weights
+        self.values, self.returns = [], []
+
+    @torch.no_grad()
+    def reset(self, ids, current):
+        """Start a batch of episodes: V(s_0) of each."""
+        state = torch.as_tensor(current.state, device=self.learner.device)
+        self.values.extend(self.learner.critic(state).cpu().numpy().tolist())
+        self._return = np.zeros(len(ids))
+        self._discount = np.ones(len(ids))
+        self._running = np.ones(len(ids), dtype=bool)
+        self.returns.append(self._return)
+
+    def step(self, ids, step):
+        """Add one step's discounted reward to the episodes still running."""
         reward, _ = weighted_rewards(step.info['global_terms'], step.info['individual_terms'],
-                                     weights)
-        returns += np.where(running, discount * reward, 0.0)
-        discount *= gamma
-        running &= ~(step.terminated | step.truncated)
-        observations, mask = step.observations, step.action_mask
-    mc_return = float(returns.mean())
-    return {'value_s0': value, 'mc_return': mc_return,
-            'value_calibration': value / mc_return if mc_return else math.nan}
+                                     self.weights)
+        self._return += np.where(self._running, self._discount * reward, 0.0)
+        self._discount *= self.learner.config.gamma
+        self._running &= ~(step.terminated | step.truncated)
+
+    def result(self):
+        """Return ``{'value_s0', 'mc_return', 'value_calibration'}`` (value / return)."""
+        value = float(np.mean(self.values))
+        mc_return = float(np.concatenate(self.returns).mean())
+        return {'value_s0': value, 'mc_return': mc_return,
+                'value_calibration': value / mc_return if mc_return else math.nan}

@@ -27,7 +27,7 @@ from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
 from uav_relay_sim.params import build_config, check, config_to_params
 from uav_relay_sim.world import RelayWorld
-from uav_trainer.learning import LearningCore, resolve_device, value_calibration
+from uav_trainer.learning import LearningCore, resolve_device, ValueCalibration
 
 
 @dataclasses.dataclass(frozen=True)
@@ -176,12 +176,12 @@ class Trainer:
         """Fly the current actors greedily on the evaluation episodes; return the summary."""
         policy = GreedyActorPolicy(self.learner.actors.to('cpu'))
         try:
+            calibration = ValueCalibration(self.learner, self.core.reward_weights())
             _, summary = evaluate(policy, self.world_config, self.config.eval_episodes,
                                   self.config.eval_seed,
-                                  num_worlds=min(self.config.eval_episodes, 64))
-            summary['calibration'] = value_calibration(
-                self.learner, self.world_config, self.core.reward_weights(),
-                self.config.eval_episodes, self.config.eval_seed, policy)
+                                  num_worlds=min(self.config.eval_episodes, 64),
+                                  observer=calibration)
+            summary['calibration'] = calibration.result()
         finally:
             self.learner.actors.to(self.device)
         return summary
