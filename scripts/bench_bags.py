@@ -23,8 +23,8 @@ import sys
 import tempfile
 import time
 
-from uav_relay_sim.bags import read_metadata
-from uav_relay_sim.world_config import WorldConfig
+from uav_common.bags import read_metadata
+from uav_common.world_config import WorldConfig
 from uav_trainer.bag_training import bag_transitions
 
 REPO = Path(__file__).resolve().parent.parent
@@ -33,7 +33,7 @@ TICK_TOPICS = ('/transition', '/world_state', '/uav_0/observation', '/uav_4/acti
 
 def launcher(mode_args, run_dir, log):
     """Start the launcher in the background; return the Popen."""
-    command = [sys.executable, '-m', 'uav_trainer.uav_swarm', *mode_args, '--run-dir',
+    command = [sys.executable, '-m', 'uav_bringup.uav_swarm', *mode_args, '--run-dir',
                str(run_dir)]
     return subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, cwd=REPO)
 

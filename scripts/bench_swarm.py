@@ -51,9 +51,9 @@ import time
 import numpy as np
 import torch
 from uav_agent.policy_file import GreedyActorPolicy, load_actors
-from uav_relay_sim.evaluation import PolicyView
+from uav_common.policy_interface import PolicyView
+from uav_common.world_config import load_world_config
 from uav_relay_sim.world import RelayWorld
-from uav_relay_sim.world_config import load_world_config
 
 SIZES = (1, 16, 64, 256)
 STEPS = {1: 1000, 16: 600, 64: 500, 256: 250}  # 2-5 s of ticks each on 2 cores
@@ -116,7 +116,7 @@ def log_time(path, node, text):
 
 def swarm_command(mode, run_dir, size, steps, extra=()):
     """Return the ``uav_swarm`` command line of one run."""
-    return [sys.executable, '-m', 'uav_trainer.uav_swarm', mode, *extra, '--worlds', str(size),
+    return [sys.executable, '-m', 'uav_bringup.uav_swarm', mode, *extra, '--worlds', str(size),
             '--steps', str(steps), '--run-dir', str(run_dir)]
 
 

@@ -17,8 +17,8 @@ import sys
 import time
 
 import numpy as np
+from uav_common.world_config import WorldConfig
 from uav_relay_sim.world import RelayWorld
-from uav_relay_sim.world_config import WorldConfig
 
 
 def run_batched(config, num_worlds, actions, seed):

@@ -16,4 +16,4 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 "$root/scripts/setup.sh" >&2
 # shellcheck source=/dev/null
 source "$root/scripts/env.sh"
-exec python -m uav_trainer.uav_swarm "$@"
+exec python -m uav_bringup.uav_swarm "$@"

@@ -92,6 +92,13 @@ have=$(cat "$ws/install/.uav_build.sha256" 2>/dev/null || true)
 if [ "$want" != "$have" ]; then
   say 'building ros_ws with colcon'
   mkdir -p "$ws/log"
+  # The build regenerates each ament_python package's executables (install/<pkg>/lib/<pkg>):
+  # drop the old ones first, so a tool that moved to another package leaves no stale copy
+  # on PATH (scripts/env.sh puts every lib/<pkg> there).
+  for _setup in "$ws"/src/*/setup.py; do
+    _pkg=$(basename "$(dirname "$_setup")")
+    rm -rf "${ws:?}/install/$_pkg/lib/$_pkg"
+  done
   (
     cd "$ws"
     export CMAKE_PREFIX_PATH="$venv" AMENT_PREFIX_PATH="$venv" MAKEFLAGS="-j$(nproc)"

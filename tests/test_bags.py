@@ -18,7 +18,7 @@ from conftest import REPO_ROOT, ros_environment
 import domain_coordinator
 import numpy as np
 import pytest
-from uav_relay_sim.bags import BagError, read_metadata, recover, SplitBagWriter, typestore
+from uav_common.bags import BagError, read_metadata, recover, SplitBagWriter, typestore
 import yaml
 
 WORLDS, TICKS, SEED = 2, 100, 3
@@ -28,7 +28,7 @@ CONFIG = REPO_ROOT / 'ros_ws' / 'src' / 'uav_relay_sim' / 'config' / 'world.yaml
 
 def launch(*args, domain_id, run_dir, timeout=180):
     """Run the launcher to its end; return the CompletedProcess."""
-    command = [sys.executable, '-m', 'uav_trainer.uav_swarm', *map(str, args),
+    command = [sys.executable, '-m', 'uav_bringup.uav_swarm', *map(str, args),
                '--domain-id', str(domain_id), '--run-dir', str(run_dir)]
     return subprocess.run(command, env=ros_environment(domain_id), cwd=REPO_ROOT,
                           capture_output=True, text=True, timeout=timeout)
@@ -134,7 +134,7 @@ def test_metadata_is_rosbag2_jazzy_version_9(mission):
 def test_stored_qos_is_what_the_live_publishers_offer(ros_domain, ros_node, tmp_path):
     """In a train run the latched weights topic is stored transient_local, the rest volatile."""
     run_dir = tmp_path / 'run'
-    command = [sys.executable, '-m', 'uav_trainer.uav_swarm', 'train', '--worlds', '2',
+    command = [sys.executable, '-m', 'uav_bringup.uav_swarm', 'train', '--worlds', '2',
                '--steps', '400', '--record', '--domain-id', str(ros_domain), '--run-dir',
                str(run_dir), '--set', 'training.learning_starts=32', '--set',
                'learner.batch_size=16', '--set', 'swarm.weights_every_updates=20']
@@ -176,8 +176,8 @@ def test_a_recorder_matched_late_still_records_the_first_action(
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosbags.highlevel import AnyReader
     from uav_msgs.msg import Action, Observation
-    from uav_relay_sim.swarm_messages import observation_message
-    from uav_relay_sim.world_config import load_world_config
+    from uav_common.swarm_messages import observation_message
+    from uav_common.world_config import load_world_config
     world = load_world_config(CONFIG)
     processes.start([sys.executable, '-m', 'uav_agent.agent_node', '--ros-args', '-r',
                      '__ns:=/uav_0', '--params-file', CONFIG, '-p', 'agent_id:=0',
@@ -293,8 +293,8 @@ def test_sigterm_to_the_recorder_keeps_every_message_published(processes, ros_do
 
 def in_process_transitions(world_config, policy_name, worlds, ticks, seed):
     """Yield the transitions sim_node produces for a baseline mission, computed here."""
-    from uav_relay_sim.baselines import make_baseline
-    from uav_relay_sim.evaluation import PolicyView
+    from uav_agent.baselines import make_baseline
+    from uav_common.policy_interface import PolicyView
     from uav_relay_sim.world import RelayWorld
     world = RelayWorld(world_config, worlds)
     current = world.reset(seed, world_ids=np.arange(worlds))
@@ -382,7 +382,7 @@ def test_bad_bags_are_named_and_leave_no_finished_run(mission, tmp_path):
 
 def test_recover_keeps_what_a_file_cut_anywhere_still_holds(mission, tmp_path):
     """A split cut at any byte: recover never fails and keeps every whole chunk before it."""
-    from uav_relay_sim.bags import scan_mcap
+    from uav_common.bags import scan_mcap
     source = sorted((mission / 'bag').glob('*.mcap'))[0]
     data = source.read_bytes()
     whole = len(scan_mcap(source)[2])
@@ -402,8 +402,8 @@ def test_recover_keeps_what_a_file_cut_anywhere_still_holds(mission, tmp_path):
 
 def test_split_writer_splits_and_recover_rebuilds_metadata(tmp_path):
     """Size splits give several complete files; recover rebuilds the same metadata."""
-    from uav_relay_sim.bags import default_topics
-    from uav_relay_sim.swarm_messages import metrics_message
+    from uav_common.bags import default_topics
+    from uav_common.swarm_messages import metrics_message
     from rclpy.serialization import serialize_message
     bag = tmp_path / 'bag'
     writer = SplitBagWriter(bag, max_bytes=2000)

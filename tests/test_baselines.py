@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from uav_relay_sim.baselines import BASELINES, make_baseline
-from uav_relay_sim.evaluation import PolicyView
+from uav_agent.baselines import BASELINES, make_baseline
+from uav_common.policy_interface import PolicyView
 from uav_relay_sim.world import RelayWorld
 from world_helpers import config, rollout
 

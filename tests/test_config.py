@@ -3,10 +3,10 @@
 import dataclasses
 
 import pytest
+from uav_common.params import (build_config, config_to_params, ConfigError, dump_params,
+                               field_docs, load_params)
+from uav_common.world_config import load_world_config, WorldConfig
 from uav_relay_sim.default_config import default_sections
-from uav_relay_sim.params import (build_config, config_to_params, ConfigError, dump_params,
-                                  field_docs, load_params)
-from uav_relay_sim.world_config import load_world_config, WorldConfig
 from workspace import SRC
 
 SHIPPED = SRC / 'uav_relay_sim' / 'config' / 'world.yaml'

@@ -3,10 +3,10 @@
 import math
 
 import pytest
-from uav_relay_sim.curriculum import (CurriculumConfig, HomeostaticController,
-                                      load_curriculum_config)
-from uav_relay_sim.params import ConfigError
-from uav_relay_sim.world_config import WorldConfig
+from uav_common.curriculum_config import CurriculumConfig, load_curriculum_config
+from uav_common.params import ConfigError
+from uav_common.world_config import WorldConfig
+from uav_trainer.curriculum import HomeostaticController
 
 INITIAL = {k: getattr(WorldConfig(), k) for k in (
     'w_thr', 'w_coop', 'w_col', 'w_fly', 'alpha_thr', 'alpha_assign', 'alpha_col')}

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import torch
 from uav_agent.q_network import epsilon_greedy, masked_argmax, QNetwork, StackedQNetwork
-from uav_trainer.learner import CTDELearner, LearnerConfig, polyak
+from uav_common.learner_config import LearnerConfig
+from uav_trainer.learner import CTDELearner, polyak
 
 N, OBS, STATE, ACTIONS, B = 2, 3, 4, 5, 2
 

@@ -5,13 +5,16 @@ import math
 import numpy as np
 import pytest
 import torch
-from uav_relay_sim.curriculum import CurriculumConfig, HomeostaticController, WEIGHT_NAMES
-from uav_relay_sim.world import weighted_rewards
-from uav_relay_sim.world_config import WorldConfig
+from uav_common.curriculum_config import CurriculumConfig
+from uav_common.learner_config import LearnerConfig
+from uav_common.reward_terms import WEIGHT_NAMES
+from uav_common.reward_terms import weighted_rewards
+from uav_common.train_config import TrainConfig
+from uav_common.world_config import WorldConfig
 from uav_trainer.bag_training import TransitionTrainer
-from uav_trainer.learner import LearnerConfig
+from uav_trainer.curriculum import HomeostaticController
 from uav_trainer.learning import LearningCore
-from uav_trainer.training import TrainConfig, Trainer
+from uav_trainer.training import Trainer
 from uav_trainer.uav_train import resolve_sections
 
 WORLD = WorldConfig()
@@ -224,7 +227,7 @@ def test_metrics_log_value_calibration_and_soft_updates(tmp_path):
 
 def test_a_single_uav_learns_to_beat_random(tmp_path):
     """A short run on one UAV and one pair: the greedy policy clearly beats random."""
-    from uav_relay_sim.baselines import make_baseline
+    from uav_agent.baselines import make_baseline
     from uav_relay_sim.evaluation import evaluate
     sets = ['world.num_uavs=1', 'world.num_pairs=1', 'world.obs_num_users=2',
             'training.total_env_steps=12000', 'training.num_worlds=16',

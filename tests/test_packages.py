@@ -27,6 +27,8 @@ ROSDEP_KEYS = {
     'torch': 'python3-torch',
     'tqdm': 'python3-tqdm',
     'uav_agent': 'uav_agent',
+    'uav_bringup': 'uav_bringup',
+    'uav_common': 'uav_common',
     'uav_msgs': 'uav_msgs',
     'uav_relay_sim': 'uav_relay_sim',
     'uav_trainer': 'uav_trainer',
@@ -54,8 +56,8 @@ def imported_top_level(path):
 ALL_PACKAGES = sorted(p.parent.name for p in SRC.glob('*/package.xml'))
 
 
-def test_workspace_has_the_four_packages():
-    """DESIGN.md's workspace: one interface package and three ament_python packages."""
+def test_workspace_has_its_packages():
+    """DESIGN.md's four packages, plus the shared plumbing and the bring-up (issue 11)."""
     assert ALL_PACKAGES == sorted(('uav_msgs',) + PYTHON_PACKAGES)
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 from pettingzoo.test import parallel_api_test
 import pytest
-from uav_relay_sim.params import ConfigError
+from uav_common.params import ConfigError
 from uav_relay_sim.pettingzoo_env import parallel_env
 
 

@@ -4,11 +4,11 @@ import itertools
 
 import numpy as np
 import pytest
-from uav_relay_sim.baselines import BaselineConfig
-from uav_relay_sim.evaluation import PolicyView
-from uav_relay_sim.planner import PlannerPolicy, replicate_state
+from uav_bringup.planner import PlannerPolicy, replicate_state
+from uav_common.baseline_config import BaselineConfig
+from uav_common.policy_interface import PolicyView
+from uav_common.world_config import WorldConfig
 from uav_relay_sim.world import RelayWorld
-from uav_relay_sim.world_config import WorldConfig
 
 CONFIG = WorldConfig(num_uavs=2, num_pairs=1, obs_num_users=2)
 

@@ -1,7 +1,8 @@
 """The safety rule, checked by brute force against its definition."""
 
 import numpy as np
-from uav_relay_sim.safety import apply_mask, move_vectors, MoveRule
+from uav_common.policy_interface import move_vectors
+from uav_relay_sim.safety import apply_mask, MoveRule
 
 
 def test_allowed_moves_match_the_rule_by_brute_force():

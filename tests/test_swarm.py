@@ -17,11 +17,11 @@ import time
 from conftest import REPO_ROOT, ros_environment
 import numpy as np
 import torch
+from uav_agent.baselines import make_baseline
 from uav_agent.policy_file import load_actors
-from uav_relay_sim.baselines import make_baseline
+from uav_common.world_config import WorldConfig
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
-from uav_relay_sim.world_config import WorldConfig
 
 POLICY = REPO_ROOT / 'models' / 'ctde_default.pt'
 LAUNCH_TIMEOUT_S = 180
@@ -29,7 +29,7 @@ LAUNCH_TIMEOUT_S = 180
 
 def swarm(*args, domain_id, run_dir, timeout=LAUNCH_TIMEOUT_S):
     """Run the launcher to its end; return the CompletedProcess (output captured)."""
-    command = [sys.executable, '-m', 'uav_trainer.uav_swarm', *map(str, args),
+    command = [sys.executable, '-m', 'uav_bringup.uav_swarm', *map(str, args),
                '--domain-id', str(domain_id), '--run-dir', str(run_dir)]
     return subprocess.run(command, env=ros_environment(domain_id), cwd=REPO_ROOT,
                           capture_output=True, text=True, timeout=timeout)
@@ -72,7 +72,7 @@ def test_execute_from_checkpoint_equals_uav_evaluate(ros_domain, tmp_path):
     assert result.returncode == 0, result.stderr + node_logs(tmp_path / 'run')
     summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     evaluated = tmp_path / 'evaluate.json'
-    subprocess.run([sys.executable, '-m', 'uav_agent.uav_evaluate', '--checkpoint', POLICY,
+    subprocess.run([sys.executable, '-m', 'uav_bringup.uav_evaluate', '--checkpoint', POLICY,
                     '--episodes', '4', '--worlds', '4', '--seed', '2', '--json', evaluated],
                    check=True, capture_output=True, cwd=REPO_ROOT)
     reference = json.loads(evaluated.read_text())
@@ -102,7 +102,7 @@ def test_train_pushes_weights_that_every_agent_flies(ros_domain, ros_node, tmp_p
     its own action only.
     """
     run_dir = tmp_path / 'run'
-    command = [sys.executable, '-m', 'uav_trainer.uav_swarm', 'train', '--worlds', '4',
+    command = [sys.executable, '-m', 'uav_bringup.uav_swarm', 'train', '--worlds', '4',
                '--steps', '700', '--domain-id', str(ros_domain), '--run-dir', str(run_dir),
                '--set', 'training.learning_starts=200', '--set', 'learner.batch_size=32',
                '--set', 'swarm.weights_every_updates=25', '--set',
@@ -213,7 +213,7 @@ def test_sigterm_to_run_swarm_leaves_no_process(ros_domain, tmp_path):
 def test_stopping_a_train_run_keeps_what_was_trained(ros_domain, tmp_path):
     """SIGTERM mid-training: the trainer checkpoints and writes policy.pt before it exits."""
     run_dir = tmp_path / 'run'
-    command = [sys.executable, '-m', 'uav_trainer.uav_swarm', 'train', '--worlds', '2',
+    command = [sys.executable, '-m', 'uav_bringup.uav_swarm', 'train', '--worlds', '2',
                '--steps', '1000000', '--domain-id', str(ros_domain), '--run-dir', str(run_dir),
                '--set', 'training.learning_starts=64', '--set', 'learner.batch_size=16',
                '--set', 'swarm.weights_every_updates=10']
@@ -238,7 +238,7 @@ def test_stopping_a_train_run_keeps_what_was_trained(ros_domain, tmp_path):
 def test_a_node_that_dies_fails_the_run_loudly(ros_domain, tmp_path):
     """Killing one agent mid-mission: the launcher names it, stops the rest, exits 1."""
     run_dir = tmp_path / 'run'
-    command = [sys.executable, '-m', 'uav_trainer.uav_swarm', 'baseline', 'random',
+    command = [sys.executable, '-m', 'uav_bringup.uav_swarm', 'baseline', 'random',
                '--steps', '1000000', '--domain-id', str(ros_domain), '--run-dir', str(run_dir)]
     launcher = subprocess.Popen(command, env=ros_environment(ros_domain), cwd=REPO_ROOT,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -293,7 +293,7 @@ def test_bad_arguments_are_named(tmp_path):
              (['execute', '--set', 'swarm.num_world=3'], 'unknown parameter swarm.num_world'),
              (['execute', '--uavs', '4'], 'actors for 5 UAVs')]
     for args, message in cases:
-        result = subprocess.run([sys.executable, '-m', 'uav_trainer.uav_swarm', *map(str, args),
+        result = subprocess.run([sys.executable, '-m', 'uav_bringup.uav_swarm', *map(str, args),
                                  '--run-dir', tmp_path / 'run'], capture_output=True, text=True,
                                 cwd=REPO_ROOT, timeout=60)
         assert result.returncode == 2, (args, result.stderr)
@@ -310,7 +310,7 @@ def test_rejected_weights_leave_the_agent_flying_its_previous_ones(processes, ro
     from uav_agent.policy_weights import weights_digest, weights_message
     from uav_agent.q_network import agent_actor
     from uav_msgs.msg import Action, Observation, PolicyWeights
-    from uav_relay_sim.swarm_messages import observation_message
+    from uav_common.swarm_messages import observation_message
     from uav_relay_sim.world import RelayWorld
 
     config = REPO_ROOT / 'ros_ws' / 'src' / 'uav_relay_sim' / 'config' / 'world.yaml'

@@ -7,14 +7,14 @@ from uav_agent.policy_file import load_actors
 from uav_agent.policy_weights import check_weights, read_weights_message, weights_message
 from uav_agent.policy_weights import WeightsRejected
 from uav_agent.q_network import agent_actor, QNetwork
-from uav_relay_sim.params import ConfigError, sections_from_parameters
-from uav_relay_sim.swarm_config import SwarmConfig
-from uav_relay_sim.swarm_messages import (action_message, MessageError, observation_message,
-                                          read_action, read_observation, read_transition,
-                                          read_world_state, transition_message,
-                                          world_state_message)
+from uav_common.params import ConfigError, sections_from_parameters
+from uav_common.swarm_config import SwarmConfig
+from uav_common.swarm_messages import (action_message, MessageError, observation_message,
+                                       read_action, read_observation, read_transition,
+                                       read_world_state, transition_message,
+                                       world_state_message)
+from uav_common.world_config import load_world_config, WorldConfig
 from uav_relay_sim.world import RelayWorld
-from uav_relay_sim.world_config import load_world_config, WorldConfig
 from workspace import REPO_ROOT
 
 OBS_DIM = WorldConfig().obs_dim

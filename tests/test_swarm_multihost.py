@@ -85,8 +85,8 @@ def weights_bytes():
     Every ``nn.Linear`` of the actor (obs_dim -> actor_hidden... -> num_actions: weight and
     bias) plus the observation normaliser's mean and variance (obs_dim each).
     """
-    from uav_relay_sim.world_config import WorldConfig
-    from uav_trainer.learner import LearnerConfig
+    from uav_common.world_config import WorldConfig
+    from uav_common.learner_config import LearnerConfig
     world = WorldConfig()
     assert world.num_uavs == NUM_UAVS, world
     sizes = [world.obs_dim, *LearnerConfig().actor_hidden, world.num_actions]
@@ -155,7 +155,7 @@ def two_hosts():
 def launcher(processes, host, domain_id, name, run_dir, nodes):
     """Start ``uav_swarm`` with ``MISSION`` and ``--nodes NODES`` in ``host``'s namespace."""
     command = ['ip', 'netns', 'exec', host.netns, sys.executable, '-m',
-               'uav_trainer.uav_swarm', *MISSION, '--nodes', nodes,
+               'uav_bringup.uav_swarm', *MISSION, '--nodes', nodes,
                '--domain-id', str(domain_id), '--run-dir', str(run_dir)]
     return processes.start(command, domain_id, name, **DISCOVERY)
 

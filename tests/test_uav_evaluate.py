@@ -5,7 +5,7 @@ import shutil
 import subprocess
 
 import pytest
-from uav_relay_sim.baselines import BASELINES
+from uav_agent.baselines import BASELINES
 
 METRICS = ('throughput_mbps', 'collision_rate', 'collision_penalty', 'jammer_distance_m',
            'global_reward')

@@ -4,7 +4,7 @@ from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SRC = REPO_ROOT / 'ros_ws' / 'src'
-PYTHON_PACKAGES = ('uav_relay_sim', 'uav_agent', 'uav_trainer')
+PYTHON_PACKAGES = ('uav_common', 'uav_relay_sim', 'uav_agent', 'uav_trainer', 'uav_bringup')
 
 
 def python_modules(package):

@@ -1,10 +1,10 @@
 """Small helpers shared by the world tests: configs, scripted policies, rollouts."""
 
 import numpy as np
-from uav_relay_sim.baselines import make_baseline
-from uav_relay_sim.evaluation import PolicyView
+from uav_agent.baselines import make_baseline
+from uav_common.policy_interface import PolicyView
+from uav_common.world_config import load_world_config
 from uav_relay_sim.world import RelayWorld
-from uav_relay_sim.world_config import load_world_config
 
 
 def config(**overrides):

@@ -9,10 +9,9 @@
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-torch</exec_depend>
-  <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>uav_common</exec_depend>
   <exec_depend>uav_msgs</exec_depend>
-  <exec_depend>uav_relay_sim</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -25,7 +25,6 @@ setup(
         # One executable per node or tool; module stem = executable name = node name.
         'console_scripts': [
             'agent_node = uav_agent.agent_node:main',
-            'uav_evaluate = uav_agent.uav_evaluate:main',
         ],
     },
 )

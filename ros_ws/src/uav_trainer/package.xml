@@ -7,8 +7,6 @@
   <maintainer email="maintainers@uav-relay-marl.org">uav-relay-marl maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>domain_coordinator</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-tensorboard</exec_depend>
@@ -17,6 +15,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>uav_agent</exec_depend>
+  <exec_depend>uav_common</exec_depend>
   <exec_depend>uav_msgs</exec_depend>
   <exec_depend>uav_relay_sim</exec_depend>
 

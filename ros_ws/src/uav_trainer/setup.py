@@ -24,9 +24,7 @@ setup(
     entry_points={
         # One executable per node or tool; module stem = executable name = node name.
         'console_scripts': [
-            'monitor_node = uav_trainer.monitor_node:main',
             'trainer_node = uav_trainer.trainer_node:main',
-            'uav_swarm = uav_trainer.uav_swarm:main',
             'uav_train = uav_trainer.uav_train:main',
         ],
     },

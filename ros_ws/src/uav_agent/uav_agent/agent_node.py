@@ -12,7 +12,7 @@ the tick, tagged with the policy version it flew. Modes:
   section's schedule over env steps = tick x B); weights come from the trainer.
 * ``execute``: greedy (epsilon = 0) from ``checkpoint`` (a policy file or a training
   checkpoint; only this agent's slice is kept) or from the trainer's weights.
-* ``baseline``: flies the heuristic ``policy`` (``uav_relay_sim.baselines``); heuristics
+* ``baseline``: flies the heuristic ``policy`` (``uav_agent.baselines``); heuristics
   read global positions by definition, so this mode alone subscribes to ``world_state``.
 
 Weights on ``policy`` (reliable + transient_local, depth 1: a late or restarted agent gets
@@ -30,18 +30,19 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 import torch
+from uav_agent.baselines import BASELINES, make_baseline
 from uav_agent.policy_file import greedy_actions, load_actors
 from uav_agent.policy_weights import check_weights, read_weights_message, WeightsRejected
 from uav_agent.q_network import agent_actor, architecture_name, epsilon_greedy, QNetwork
 from uav_agent.schedules import linear_schedule
+from uav_common.baseline_config import BaselineConfig
+from uav_common.params import ConfigError, node_parameter, sections_from_parameters
+from uav_common.policy_interface import PolicyView
+from uav_common.swarm_config import SwarmConfig
+from uav_common.swarm_messages import (action_message, MessageError, read_observation,
+                                       read_world_state)
+from uav_common.world_config import load_world_config, WorldConfig
 from uav_msgs.msg import Action, Observation, PolicyWeights, WorldState
-from uav_relay_sim.baselines import BaselineConfig, BASELINES, make_baseline
-from uav_relay_sim.evaluation import PolicyView
-from uav_relay_sim.params import ConfigError, node_parameter, sections_from_parameters
-from uav_relay_sim.swarm_config import SwarmConfig
-from uav_relay_sim.swarm_messages import (action_message, MessageError, read_observation,
-                                          read_world_state)
-from uav_relay_sim.world_config import load_world_config, WorldConfig
 
 MODES = ('train', 'execute', 'baseline')
 # The training section is read for its exploration schedule only (parsed loosely, below).

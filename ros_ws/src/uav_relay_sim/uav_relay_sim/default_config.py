@@ -9,11 +9,11 @@ the file and the code cannot drift apart.
 
 import sys
 
-from uav_relay_sim.baselines import BaselineConfig
-from uav_relay_sim.curriculum import CurriculumConfig
-from uav_relay_sim.params import write_defaults_main
-from uav_relay_sim.swarm_config import SwarmConfig
-from uav_relay_sim.world_config import WorldConfig
+from uav_common.baseline_config import BaselineConfig
+from uav_common.curriculum_config import CurriculumConfig
+from uav_common.params import write_defaults_main
+from uav_common.swarm_config import SwarmConfig
+from uav_common.world_config import WorldConfig
 
 HEADER = """The world of uav-relay-marl: every node and offline tool reads this file.
 Values marked *paper* are fixed by the paper; all others are our choices (see README).

@@ -6,24 +6,10 @@ world_ids)``), so every policy evaluated with the same seed meets the same start
 positions and the same ground-user trajectories (users do not react to UAVs).
 """
 
-from typing import NamedTuple
-
 import numpy as np
+from uav_common.policy_interface import PolicyView
 from uav_relay_sim.episode_metrics import EpisodeAccumulator, summarize
 from uav_relay_sim.world import RelayWorld
-
-
-class PolicyView(NamedTuple):
-    """What a policy is called with; each policy documents which parts it reads."""
-
-    observations: np.ndarray
-    """``(B, N, obs_dim)`` local observations (all a CTDE actor may read)."""
-    action_mask: np.ndarray
-    """``(B, N, num_actions)`` bool safety mask."""
-    snapshot: dict
-    """``RelayWorld.snapshot()``: global positions (for heuristic baselines)."""
-    world: object = None
-    """The RelayWorld itself: only the planner reference reads it (its model)."""
 
 
 def evaluate(policy, world_config, episodes, seed, num_worlds=32, progress=None,

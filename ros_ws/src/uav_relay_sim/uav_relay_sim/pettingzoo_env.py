@@ -15,8 +15,8 @@ import functools
 from gymnasium import spaces
 import numpy as np
 from pettingzoo import ParallelEnv
+from uav_common.world_config import load_world_config
 from uav_relay_sim.world import RelayWorld
-from uav_relay_sim.world_config import load_world_config
 
 
 def parallel_env(**config):

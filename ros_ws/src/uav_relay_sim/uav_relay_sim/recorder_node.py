@@ -6,7 +6,7 @@ recorder_node: record the swarm's topics to a rosbag2 bag (v9, MCAP), raw CDR, n
         [-p split_max_duration_s:=0.0]
 
 By default it records what offline training needs and what a person replays
-(``uav_relay_sim.bags.default_topics``: transitions, world state, metrics, and every
+(``uav_common.bags.default_topics``: transitions, world state, metrics, and every
 agent's observations, actions and policy weights). Each topic is subscribed once a
 publisher of it is seen, with QoS matching what the publishers offer (so transient_local
 weights are latched), as raw CDR (``raw=True``: no decode/encode round trip), and stored
@@ -22,12 +22,12 @@ import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from uav_common.bags import (BagError, default_topics, message_class, qos_from_profile,
+                             SplitBagWriter)
+from uav_common.params import ConfigError, node_parameter, sections_from_parameters
+from uav_common.swarm_messages import metrics_message
+from uav_common.world_config import WorldConfig
 from uav_msgs.msg import Metrics
-from uav_relay_sim.bags import (BagError, default_topics, message_class, qos_from_profile,
-                                SplitBagWriter)
-from uav_relay_sim.params import ConfigError, node_parameter, sections_from_parameters
-from uav_relay_sim.swarm_messages import metrics_message
-from uav_relay_sim.world_config import WorldConfig
 
 IGNORED = ('qos_overrides', 'baselines', 'curriculum', 'learner', 'training', 'swarm')
 DEPTH = 1000

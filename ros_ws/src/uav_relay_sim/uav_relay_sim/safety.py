@@ -12,12 +12,6 @@ action is replaced by Stay at the power level the policy chose.
 import numpy as np
 
 
-def move_vectors(move_step, climb_step):
-    """Return the 7 move displacements ``(7, 3)`` in m: stay, N, S, E, W, up, down."""
-    return np.array([[0, 0, 0], [0, move_step, 0], [0, -move_step, 0], [move_step, 0, 0],
-                     [-move_step, 0, 0], [0, 0, climb_step], [0, 0, -climb_step]], float)
-
-
 class MoveRule:
     """
     The move rule above, with its per-move constants worked out once.

@@ -32,15 +32,15 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from uav_common.params import ConfigError, node_parameter, sections_from_parameters
+from uav_common.swarm_config import SwarmConfig
+from uav_common.swarm_messages import (MessageError, metrics_message, observation_message,
+                                       read_action, transition_message,
+                                       world_state_message)
+from uav_common.world_config import WorldConfig
 from uav_msgs.msg import Action, Metrics, Observation, Transition, WorldState
 from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS, summarize
-from uav_relay_sim.params import ConfigError, node_parameter, sections_from_parameters
-from uav_relay_sim.swarm_config import SwarmConfig
-from uav_relay_sim.swarm_messages import (MessageError, metrics_message, observation_message,
-                                          read_action, transition_message,
-                                          world_state_message)
 from uav_relay_sim.world import RelayWorld
-from uav_relay_sim.world_config import WorldConfig
 
 MODES = ('train', 'execute', 'baseline')
 SECTIONS = {'world': WorldConfig, 'swarm': SwarmConfig}

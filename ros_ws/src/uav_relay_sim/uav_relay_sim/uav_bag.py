@@ -17,7 +17,7 @@ from pathlib import Path
 import sys
 import time
 
-from uav_relay_sim.bags import BagError, read_metadata, recover, unreadable
+from uav_common.bags import BagError, read_metadata, recover, unreadable
 
 
 def open_reader(path, topics=None):
@@ -28,7 +28,7 @@ def open_reader(path, topics=None):
         corrupt) file, naming it and pointing to ``uav_bag recover``.
     """
     from rosbags.highlevel import AnyReader
-    from uav_relay_sim.bags import typestore
+    from uav_common.bags import typestore
     read_metadata(path)
     reader = AnyReader([Path(path)], default_typestore=typestore())
     try:
@@ -86,7 +86,7 @@ def play(path, rate=1.0, topics=None, clock=True, delay_s=1.0):
     import rclpy
     from rclpy.duration import Duration
     from rosgraph_msgs.msg import Clock
-    from uav_relay_sim.bags import message_class
+    from uav_common.bags import message_class
 
     meta = {e['topic_metadata']['name']: e['topic_metadata']
             for e in read_metadata(path)['topics_with_message_count']}

@@ -36,10 +36,11 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from uav_common.policy_interface import move_vectors
+from uav_common.reward_terms import WEIGHT_NAMES, weighted_rewards
 from uav_relay_sim import channel
 from uav_relay_sim.counter_rng import derive_keys, uniform, uniform_at
-from uav_relay_sim.curriculum import WEIGHT_NAMES
-from uav_relay_sim.safety import apply_mask, move_vectors, MoveRule
+from uav_relay_sim.safety import apply_mask, MoveRule
 
 _INIT_STREAM = 0
 _WAYPOINT_STREAM = 1 << 32
@@ -75,33 +76,6 @@ class Step(NamedTuple):
     """``(B,)`` bool: the episode reached its length (bootstrapping is valid)."""
     info: dict
     """Per-world diagnostics; see ``RelayWorld.step``."""
-
-
-GLOBAL_TERMS = ('throughput_mbps', 'cooperation', 'collision_penalty', 'flight_penalty')
-"""The unweighted terms of R_t, in the order of ``info['global_terms']``."""
-INDIVIDUAL_TERMS = ('credit_throughput_mbps', 'assign_bonus', 'collision_penalty')
-"""The unweighted terms of r_i, in the order of ``info['individual_terms']``."""
-
-
-def weighted_rewards(global_terms, individual_terms, weights):
-    """
-    Weight the reward terms: the one formula of R_t and r_i, for the world and the replay.
-
-    R_t = w_thr thr + w_coop R_coop - w_col P_col - w_fly P_fly and
-    r_i = alpha_thr R_i + alpha_assign B_assign(i) - alpha_col P_col.
-
-    :param global_terms: ``(..., 4)`` in the order of GLOBAL_TERMS.
-    :param individual_terms: ``(..., N, 3)`` in the order of INDIVIDUAL_TERMS.
-    :param weights: mapping with every name of ``curriculum.WEIGHT_NAMES``.
-    :return: ``(R (...), r (..., N))``.
-    """
-    w = weights
-    g, i = global_terms, individual_terms
-    global_reward = (w['w_thr'] * g[..., 0] + w['w_coop'] * g[..., 1]
-                     - w['w_col'] * g[..., 2] - w['w_fly'] * g[..., 3])
-    individual = (w['alpha_thr'] * i[..., 0] + w['alpha_assign'] * i[..., 1]
-                  - w['alpha_col'] * i[..., 2])
-    return global_reward, individual
 
 
 def nearest_indices(squared_distances, k, out=None):

@@ -14,8 +14,8 @@ terms, so the curriculum weights them here exactly as it does online.
 from pathlib import Path
 
 import numpy as np
-from uav_relay_sim.bags import BagError, read_metadata, typestore, unreadable
-from uav_relay_sim.swarm_messages import MessageError, read_transition
+from uav_common.bags import BagError, read_metadata, typestore, unreadable
+from uav_common.swarm_messages import MessageError, read_transition
 from uav_trainer.training import Trainer
 
 TRANSITION_TOPIC = '/transition'

@@ -6,9 +6,9 @@ The default learner and training sections, and the tool that writes config/train
 
 import sys
 
-from uav_relay_sim.params import write_defaults_main
-from uav_trainer.learner import LearnerConfig
-from uav_trainer.training import TrainConfig
+from uav_common.learner_config import LearnerConfig
+from uav_common.params import write_defaults_main
+from uav_common.train_config import TrainConfig
 
 HEADER = """Training of uav-relay-marl (uav_train, trainer_node); pairs with the world.yaml.
 Values marked *paper* are the paper's (Table I); the others are our choices.

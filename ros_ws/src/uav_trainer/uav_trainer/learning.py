@@ -13,7 +13,7 @@ apart. What the core owns, and all three share:
   and r_i (``world.GLOBAL_TERMS``, ``world.INDIVIDUAL_TERMS``); each sampled batch is
   weighted with the curriculum's current weights (``world.weighted_rewards``), so a change
   of weights never leaves stale rewards in the buffer.
-* **The curriculum** (``uav_relay_sim.curriculum``), fed each tick's mean P_col.
+* **The curriculum** (``uav_trainer.curriculum``), fed each tick's mean P_col.
 * **The target clock**: every update tells the learner how many env steps were collected,
   and the learner's Polyak steps follow ``learner.target_update_every`` env steps.
 """
@@ -23,8 +23,9 @@ import math
 import numpy as np
 import torch
 from uav_agent.schedules import linear_schedule
-from uav_relay_sim.curriculum import HomeostaticController, WEIGHT_NAMES
-from uav_relay_sim.world import GLOBAL_TERMS, INDIVIDUAL_TERMS, weighted_rewards
+from uav_common.reward_terms import (GLOBAL_TERMS, INDIVIDUAL_TERMS, WEIGHT_NAMES,
+                                     weighted_rewards)
+from uav_trainer.curriculum import HomeostaticController
 from uav_trainer.learner import CTDELearner
 from uav_trainer.replay import PrioritizedReplay
 

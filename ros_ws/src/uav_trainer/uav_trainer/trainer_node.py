@@ -36,16 +36,17 @@ from uav_agent.checkpoint_io import load_checkpoint, save_atomic
 from uav_agent.policy_file import CHECKPOINT_FORMAT, POLICY_FORMAT, save_policy
 from uav_agent.policy_weights import weights_message
 from uav_agent.q_network import architecture_name
+from uav_common.curriculum_config import CurriculumConfig
+from uav_common.learner_config import LearnerConfig
+from uav_common.params import (config_to_params, ConfigError, node_parameter,
+                               sections_from_parameters)
+from uav_common.swarm_config import SwarmConfig
+from uav_common.swarm_messages import MessageError, metrics_message, read_transition
+from uav_common.train_config import TrainConfig
+from uav_common.world_config import WorldConfig
 from uav_msgs.msg import Metrics, PolicyWeights, Transition
-from uav_relay_sim.curriculum import CurriculumConfig
-from uav_relay_sim.params import (config_to_params, ConfigError, node_parameter,
-                                  sections_from_parameters)
-from uav_relay_sim.swarm_config import SwarmConfig
-from uav_relay_sim.swarm_messages import MessageError, metrics_message, read_transition
-from uav_relay_sim.world_config import WorldConfig
-from uav_trainer.learner import LearnerConfig
 from uav_trainer.learning import LearningCore, resolve_device
-from uav_trainer.training import checkpoint_payload, load_core, TrainConfig
+from uav_trainer.training import checkpoint_payload, load_core
 
 SECTIONS = {'world': WorldConfig, 'learner': LearnerConfig, 'training': TrainConfig,
             'curriculum': CurriculumConfig, 'swarm': SwarmConfig}

@@ -11,7 +11,6 @@ checkpoint, so a resumed run continues bit for bit like an uninterrupted one.
 """
 
 import csv
-import dataclasses
 import math
 from pathlib import Path
 import time
@@ -22,66 +21,12 @@ from uav_agent.checkpoint_io import load_checkpoint, save_atomic, to_arrays, to_
 from uav_agent.policy_file import CHECKPOINT_FORMAT, GreedyActorPolicy, save_policy
 from uav_agent.q_network import epsilon_greedy
 from uav_agent.schedules import linear_schedule
-from uav_relay_sim.curriculum import WEIGHT_NAMES
+from uav_common.params import config_to_params
+from uav_common.reward_terms import WEIGHT_NAMES
 from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
-from uav_relay_sim.params import build_config, check, config_to_params
 from uav_relay_sim.world import RelayWorld
 from uav_trainer.learning import LearningCore, resolve_device, ValueCalibration
-
-
-@dataclasses.dataclass(frozen=True)
-class TrainConfig:
-    """The training loop: budget, data collection, exploration, logging, checkpoints."""
-
-    total_env_steps: int = 1_200_000
-    """*paper*: environment steps of the whole run (summed over worlds)."""
-    num_worlds: int = 16
-    """B: worlds stepped together per iteration."""
-    update_to_data_ratio: float = 0.0625
-    """Learner updates per environment step (1/16: one per iteration of 16 worlds), any B."""
-    learning_starts: int = 10_000
-    """Environment steps collected before the first update."""
-    buffer_size: int = 200_000
-    """Replay capacity, in transitions."""
-    epsilon_start: float = 1.0
-    """Initial exploration rate."""
-    epsilon_end: float = 0.05
-    """*paper*: final exploration rate."""
-    epsilon_fraction: float = 0.5
-    """Fraction of the run over which epsilon decays linearly."""
-    seed: int = 0
-    """Seed of the run (world, networks, exploration, replay)."""
-    log_every: int = 5_000
-    """Environment steps between two rows of metrics.csv."""
-    eval_every: int = 50_000
-    """Environment steps between two greedy evaluations (also done at the end)."""
-    eval_episodes: int = 16
-    """Episodes per greedy evaluation (the same seeds every time)."""
-    eval_seed: int = 1000
-    """Seed of the evaluation episodes (shared with the baselines' evaluation)."""
-    checkpoint_every: int = 100_000
-    """Environment steps between two checkpoints (also one at the end)."""
-    device: str = 'auto'
-    """'cpu', 'cuda' or 'auto' (cuda when available)."""
-
-    def __post_init__(self):
-        """Check ranges; a bad value is a ConfigError naming the field."""
-        for key in ('total_env_steps', 'num_worlds', 'buffer_size', 'log_every', 'eval_every',
-                    'eval_episodes', 'checkpoint_every'):
-            check(getattr(self, key) >= 1, key, 'must be >= 1')
-        check(self.update_to_data_ratio > 0, 'update_to_data_ratio', 'must be > 0')
-        for key in ('learning_starts', 'seed', 'eval_seed'):
-            check(getattr(self, key) >= 0, key, 'must be >= 0')
-        check(0 <= self.epsilon_end <= self.epsilon_start <= 1, 'epsilon_end',
-              'needs 0 <= epsilon_end <= epsilon_start <= 1')
-        check(0 <= self.epsilon_fraction <= 1, 'epsilon_fraction', 'must be in [0, 1]')
-        check(self.device in ('auto', 'cpu', 'cuda'), 'device', "must be 'auto', 'cpu' or 'cuda'")
-
-
-def load_train_config(values):
-    """Build a TrainConfig from the ``training:`` mapping of a parameter file."""
-    return build_config(TrainConfig, values, 'training')
 
 
 def metric_columns(num_agents):

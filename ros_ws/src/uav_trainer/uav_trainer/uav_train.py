@@ -22,17 +22,19 @@ from pathlib import Path
 import sys
 
 from tqdm import tqdm
-from uav_relay_sim.bags import BagError
-from uav_relay_sim.baselines import BaselineConfig, BASELINES, make_baseline
-from uav_relay_sim.curriculum import CurriculumConfig
+from uav_agent.baselines import BASELINES, make_baseline
+from uav_common.bags import BagError
+from uav_common.baseline_config import BaselineConfig
+from uav_common.curriculum_config import CurriculumConfig
+from uav_common.learner_config import LearnerConfig
+from uav_common.params import build_config, ConfigError, dump_params, load_params
+from uav_common.swarm_config import SwarmConfig
+from uav_common.train_config import TrainConfig
+from uav_common.world_config import WorldConfig
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
-from uav_relay_sim.params import build_config, ConfigError, dump_params, load_params
-from uav_relay_sim.swarm_config import SwarmConfig
-from uav_relay_sim.world_config import WorldConfig
 from uav_trainer.bag_training import bag_transitions, check_bags, TransitionTrainer
-from uav_trainer.learner import LearnerConfig
-from uav_trainer.training import TrainConfig, Trainer
+from uav_trainer.training import Trainer
 import yaml
 
 SECTIONS = {'world': WorldConfig, 'curriculum': CurriculumConfig, 'baselines': BaselineConfig,

@@ -6,7 +6,7 @@ uav_evaluate: fly a policy for E episodes and report the paper's metrics.
     uav_evaluate --checkpoint models/ctde_default.pt --episodes 20 --seed 7 --json ctde.json
 
 ``planner`` is the centralized model-based reference (global knowledge, the world as its
-model; ``uav_relay_sim.planner``), not a baseline: ``--policy all`` adds it last, labelled.
+model; ``uav_bringup.planner``), not a baseline: ``--policy all`` adds it last, labelled.
 Prints a table (mean +- 95 % CI half-width per metric); the JSON holds, per policy,
 ``{"policy", "episodes", "seed", "<metric>": {"mean": x, "ci95": y}, ...}`` (a list of
 those for ``--policy all``). Every policy flies the same episodes (same seed). A
@@ -20,13 +20,14 @@ from pathlib import Path
 import sys
 
 from tqdm import tqdm
+from uav_agent.baselines import BASELINES, make_baseline
 from uav_agent.policy_file import GreedyActorPolicy, load_actors
-from uav_relay_sim.baselines import BASELINES, load_baseline_config, make_baseline
+from uav_bringup.planner import PLANNER_NAME, PlannerPolicy
+from uav_common.baseline_config import load_baseline_config
+from uav_common.params import ConfigError, load_params
+from uav_common.world_config import load_world_config, WorldConfig
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
-from uav_relay_sim.params import ConfigError, load_params
-from uav_relay_sim.planner import PLANNER_NAME, PlannerPolicy
-from uav_relay_sim.world_config import load_world_config, WorldConfig
 
 POLICIES = (*BASELINES, PLANNER_NAME)
 TABLE_KEYS = ('throughput_mbps', 'collision_rate', 'collision_penalty', 'jammer_distance_m',

@@ -12,8 +12,8 @@ import array
 
 from geometry_msgs.msg import Point
 import numpy as np
+from uav_common.reward_terms import GLOBAL_TERMS, INDIVIDUAL_TERMS
 from uav_msgs.msg import Action, Metric, Metrics, Observation, Transition, WorldState
-from uav_relay_sim.world import GLOBAL_TERMS, INDIVIDUAL_TERMS
 
 _TYPECODES = {np.float32: 'f', np.float64: 'd', np.uint8: 'B', np.uint32: 'I',
               np.uint64: 'Q'}

@@ -2,7 +2,7 @@
 
 import dataclasses
 
-from uav_relay_sim.params import build_config, check
+from uav_common.params import build_config, check
 
 FALLBACKS = ('hover',)
 

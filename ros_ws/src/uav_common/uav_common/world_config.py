@@ -9,7 +9,7 @@ in ``config/world.yaml`` under ``world:``; load them with ``load_world_config``.
 import dataclasses
 import math
 
-from uav_relay_sim.params import build_config, check, load_params
+from uav_common.params import build_config, check, load_params
 
 MOVE_NAMES = ('stay', 'north', 'south', 'east', 'west', 'up', 'down')
 

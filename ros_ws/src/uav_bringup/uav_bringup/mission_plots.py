@@ -1,7 +1,7 @@
 """
 PNG plots of a mission from its run folder: trajectories over the area, throughput in time.
 
-    python -m uav_trainer.mission_plots RUN_DIR
+    python -m uav_bringup.mission_plots RUN_DIR
 
 Reads ``mission.npz`` (written by sim_node) and writes ``trajectories.png`` (world 0's
 first episode: UAV paths, ground users' paths, jammers, over the area) and

@@ -11,7 +11,7 @@ Ties keep the earlier action, so a candidate must strictly improve R_t to replac
 """
 
 import numpy as np
-from uav_relay_sim.baselines import GreedyRelayPolicy
+from uav_agent.baselines import GreedyRelayPolicy
 from uav_relay_sim.world import RelayWorld
 
 PLANNER_NAME = 'planner'

@@ -20,9 +20,9 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from uav_common.params import node_parameter
+from uav_common.swarm_messages import read_metrics
 from uav_msgs.msg import Metrics
-from uav_relay_sim.params import node_parameter
-from uav_relay_sim.swarm_messages import read_metrics
 
 COLUMNS = ('wall_s', 'source', 'tick', 'env_steps', 'key', 'value')
 

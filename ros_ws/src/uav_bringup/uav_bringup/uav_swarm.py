@@ -34,16 +34,16 @@ import subprocess
 import sys
 import time
 
-from uav_relay_sim.baselines import BASELINES
+from uav_agent.baselines import BASELINES
+from uav_common.params import ConfigError, dump_params
 from uav_relay_sim.episode_metrics import METRIC_KEYS
-from uav_relay_sim.params import ConfigError, dump_params
 from uav_trainer.uav_train import resolve_sections
 import yaml
 
 NODES = ('sim', 'agents', 'trainer', 'monitor')
 MODULES = {'sim': 'uav_relay_sim.sim_node', 'recorder': 'uav_relay_sim.recorder_node',
            'agent': 'uav_agent.agent_node',
-           'trainer': 'uav_trainer.trainer_node', 'monitor': 'uav_trainer.monitor_node'}
+           'trainer': 'uav_trainer.trainer_node', 'monitor': 'uav_bringup.monitor_node'}
 REPO_ROOT = Path(os.environ.get('UAV_RELAY_MARL_ROOT', '.')).resolve()
 DEFAULT_POLICY = REPO_ROOT / 'models' / 'ctde_default.pt'
 STOP_TIMEOUT_S = 30.0  # a trainer saving a big replay on its way out needs time
@@ -274,7 +274,7 @@ def fly(args, mode, run_dir, env, checkpoint=None, baseline=None):
         return None
     summary = json.loads((run_dir / 'summary.json').read_text())
     try:
-        from uav_trainer.mission_plots import plot_mission
+        from uav_bringup.mission_plots import plot_mission
         plot_mission(run_dir)
     except (OSError, ValueError, KeyError) as error:
         print(f'run_swarm: no plots: {error}', file=sys.stderr)

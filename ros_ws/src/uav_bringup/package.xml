@@ -1,0 +1,27 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>uav_bringup</name>
+  <version>0.1.0</version>
+  <description>Bring-up of uav-relay-marl: the swarm launcher behind run_swarm.sh, the monitor node, mission plots, uav_evaluate and the planner reference.</description>
+  <maintainer email="maintainers@uav-relay-marl.org">uav-relay-marl maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+
+  <exec_depend>domain_coordinator</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>uav_agent</exec_depend>
+  <exec_depend>uav_common</exec_depend>
+  <exec_depend>uav_msgs</exec_depend>
+  <exec_depend>uav_relay_sim</exec_depend>
+  <exec_depend>uav_trainer</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

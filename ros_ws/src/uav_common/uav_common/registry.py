@@ -1,0 +1,115 @@
+"""
+The config registry: every parameter section registered once.
+
+Every node and tool resolves its config through it. A section is a name and a frozen
+dataclass (``world`` -> ``WorldConfig``); each belongs to one shipped parameter file
+(``world.yaml`` or ``train.yaml``, generated from the defaults). Offline tools merge files
+and ``--set`` overrides with ``resolve_sections``; a node started with ``--params-file``
+reads its flat ROS parameters with ``node_sections`` (every section checked, so a typo
+fails in whichever node reads it first) and its own, non-dotted parameters with
+``node_parameters`` into a dataclass of its own. Adding a section is one line here.
+"""
+
+from uav_common.baseline_config import BaselineConfig
+from uav_common.curriculum_config import CurriculumConfig
+from uav_common.learner_config import LearnerConfig
+from uav_common.params import build_config, ConfigError, load_params
+from uav_common.swarm_config import SwarmConfig
+from uav_common.train_config import TrainConfig
+from uav_common.world_config import WorldConfig
+import yaml
+
+SECTIONS = {'world': WorldConfig, 'baselines': BaselineConfig, 'curriculum': CurriculumConfig,
+            'swarm': SwarmConfig, 'learner': LearnerConfig, 'training': TrainConfig}
+"""Every parameter section: name -> config dataclass."""
+FILES = {'world.yaml': ('world', 'baselines', 'curriculum', 'swarm'),
+         'train.yaml': ('learner', 'training')}
+"""The shipped parameter files (``<package>/config/``) and the sections each holds."""
+ROS_PREFIXES = ('qos_overrides', 'use_sim_time')
+"""Parameters that belong to ROS itself, not to a section."""
+
+
+def default_sections(file=None):
+    """Return ``{section: default config}`` of every section, or of one file's."""
+    names = FILES[file] if file is not None else SECTIONS
+    return {name: SECTIONS[name]() for name in names}
+
+
+def parse_override(item):
+    """Return ``(section, key, value)`` of a ``section.key=value`` override (YAML value)."""
+    key, sep, text = item.partition('=')
+    section, dot, field = key.partition('.')
+    if not sep or not dot or section not in SECTIONS:
+        raise ConfigError(f'--set {item!r}: expected section.key=value with a section of '
+                          f'{", ".join(SECTIONS)}')
+    value = yaml.safe_load(text)
+    if isinstance(value, float) and value.is_integer() and 'e' in text.lower():
+        value = int(value)  # 1.2e6 for an integer field
+    return section, field, value
+
+
+def resolve_sections(config_paths, overrides=()):
+    """
+    Merge parameter files (in order) and ``section.key=value`` overrides into configs.
+
+    :return: ``{section: config}`` for every registered section.
+    :raises ConfigError: naming the file or key that is wrong.
+    """
+    values = {name: {} for name in SECTIONS}
+    for path in config_paths:
+        for section, content in load_params(path).items():
+            if section not in SECTIONS:
+                raise ConfigError(f'{path}: unknown section {section!r} '
+                                  f'(known: {", ".join(SECTIONS)})')
+            if not isinstance(content, dict):
+                raise ConfigError(f'{path}: section {section} must be a mapping')
+            values[section].update(content)
+    for item in overrides:
+        section, field, value = parse_override(item)
+        values[section][field] = value
+    return {name: build_config(cls, values[name], name) for name, cls in SECTIONS.items()}
+
+
+def node_sections(parameters):
+    """
+    Build every section from a node's flat ROS parameters (``'world.num_uavs': 5``).
+
+    A node started with ``--params-file`` holds every ``section.key`` of that file as a
+    parameter; they are checked as strictly as ``resolve_sections`` checks a file. A node
+    uses the sections it needs and ignores the others, without listing them.
+
+    :param parameters: ``Node.get_parameters_by_prefix('')`` (name -> rclpy Parameter).
+    :raises ConfigError: for an unknown section or key, a wrong type or a bad value.
+    """
+    values = {name: {} for name in SECTIONS}
+    for name, value in parameters.items():
+        value = getattr(value, 'value', value)
+        section, dot, key = name.partition('.')
+        if not dot or section in ROS_PREFIXES:
+            continue
+        if section not in SECTIONS:
+            raise ConfigError(f'unknown parameter section {section!r} in {name!r} '
+                              f'(known: {", ".join(SECTIONS)})')
+        if not isinstance(value, (str, bytes)) and hasattr(value, '__len__'):
+            value = list(value)
+        values[section][key] = value
+    return {name: build_config(cls, values[name], name) for name, cls in SECTIONS.items()}
+
+
+def node_parameters(parameters, cls, node):
+    """
+    Build a node's own parameters (the non-dotted ones, ``-p mode:=train``) into ``cls``.
+
+    :param cls: the node's frozen parameter dataclass (every field with a default).
+    :param node: the node's name, for error messages.
+    :raises ConfigError: for an unknown parameter, a wrong type or a bad value.
+    """
+    own = {}
+    for name, value in parameters.items():
+        if '.' in name or name in ROS_PREFIXES:
+            continue
+        value = getattr(value, 'value', value)
+        if not isinstance(value, (str, bytes)) and hasattr(value, '__len__'):
+            value = list(value)
+        own[name] = value
+    return build_config(cls, own, node)
