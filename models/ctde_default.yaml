@@ -177,12 +177,6 @@
       # 'cpu', 'cuda' or 'auto' (cuda when available).
       device: auto
     swarm:
-      # B: worlds the simulator steps per tick (one Observation per agent carries all B).
-      num_worlds: 1
-      # Ticks of a mission (each steps all B worlds once); in train mode, of the training.
-      mission_steps: 100
-      # Seed of the mission's worlds (world b is world b of this seed, as in uav_evaluate).
-      seed: 0
       # Wall time the simulator waits for an agent's action of a tick before the fallback.
       action_timeout_s: 1.0
       # Wall time to wait for the graph (and for the first actions) before giving up.

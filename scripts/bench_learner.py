@@ -22,10 +22,10 @@ import time
 import numpy as np
 import torch
 from uav_agent.q_network import QNetwork, StackedQNetwork
+from uav_common.registry import resolve_sections
 from uav_trainer.learner import CTDELearner
 from uav_trainer.replay import PrioritizedReplay
 from uav_trainer.training import Trainer
-from uav_trainer.uav_train import resolve_sections
 
 REPO = Path(__file__).resolve().parent.parent
 

@@ -4,10 +4,15 @@
 #
 #   scripts/test.sh                 everything
 #   scripts/test.sh -k roundtrip    extra arguments go to pytest
+#   scripts/test.sh --unit          only the quick pure tests (pytest -m unit; under a minute)
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
 scripts/setup.sh
 # shellcheck source=/dev/null
 source scripts/env.sh
+if [ "${1:-}" = --unit ]; then
+  shift
+  exec python -m pytest -m unit "$@"
+fi
 exec python -m pytest "$@"

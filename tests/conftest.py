@@ -19,6 +19,21 @@ import domain_coordinator
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
+GRAPH_FIXTURES = {'ros_domain', 'processes', 'ros_node'}
+
+
+def pytest_collection_modifyitems(items):
+    """
+    Mark every test ``graph``, ``slow`` or ``unit``.
+
+    ``graph`` if it uses a graph fixture, ``slow`` if its module says so, ``unit`` otherwise:
+    ``-m unit`` selects the quick pure tests, and no test goes unmarked.
+    """
+    for item in items:
+        if GRAPH_FIXTURES & set(getattr(item, 'fixturenames', ())):
+            item.add_marker(pytest.mark.graph)
+        elif item.get_closest_marker('slow') is None:
+            item.add_marker(pytest.mark.unit)
 
 
 @pytest.fixture

@@ -216,8 +216,8 @@ def test_sigkill_then_recover_keeps_every_flushed_message(processes, ros_domain,
     """A recorder killed mid-mission: recover gives a readable bag, ticks from 0 on, no gap."""
     from rosbags.highlevel import AnyReader
     bag = tmp_path / 'bag'
-    common = ['--params-file', CONFIG, '-p', 'swarm.mission_steps:=100000',
-              '-p', 'swarm.num_worlds:=16']
+    common = ['--params-file', CONFIG, '-p', 'training.total_env_steps:=1600000',
+              '-p', 'training.num_worlds:=16']
     # Splits of 3 MiB: the open split holds flushed 1 MiB chunks when the kill comes.
     processes.start([sys.executable, '-m', 'uav_relay_sim.recorder_node', '--ros-args',
                      *common, '-p', f'bag:={bag}', '-p', 'split_max_bytes:=3000000'],
@@ -265,8 +265,8 @@ def test_sigterm_to_the_recorder_keeps_every_message_published(processes, ros_do
                                                                tmp_path):
     """The recorder alone gets SIGTERM after a mission: its counts equal the published ones."""
     bag = tmp_path / 'bag'
-    common = ['--params-file', CONFIG, '-p', 'swarm.mission_steps:=150',
-              '-p', 'swarm.num_worlds:=4']
+    common = ['--params-file', CONFIG, '-p', 'training.total_env_steps:=600',
+              '-p', 'training.num_worlds:=4']
     recorder = processes.start([sys.executable, '-m', 'uav_relay_sim.recorder_node',
                                 '--ros-args', *common, '-p', f'bag:={bag}'],
                                ros_domain, 'recorder')
@@ -318,7 +318,7 @@ def test_offline_training_from_the_bag_equals_in_process_training(mission, tmp_p
     """uav_train --from-bag = the learner fed the same transitions in-process, bit for bit."""
     from uav_agent.policy_file import load_actors
     from uav_trainer.bag_training import TransitionTrainer
-    from uav_trainer.uav_train import resolve_sections
+    from uav_common.registry import resolve_sections
     sets = ['training.learning_starts=64', 'learner.batch_size=16',
             'training.update_to_data_ratio=1.0', 'training.eval_episodes=1',
             f'training.total_env_steps={WORLDS * TICKS}']
@@ -402,12 +402,12 @@ def test_recover_keeps_what_a_file_cut_anywhere_still_holds(mission, tmp_path):
 
 def test_split_writer_splits_and_recover_rebuilds_metadata(tmp_path):
     """Size splits give several complete files; recover rebuilds the same metadata."""
-    from uav_common.bags import default_topics
+    from uav_common.graph import recorded_topics
     from uav_common.swarm_messages import metrics_message
     from rclpy.serialization import serialize_message
     bag = tmp_path / 'bag'
     writer = SplitBagWriter(bag, max_bytes=2000)
-    writer.add_topic('/metrics', default_topics(1)['/metrics'], [])
+    writer.add_topic('/metrics', recorded_topics(1)['/metrics'], [])
     for tick in range(100):
         message = metrics_message('sim', tick, tick, {'x': float(tick), 'y': 2.0}, 0.0)
         writer.write('/metrics', 1000 + tick, serialize_message(message))

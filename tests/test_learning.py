@@ -7,6 +7,7 @@ import pytest
 import torch
 from uav_common.curriculum_config import CurriculumConfig
 from uav_common.learner_config import LearnerConfig
+from uav_common.registry import resolve_sections
 from uav_common.reward_terms import WEIGHT_NAMES
 from uav_common.reward_terms import weighted_rewards
 from uav_common.train_config import TrainConfig
@@ -15,7 +16,8 @@ from uav_trainer.bag_training import TransitionTrainer
 from uav_trainer.curriculum import HomeostaticController
 from uav_trainer.learning import LearningCore
 from uav_trainer.training import Trainer
-from uav_trainer.uav_train import resolve_sections
+
+pytestmark = pytest.mark.slow
 
 WORLD = WorldConfig()
 INITIAL = {k: getattr(WORLD, k) for k in WEIGHT_NAMES}

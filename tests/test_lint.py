@@ -6,6 +6,8 @@ import subprocess
 import pytest
 from workspace import REPO_ROOT
 
+pytestmark = pytest.mark.slow
+
 LINTED = ['ros_ws/src', 'scripts', 'tests']
 EXCLUDED = ['ros_ws/build', 'ros_ws/install', 'ros_ws/log']
 

@@ -39,6 +39,7 @@ BUILD_ONLY = {'setuptools', 'glob'}
 # Needed at run time without a top-level import of their own.
 RUNTIME_EXTRAS = {
     'uav_trainer': {'python3-tensorboard'},  # torch.utils.tensorboard needs the package
+    'uav_bringup': {'uav_trainer'},  # the launcher starts trainer_node by module name
 }
 
 

@@ -6,6 +6,8 @@ import sys
 import pytest
 from workspace import pure_core_modules
 
+pytestmark = pytest.mark.slow
+
 PROBE = """
 import importlib, sys
 importlib.import_module(sys.argv[1])

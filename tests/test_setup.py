@@ -13,6 +13,8 @@ from workspace import REPO_ROOT
 sys.path.insert(0, str(REPO_ROOT / 'scripts'))
 from fix_cmake_prefixes import BUILD_INCLUDE, BUILD_PURELIB, fix_prefixes  # noqa: E402, I100
 
+pytestmark = pytest.mark.slow
+
 CLEAN_ENV = {'HOME': os.environ.get('HOME', '/root'), 'PATH': '/usr/local/bin:/usr/bin:/bin'}
 
 

@@ -263,7 +263,7 @@ def test_sim_hovers_a_missing_agent_and_counts_it(processes, ros_domain, tmp_pat
     # 300 ticks: the kill lands while hundreds of ticks are still to fly (about 300 ticks/s
     # until then), each of them hovering agent 2 after a 0.1 s deadline.
     common = ['--params-file', config, '-p', 'swarm.action_timeout_s:=0.1',
-              '-p', 'swarm.mission_steps:=300', '-p', 'swarm.num_worlds:=2']
+              '-p', 'training.total_env_steps:=600', '-p', 'training.num_worlds:=2']
     sim = processes.start([sys.executable, '-m', 'uav_relay_sim.sim_node', '--ros-args',
                            *common, '-p', 'mode:=baseline', '-p', f'run_dir:={tmp_path}'],
                           ros_domain, 'sim')
@@ -305,11 +305,11 @@ def test_rejected_weights_leave_the_agent_flying_its_previous_ones(processes, ro
                                                                    ros_node):
     """Wrong shape, NaN, a bad digest or an old version: logged, and v1 keeps flying."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from uav_agent.agent_node import WEIGHTS_QOS
     from uav_agent.policy_file import greedy_actions
     from uav_agent.policy_weights import weights_digest, weights_message
     from uav_agent.q_network import agent_actor
     from uav_msgs.msg import Action, Observation, PolicyWeights
+    from uav_common import graph
     from uav_common.swarm_messages import observation_message
     from uav_relay_sim.world import RelayWorld
 
@@ -319,7 +319,8 @@ def test_rejected_weights_leave_the_agent_flying_its_previous_ones(processes, ro
                              '-p', 'agent_id:=0', '-p', 'mode:=execute'], ros_domain, 'agent')
     node = ros_node('weights_probe')
     reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-    weights_pub = node.create_publisher(PolicyWeights, '/uav_0/policy', WEIGHTS_QOS)
+    weights_pub = node.create_publisher(PolicyWeights, '/uav_0/policy',
+                                        graph.qos_profile('policy', 'writer'))
     obs_pub = node.create_publisher(Observation, '/uav_0/observation', reliable)
     received = []
     action_sub = node.create_subscription(Action, '/uav_0/action', received.append, reliable)

@@ -125,14 +125,14 @@ def test_weights_over_the_wire_give_the_same_actor():
 def test_node_parameters_build_the_sections_strictly():
     """Flat ROS parameters become configs; unknown sections or keys and bad values fail."""
     sections = sections_from_parameters(
-        {'swarm.num_worlds': 8, 'world.power_levels_w': [0.1, 0.2], 'agent_id': 3,
+        {'swarm.transition_depth': 8, 'world.power_levels_w': [0.1, 0.2], 'agent_id': 3,
          'qos_overrides./x.reliability': 'reliable'},
         {'swarm': SwarmConfig, 'world': WorldConfig})
-    assert sections['swarm'].num_worlds == 8
+    assert sections['swarm'].transition_depth == 8
     assert sections['world'].power_levels_w == (0.1, 0.2)
     with pytest.raises(ConfigError, match="unknown parameter section 'swam'"):
-        sections_from_parameters({'swam.num_worlds': 8}, {'swarm': SwarmConfig})
-    with pytest.raises(ConfigError, match='unknown parameter swarm.num_world'):
-        sections_from_parameters({'swarm.num_world': 8}, {'swarm': SwarmConfig})
+        sections_from_parameters({'swam.transition_depth': 8}, {'swarm': SwarmConfig})
+    with pytest.raises(ConfigError, match='unknown parameter swarm.transition_dept'):
+        sections_from_parameters({'swarm.transition_dept': 8}, {'swarm': SwarmConfig})
     with pytest.raises(ConfigError, match='swarm.action_timeout_s: must be > 0'):
         sections_from_parameters({'swarm.action_timeout_s': 0.0}, {'swarm': SwarmConfig})

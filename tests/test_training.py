@@ -11,9 +11,11 @@ import pytest
 import torch
 from uav_agent.checkpoint_io import load_checkpoint
 from uav_agent.policy_file import load_actors
+from uav_common.registry import resolve_sections
 from uav_trainer.training import Trainer
-from uav_trainer.uav_train import resolve_sections
 from workspace import REPO_ROOT
+
+pytestmark = pytest.mark.slow
 
 TINY = ['training.total_env_steps=640', 'training.num_worlds=8',
         'training.learning_starts=96', 'training.buffer_size=2000',

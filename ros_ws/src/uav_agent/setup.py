@@ -22,7 +22,7 @@ setup(
     description='Decentralized per-UAV Q-network actor and the agent node that flies it.',
     license='Apache-2.0',
     entry_points={
-        # One executable per node or tool; module stem = executable name = node name.
+        # One executable per node or tool, named as its module; a node <x>_node is named <x>.
         'console_scripts': [
             'agent_node = uav_agent.agent_node:main',
         ],

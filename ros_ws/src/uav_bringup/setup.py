@@ -19,7 +19,7 @@ setup(
     description='Bring-up: the swarm launcher, monitor, mission plots, uav_evaluate, planner.',
     license='Apache-2.0',
     entry_points={
-        # One executable per node or tool; module stem = executable name = node name.
+        # One executable per node or tool, named as its module; a node <x>_node is named <x>.
         'console_scripts': [
             'monitor_node = uav_bringup.monitor_node:main',
             'uav_evaluate = uav_bringup.uav_evaluate:main',

@@ -22,7 +22,7 @@ setup(
     description='Batched world model of the UAV relay network under jamming, baselines, sim node.',
     license='Apache-2.0',
     entry_points={
-        # One executable per node or tool; module stem = executable name = node name.
+        # One executable per node or tool, named as its module; a node <x>_node is named <x>.
         'console_scripts': [
             'recorder_node = uav_relay_sim.recorder_node:main',
             'sim_node = uav_relay_sim.sim_node:main',

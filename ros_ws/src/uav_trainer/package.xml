@@ -12,7 +12,6 @@
   <exec_depend>python3-tensorboard</exec_depend>
   <exec_depend>python3-torch</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>uav_agent</exec_depend>
   <exec_depend>uav_common</exec_depend>

@@ -22,7 +22,7 @@ setup(
     description='Centralized critic, prioritized replay, CTDE learner and the trainer node.',
     license='Apache-2.0',
     entry_points={
-        # One executable per node or tool; module stem = executable name = node name.
+        # One executable per node or tool, named as its module; a node <x>_node is named <x>.
         'console_scripts': [
             'trainer_node = uav_trainer.trainer_node:main',
             'uav_train = uav_trainer.uav_train:main',

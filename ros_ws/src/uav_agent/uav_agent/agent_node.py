@@ -20,6 +20,7 @@ the current ones at once) are checked (``uav_agent.policy_weights``) before use;
 message is logged and the agent keeps flying what it had.
 """
 
+import dataclasses
 import sys
 
 import numpy as np
@@ -28,35 +29,41 @@ from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallba
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 import torch
 from uav_agent.baselines import BASELINES, make_baseline
 from uav_agent.policy_file import greedy_actions, load_actors
 from uav_agent.policy_weights import check_weights, read_weights_message, WeightsRejected
 from uav_agent.q_network import agent_actor, architecture_name, epsilon_greedy, QNetwork
 from uav_agent.schedules import linear_schedule
-from uav_common.baseline_config import BaselineConfig
-from uav_common.params import ConfigError, node_parameter, sections_from_parameters
+from uav_common import graph
+from uav_common.params import check, ConfigError
 from uav_common.policy_interface import PolicyView
-from uav_common.swarm_config import SwarmConfig
+from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import (action_message, MessageError, read_observation,
                                        read_world_state)
-from uav_common.world_config import load_world_config, WorldConfig
+from uav_common.world_config import load_world_config
 from uav_msgs.msg import Action, Observation, PolicyWeights, WorldState
 
-MODES = ('train', 'execute', 'baseline')
-# The training section is read for its exploration schedule only (parsed loosely, below).
-SECTIONS = {'world': WorldConfig, 'baselines': BaselineConfig, 'swarm': SwarmConfig}
-IGNORED = ('qos_overrides', 'curriculum', 'learner', 'training')
-WEIGHTS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                         history=HistoryPolicy.KEEP_LAST)
 
+@dataclasses.dataclass(frozen=True)
+class AgentNodeParameters:
+    """An agent node's own parameters (``-p agent_id:=3``)."""
 
-def reliable(depth, durability=DurabilityPolicy.VOLATILE):
-    """Return a reliable, keep_last(depth) QoS profile, volatile unless told."""
-    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=durability, history=HistoryPolicy.KEEP_LAST)
+    agent_id: int = 0
+    """Which UAV this node flies (it runs in namespace ``uav_<agent_id>``)."""
+    mode: str = 'execute'
+    """train (epsilon-greedy, weights from the trainer), execute (greedy) or baseline."""
+    policy: str = 'ctde'
+    """baseline mode: the heuristic to fly (``uav_agent.baselines``)."""
+    checkpoint: str = ''
+    """A policy or checkpoint file to start from ('' for fresh weights)."""
+    world_state_topic: str = '/world_state'
+    """baseline mode: where the global positions come from."""
+
+    def __post_init__(self):
+        """Check the mode; a bad value is a ConfigError naming the field."""
+        check(self.mode in graph.MODES, 'mode',
+              f'must be one of {graph.MODES}, got {self.mode!r}')
 
 
 class AgentNode(Node):
@@ -66,27 +73,18 @@ class AgentNode(Node):
         """Read the parameters and load the actor or the baseline."""
         super().__init__('agent', automatically_declare_parameters_from_overrides=True)
         params = self.get_parameters_by_prefix('')
-
-        def value(name, default):
-            return node_parameter(params, name, default)
-        self.agent_id = int(value('agent_id', 0))
-        self.mode = str(value('mode', 'execute'))
-        policy = str(value('policy', 'ctde'))
-        checkpoint = str(value('checkpoint', ''))
-        if self.mode not in MODES:
-            raise ConfigError(f'mode must be one of {MODES}, got {self.mode!r}')
-        sections = sections_from_parameters(params, SECTIONS, IGNORED)
+        own = node_parameters(params, AgentNodeParameters, 'agent')
+        self.agent_id, self.mode, policy = own.agent_id, own.mode, own.policy
+        checkpoint = own.checkpoint
+        sections = node_sections(params)
         self.world_config, self.swarm = sections['world'], sections['swarm']
-        wc = self.world_config
+        wc, training = self.world_config, sections['training']
         if not 0 <= self.agent_id < wc.num_uavs:
             raise ConfigError(f'agent_id {self.agent_id} is outside [0, {wc.num_uavs})')
-        start = float(value('training.epsilon_start', 1.0))
-        end = float(value('training.epsilon_end', 0.05))
-        duration = float(value('training.epsilon_fraction', 0.5)) * float(
-            value('training.total_env_steps', 1_200_000))
-        self.epsilon_schedule = (start, end, duration)
+        self.epsilon_schedule = (training.epsilon_start, training.epsilon_end,
+                                 training.epsilon_fraction * training.total_env_steps)
         self.generator = torch.Generator().manual_seed(
-            int(value('training.seed', 0)) * 1009 + 17 + self.agent_id)
+            training.seed * 1009 + 17 + self.agent_id)
         self.version = 0
         self.actor = None
         self.baseline = None
@@ -95,10 +93,10 @@ class AgentNode(Node):
             if policy not in BASELINES:
                 raise ConfigError(f'unknown baseline {policy!r} (known: {", ".join(BASELINES)})')
             self.baseline = make_baseline(policy, wc, sections['baselines'],
-                                          seed=self.swarm.seed)
+                                          seed=training.seed)
         else:
             self.policy_name = 'ctde'
-            self.actor = QNetwork(wc.obs_dim, wc.num_actions, self._hidden(value))
+            self.actor = QNetwork(wc.obs_dim, wc.num_actions, sections['learner'].actor_hidden)
             if checkpoint:
                 self._load_checkpoint(checkpoint)
         self.architecture = architecture_name(self.actor.hidden) if self.actor else ''
@@ -113,24 +111,21 @@ class AgentNode(Node):
         # symmetric: a recorder can hold this writer before this writer holds it) still
         # gets the actions already sent, up to the history of 100 kept for a slow recorder.
         self.action_pub = self.create_publisher(
-            Action, 'action', reliable(100, DurabilityPolicy.TRANSIENT_LOCAL),
+            Action, 'action', graph.qos_profile('action', 'writer'),
             event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
         self.create_subscription(
-            Observation, 'observation', self._on_observation, reliable(10),
+            Observation, 'observation', self._on_observation,
+            graph.qos_profile('observation', 'reader'),
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
         if self.baseline is not None:
-            self.create_subscription(WorldState, str(value('world_state_topic', '/world_state')),
-                                     self._on_world_state, reliable(10))
+            self.create_subscription(WorldState, own.world_state_topic, self._on_world_state,
+                                     graph.qos_profile('world_state', 'reader'))
         else:
-            self.create_subscription(PolicyWeights, 'policy', self._on_weights, WEIGHTS_QOS)
+            self.create_subscription(PolicyWeights, 'policy', self._on_weights,
+                                     graph.qos_profile('policy', 'reader'))
         self.get_logger().info(f'agent {self.agent_id} ready: mode {self.mode}, policy '
                                f'{self.policy_name}'
                                + (f' from {checkpoint}' if checkpoint else ''))
-
-    @staticmethod
-    def _hidden(value):
-        hidden = value('learner.actor_hidden', None)
-        return tuple(int(h) for h in hidden) if hidden is not None else (128, 128)
 
     def _load_checkpoint(self, path):
         actors, trained_world = load_actors(path)

@@ -12,6 +12,7 @@ one line.
 """
 
 import csv
+import dataclasses
 from pathlib import Path
 import sys
 import time
@@ -19,8 +20,8 @@ import time
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from uav_common.params import node_parameter
+from uav_common import graph
+from uav_common.registry import node_parameters
 from uav_common.swarm_messages import read_metrics
 from uav_msgs.msg import Metrics
 
@@ -50,6 +51,16 @@ def status_line(latest, mission_steps):
     return ' | '.join(parts) if parts else 'waiting for the graph...'
 
 
+@dataclasses.dataclass(frozen=True)
+class MonitorNodeParameters:
+    """The monitor node's own parameters (``-p run_dir:=RUN``)."""
+
+    run_dir: str = ''
+    """Where metrics.csv goes ('' for the status line only)."""
+    mission_steps: int = 0
+    """Ticks of the mission, for the progress in the status line (0: unknown)."""
+
+
 class MonitorNode(Node):
     """Metrics to CSV and to a status line."""
 
@@ -57,8 +68,8 @@ class MonitorNode(Node):
         """Open metrics.csv in the run folder (if given) and subscribe."""
         super().__init__('monitor', automatically_declare_parameters_from_overrides=True)
         params = self.get_parameters_by_prefix('')
-        run_dir = node_parameter(params, 'run_dir', '')
-        self.mission_steps = int(node_parameter(params, 'mission_steps', 0))
+        own = node_parameters(params, MonitorNodeParameters, 'monitor')
+        run_dir, self.mission_steps = own.run_dir, own.mission_steps
         self.start = time.monotonic()
         self.latest = {}
         self.file = None
@@ -71,7 +82,7 @@ class MonitorNode(Node):
             if new:
                 self.writer.writerow(COLUMNS)
         self.create_subscription(Metrics, 'metrics', self._on_metrics,
-                                 QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+                                 graph.qos_profile('metrics', 'reader'))
         self.create_timer(1.0, self._print_status)
 
     def _on_metrics(self, message):

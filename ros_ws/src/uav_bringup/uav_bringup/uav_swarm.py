@@ -25,6 +25,7 @@ import argparse
 import contextlib
 import ctypes
 import ctypes.util
+import dataclasses
 import datetime
 import json
 import os
@@ -36,8 +37,8 @@ import time
 
 from uav_agent.baselines import BASELINES
 from uav_common.params import ConfigError, dump_params
+from uav_common.registry import resolve_sections
 from uav_relay_sim.episode_metrics import METRIC_KEYS
-from uav_trainer.uav_train import resolve_sections
 import yaml
 
 NODES = ('sim', 'agents', 'trainer', 'monitor')
@@ -60,9 +61,12 @@ def parse_args(argv):
                         help='omit for the default mission (ctde_default vs safe_greedy)')
     parser.add_argument('baseline', nargs='?', help=f'baseline name ({", ".join(BASELINES)})')
     parser.add_argument('--uavs', type=int, help='N_U (world.num_uavs)')
-    parser.add_argument('--worlds', type=int, help='B worlds per tick (swarm.num_worlds)')
-    parser.add_argument('--steps', type=int, help='ticks of the mission (swarm.mission_steps)')
-    parser.add_argument('--seed', type=int, help='seed of the mission (swarm.seed)')
+    parser.add_argument('--worlds', type=int, default=1,
+                        help='B worlds per tick (training.num_worlds; default 1)')
+    parser.add_argument('--steps', type=int, default=100,
+                        help='ticks of the mission (default 100): training.total_env_steps '
+                             'becomes steps x B')
+    parser.add_argument('--seed', type=int, help='seed of the mission (training.seed)')
     parser.add_argument('--checkpoint', type=Path,
                         help=f'execute: the policy to fly (default {DEFAULT_POLICY}); '
                              'train: start from it')
@@ -116,16 +120,15 @@ def mission_sections(args, mode, checkpoint):
             raise ConfigError(f'--checkpoint {checkpoint}: {error}') from None
         if not args.config:  # fly it in the world it was trained in, as uav_evaluate does
             overrides += [f'world.{k}={yaml_value(v)}' for k, v in trained_world.items()]
-    for flag, key in (('uavs', 'world.num_uavs'), ('worlds', 'swarm.num_worlds'),
-                      ('steps', 'swarm.mission_steps'), ('seed', 'swarm.seed')):
+    for flag, key in (('uavs', 'world.num_uavs'), ('worlds', 'training.num_worlds'),
+                      ('seed', 'training.seed')):
         if getattr(args, flag) is not None:
             overrides.append(f'{key}={getattr(args, flag)}')
     sections = resolve_sections(args.config, overrides + args.set)
-    swarm = sections['swarm']
-    # One budget: a train run is swarm.mission_steps ticks of B worlds.
-    extra = [f'training.total_env_steps={swarm.mission_steps * swarm.num_worlds}',
-             f'training.num_worlds={swarm.num_worlds}']
-    sections = resolve_sections(args.config, overrides + args.set + extra)
+    # One budget: a mission (and an online training run) is --steps ticks of B worlds.
+    training = sections['training']
+    sections['training'] = dataclasses.replace(
+        training, total_env_steps=args.steps * training.num_worlds)
     wc = sections['world']
     if actors is not None and (actors.num_agents, actors.obs_dim) != (wc.num_uavs, wc.obs_dim):
         raise ConfigError(f'--checkpoint {checkpoint}: actors for {actors.num_agents} UAVs with '
@@ -240,7 +243,7 @@ def node_arguments(config_path, run_dir, mode, sections, args, checkpoint, basel
     if 'monitor' in args.nodes:
         chosen['monitor'] = (MODULES['monitor'], [
             '-r', '__node:=monitor', '-p', f'run_dir:={run_dir}',
-            '-p', f'mission_steps:={sections["swarm"].mission_steps}'])
+            '-p', f'mission_steps:={sections["training"].mission_ticks}'])
     return chosen
 
 

@@ -30,13 +30,6 @@ import yaml
 
 BAG_VERSION = 9
 SPLIT_PREFIX = '.split_'
-RECORDED_TOPICS = {
-    # what offline training needs, and what a person replays: topic -> type
-    '/transition': 'uav_msgs/msg/Transition', '/world_state': 'uav_msgs/msg/WorldState',
-    '/metrics': 'uav_msgs/msg/Metrics',
-}
-PER_AGENT_TOPICS = {'observation': 'uav_msgs/msg/Observation',
-                    'action': 'uav_msgs/msg/Action', 'policy': 'uav_msgs/msg/PolicyWeights'}
 
 
 class BagError(ValueError):
@@ -48,14 +41,6 @@ def unreadable(path, error):
     return BagError(f'{path} ({", ".join(p.name for p in sorted(Path(path).glob("*.mcap")))}):'
                     f' cannot be read ({type(error).__name__}: {error}); if the recording was '
                     f'cut short, try: uav_bag recover {path}')
-
-
-def default_topics(num_uavs):
-    """Return ``{topic: type}`` recorded by default for a swarm of ``num_uavs``."""
-    topics = dict(RECORDED_TOPICS)
-    for i in range(num_uavs):
-        topics.update({f'/uav_{i}/{name}': kind for name, kind in PER_AGENT_TOPICS.items()})
-    return topics
 
 
 def message_class(msgtype):
@@ -223,6 +208,8 @@ def write_metadata(path, splits):
 
 
 # ------------------------------------------------------------------------------ reading
+
+
 def read_metadata(path):
     """
     Return a bag's ``rosbag2_bagfile_information``, checked.

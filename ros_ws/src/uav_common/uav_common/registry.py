@@ -25,7 +25,7 @@ SECTIONS = {'world': WorldConfig, 'baselines': BaselineConfig, 'curriculum': Cur
 FILES = {'world.yaml': ('world', 'baselines', 'curriculum', 'swarm'),
          'train.yaml': ('learner', 'training')}
 """The shipped parameter files (``<package>/config/``) and the sections each holds."""
-ROS_PREFIXES = ('qos_overrides', 'use_sim_time')
+ROS_PREFIXES = ('qos_overrides', 'use_sim_time', 'start_type_description_service')
 """Parameters that belong to ROS itself, not to a section."""
 
 

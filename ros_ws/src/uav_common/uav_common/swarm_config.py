@@ -9,14 +9,14 @@ FALLBACKS = ('hover',)
 
 @dataclasses.dataclass(frozen=True)
 class SwarmConfig:
-    """The mission through the graph: batch, length, seed, waiting and what to do on a miss."""
+    """
+    The mission through the graph: waiting, fallbacks, metrics and weights periods.
 
-    num_worlds: int = 1
-    """B: worlds the simulator steps per tick (one Observation per agent carries all B)."""
-    mission_steps: int = 100
-    """Ticks of a mission (each steps all B worlds once); in train mode, of the training."""
-    seed: int = 0
-    """Seed of the mission's worlds (world b is world b of this seed, as in uav_evaluate)."""
+    Its batch, length and seed are the run's one budget: ``training.num_worlds`` (B),
+    ``training.total_env_steps`` (a mission is ``training.mission_ticks`` ticks of B worlds)
+    and ``training.seed`` (world b of a mission is world b of this seed, as in uav_evaluate).
+    """
+
     action_timeout_s: float = 1.0
     """Wall time the simulator waits for an agent's action of a tick before the fallback."""
     startup_timeout_s: float = 60.0
@@ -33,11 +33,8 @@ class SwarmConfig:
 
     def __post_init__(self):
         """Check ranges; a bad value is a ConfigError naming the field."""
-        for key in ('num_worlds', 'mission_steps', 'weights_every_updates',
-                    'transition_depth'):
+        for key in ('weights_every_updates', 'transition_depth'):
             check(getattr(self, key) >= 1, key, 'must be >= 1')
-        check(self.num_worlds <= 4096, 'num_worlds', 'must be <= 4096')
-        check(self.seed >= 0, 'seed', 'must be >= 0')
         for key in ('action_timeout_s', 'startup_timeout_s', 'metrics_period_s'):
             check(getattr(self, key) > 0, key, 'must be > 0')
         check(self.fallback in FALLBACKS, 'fallback', f'must be one of {FALLBACKS}')

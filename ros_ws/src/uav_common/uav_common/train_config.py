@@ -1,6 +1,7 @@
 """The ``training`` section: budget, data collection, exploration, logging, checkpoints."""
 
 import dataclasses
+import math
 
 from uav_common.params import build_config, check
 
@@ -12,7 +13,7 @@ class TrainConfig:
     total_env_steps: int = 1_200_000
     """*paper*: environment steps of the whole run (summed over worlds)."""
     num_worlds: int = 16
-    """B: worlds stepped together per iteration."""
+    """B: worlds stepped together per iteration (per tick of a mission through the graph)."""
     update_to_data_ratio: float = 0.0625
     """Learner updates per environment step (1/16: one per iteration of 16 worlds), any B."""
     learning_starts: int = 10_000
@@ -26,7 +27,7 @@ class TrainConfig:
     epsilon_fraction: float = 0.5
     """Fraction of the run over which epsilon decays linearly."""
     seed: int = 0
-    """Seed of the run (world, networks, exploration, replay)."""
+    """Seed of the run (world, networks, exploration, replay; a mission's worlds)."""
     log_every: int = 5_000
     """Environment steps between two rows of metrics.csv."""
     eval_every: int = 50_000
@@ -45,6 +46,7 @@ class TrainConfig:
         for key in ('total_env_steps', 'num_worlds', 'buffer_size', 'log_every', 'eval_every',
                     'eval_episodes', 'checkpoint_every'):
             check(getattr(self, key) >= 1, key, 'must be >= 1')
+        check(self.num_worlds <= 4096, 'num_worlds', 'must be <= 4096')
         check(self.update_to_data_ratio > 0, 'update_to_data_ratio', 'must be > 0')
         for key in ('learning_starts', 'seed', 'eval_seed'):
             check(getattr(self, key) >= 0, key, 'must be >= 0')
@@ -52,6 +54,11 @@ class TrainConfig:
               'needs 0 <= epsilon_end <= epsilon_start <= 1')
         check(0 <= self.epsilon_fraction <= 1, 'epsilon_fraction', 'must be in [0, 1]')
         check(self.device in ('auto', 'cpu', 'cuda'), 'device', "must be 'auto', 'cpu' or 'cuda'")
+
+    @property
+    def mission_ticks(self):
+        """Ticks of a mission through the graph: the budget in steps of B worlds."""
+        return math.ceil(self.total_env_steps / self.num_worlds)
 
 
 def load_train_config(values):

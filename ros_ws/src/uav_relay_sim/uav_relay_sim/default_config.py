@@ -9,11 +9,8 @@ the file and the code cannot drift apart.
 
 import sys
 
-from uav_common.baseline_config import BaselineConfig
-from uav_common.curriculum_config import CurriculumConfig
+from uav_common import registry
 from uav_common.params import write_defaults_main
-from uav_common.swarm_config import SwarmConfig
-from uav_common.world_config import WorldConfig
 
 HEADER = """The world of uav-relay-marl: every node and offline tool reads this file.
 Values marked *paper* are fixed by the paper; all others are our choices (see README).
@@ -22,8 +19,7 @@ Regenerate from the dataclass defaults: python -m uav_relay_sim.default_config""
 
 def default_sections():
     """Return ``{section: default config}`` for every section of config/world.yaml."""
-    return {'world': WorldConfig(), 'baselines': BaselineConfig(),
-            'curriculum': CurriculumConfig(), 'swarm': SwarmConfig()}
+    return registry.default_sections('world.yaml')
 
 
 def main(argv=None):

@@ -6,7 +6,7 @@ recorder_node: record the swarm's topics to a rosbag2 bag (v9, MCAP), raw CDR, n
         [-p split_max_duration_s:=0.0]
 
 By default it records what offline training needs and what a person replays
-(``uav_common.bags.default_topics``: transitions, world state, metrics, and every
+(``uav_common.graph.recorded_topics``: transitions, world state, metrics, and every
 agent's observations, actions and policy weights). Each topic is subscribed once a
 publisher of it is seen, with QoS matching what the publishers offer (so transient_local
 weights are latched), as raw CDR (``raw=True``: no decode/encode round trip), and stored
@@ -14,6 +14,7 @@ with those offered profiles. On SIGINT/SIGTERM it keeps taking messages until th
 has been quiet for ``drain_quiet_s``, then closes the bag and writes ``metadata.yaml``.
 """
 
+import dataclasses
 import signal
 import sys
 import time
@@ -22,15 +23,30 @@ import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from uav_common.bags import (BagError, default_topics, message_class, qos_from_profile,
-                             SplitBagWriter)
-from uav_common.params import ConfigError, node_parameter, sections_from_parameters
+from uav_common import graph
+from uav_common.bags import BagError, message_class, qos_from_profile, SplitBagWriter
+from uav_common.params import ConfigError
+from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import metrics_message
-from uav_common.world_config import WorldConfig
 from uav_msgs.msg import Metrics
 
-IGNORED = ('qos_overrides', 'baselines', 'curriculum', 'learner', 'training', 'swarm')
 DEPTH = 1000
+
+
+@dataclasses.dataclass(frozen=True)
+class RecorderNodeParameters:
+    """The recorder node's own parameters (``-p bag:=RUN/bag``)."""
+
+    bag: str = ''
+    """The bag folder to create (required; it must not exist)."""
+    topics: tuple[str, ...] = ()
+    """Topics to record (empty: ``graph.recorded_topics``, what offline training needs)."""
+    drain_quiet_s: float = 0.5
+    """On a stop: write on until no message came for this long."""
+    split_max_bytes: int = 64 * 2**20
+    """Start a new .mcap file after this many bytes."""
+    split_max_duration_s: float = 0.0
+    """Start a new .mcap file after this many seconds of messages (0: never)."""
 
 
 def subscription_qos(offered):
@@ -52,26 +68,24 @@ class RecorderNode(Node):
         super().__init__('recorder', automatically_declare_parameters_from_overrides=True)
         params = self.get_parameters_by_prefix('')
 
-        def value(name, default):
-            return node_parameter(params, name, default)
-        world = sections_from_parameters(params, {'world': WorldConfig}, IGNORED)['world']
-        bag = str(value('bag', ''))
+        own = node_parameters(params, RecorderNodeParameters, 'recorder')
+        world = node_sections(params)['world']
+        bag = own.bag
         if not bag:
             raise ConfigError('recorder_node needs -p bag:=PATH (a new folder)')
-        known = default_topics(world.num_uavs)
-        topics = list(value('topics', [])) or list(known)
+        known = graph.recorded_topics(world.num_uavs)
+        topics = list(own.topics) or list(known)
         self.wanted = {t if t.startswith('/') else '/' + t: known.get(t) for t in topics}
-        self.drain_quiet_s = float(value('drain_quiet_s', 0.5))
-        self.writer = SplitBagWriter(bag, max_bytes=int(value('split_max_bytes', 64 * 2**20)),
-                                     max_duration_s=float(value('split_max_duration_s', 0.0)))
+        self.drain_quiet_s = own.drain_quiet_s
+        self.writer = SplitBagWriter(bag, max_bytes=own.split_max_bytes,
+                                     max_duration_s=own.split_max_duration_s)
         self.subscriptions_by_topic = {}
         self.last_message = time.monotonic()
         self.started = (time.monotonic(), time.process_time())
-        self.default_topics = not list(value('topics', []))
+        self.default_topics = not own.topics
         # Its status goes on a topic of its own, so it never records itself on /metrics.
         self.status_pub = self.create_publisher(
-            Metrics, 'recorder/status',
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+            Metrics, 'recorder/status', graph.qos_profile('recorder/status', 'writer'))
         self.get_logger().info(f'recording {len(self.wanted)} topics to {bag}')
 
     def discover(self):

@@ -17,6 +17,7 @@ Topics are relative to the node's namespace (the launcher starts every node at t
 agents under ``/uav_<i>``), except ``/clock``.
 """
 
+import dataclasses
 import functools
 import json
 from pathlib import Path
@@ -30,30 +31,33 @@ from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallba
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from uav_common.params import ConfigError, node_parameter, sections_from_parameters
-from uav_common.swarm_config import SwarmConfig
+from uav_common import graph
+from uav_common.params import check, ConfigError
+from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import (MessageError, metrics_message, observation_message,
                                        read_action, transition_message,
                                        world_state_message)
-from uav_common.world_config import WorldConfig
 from uav_msgs.msg import Action, Metrics, Observation, Transition, WorldState
 from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS, summarize
 from uav_relay_sim.world import RelayWorld
 
-MODES = ('train', 'execute', 'baseline')
-SECTIONS = {'world': WorldConfig, 'swarm': SwarmConfig}
-IGNORED = ('qos_overrides', 'baselines', 'learner', 'training', 'curriculum')
-# Reliable keep_last writers drop what a slow reader has not acknowledged once their history
-# is full: a recorder descheduled for a moment must not lose ticks (100 ticks of slack).
-WRITER_DEPTH = 100
 
+@dataclasses.dataclass(frozen=True)
+class SimNodeParameters:
+    """The simulator node's own parameters (``-p mode:=train``)."""
 
-def reliable(depth, durability=DurabilityPolicy.VOLATILE):
-    """Return a reliable, keep_last(depth) QoS profile, volatile unless told."""
-    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=durability, history=HistoryPolicy.KEEP_LAST)
+    mode: str = 'execute'
+    """train (transitions to the trainer), execute (a trained policy) or baseline."""
+    record: bool = False
+    """A recorder runs: wait until it holds every recorded topic before tick 0."""
+    run_dir: str = ''
+    """Where summary.json and mission.npz go ('' for nowhere)."""
+
+    def __post_init__(self):
+        """Check the mode; a bad value is a ConfigError naming the field."""
+        check(self.mode in graph.MODES, 'mode',
+              f'must be one of {graph.MODES}, got {self.mode!r}')
 
 
 class SimNode(Node):
@@ -63,27 +67,25 @@ class SimNode(Node):
         """Read the parameters, build the world and the topics."""
         super().__init__('sim', automatically_declare_parameters_from_overrides=True)
         params = self.get_parameters_by_prefix('')
-        self.mode = str(node_parameter(params, 'mode', 'execute'))
-        if self.mode not in MODES:
-            raise ConfigError(f'mode must be one of {MODES}, got {self.mode!r}')
-        self.record = bool(node_parameter(params, 'record', False))
-        run_dir = node_parameter(params, 'run_dir', '')
-        self.run_dir = Path(run_dir) if run_dir else None
-        sections = sections_from_parameters(params, SECTIONS, IGNORED)
+        own = node_parameters(params, SimNodeParameters, 'sim')
+        self.mode, self.record = own.mode, own.record
+        self.run_dir = Path(own.run_dir) if own.run_dir else None
+        sections = node_sections(params)
         self.world_config, self.swarm = sections['world'], sections['swarm']
-        wc, sc = self.world_config, self.swarm
-        self.num_uavs, self.num_worlds = wc.num_uavs, sc.num_worlds
-        self.world = RelayWorld(wc, sc.num_worlds)
-        self.current = self.world.reset(sc.seed, world_ids=np.arange(sc.num_worlds))
-        self.episode_start = np.ones(sc.num_worlds, dtype=bool)
-        self.accumulator = EpisodeAccumulator(sc.num_worlds)
+        wc, sc, budget = self.world_config, self.swarm, sections['training']
+        self.num_uavs, self.num_worlds = wc.num_uavs, budget.num_worlds
+        self.mission_ticks, self.seed = budget.mission_ticks, budget.seed
+        self.world = RelayWorld(wc, self.num_worlds)
+        self.current = self.world.reset(self.seed, world_ids=np.arange(self.num_worlds))
+        self.episode_start = np.ones(self.num_worlds, dtype=bool)
+        self.accumulator = EpisodeAccumulator(self.num_worlds)
         # Hover fallback: Stay (move 0) at the level each UAV used last; lowest at first.
-        self.last_power_level = np.zeros((sc.num_worlds, wc.num_uavs), dtype=np.int64)
+        self.last_power_level = np.zeros((self.num_worlds, wc.num_uavs), dtype=np.int64)
 
         # The lock-step topics skip rclpy's default QoS-event handlers: each is one more
         # entity in every wait of the tick loop (both ends' QoS are fixed here).
         self.obs_pubs = [self.create_publisher(
-            Observation, f'uav_{i}/observation', reliable(WRITER_DEPTH),
+            Observation, f'uav_{i}/observation', graph.qos_profile('observation', 'writer'),
             event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
             for i in range(wc.num_uavs)]
         # Actions are transient_local at both ends: this side seeing an agent's writer (what
@@ -92,19 +94,22 @@ class SimNode(Node):
         # volatile reader, stalling tick 0 for swarm.startup_timeout_s. Late ones are dropped.
         self.action_subs = [self.create_subscription(
             Action, f'uav_{i}/action', functools.partial(self._on_action, i),
-            reliable(10, DurabilityPolicy.TRANSIENT_LOCAL),
+            graph.qos_profile('action', 'reader'),
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
             for i in range(wc.num_uavs)]
         self.state_pub = self.create_publisher(WorldState, 'world_state',
-                                               reliable(WRITER_DEPTH))
-        self.transition_pub = self.create_publisher(Transition, 'transition',
-                                                    reliable(sc.transition_depth))
-        self.metrics_pub = self.create_publisher(Metrics, 'metrics', reliable(50))
+                                               graph.qos_profile('world_state', 'writer'))
+        self.transition_pub = self.create_publisher(
+            Transition, 'transition',
+            graph.qos_profile('transition', 'writer', depth=sc.transition_depth))
+        self.metrics_pub = self.create_publisher(Metrics, 'metrics',
+                                                 graph.qos_profile('metrics', 'writer'))
         self.recorder_status = {}
         if self.record:
             self.create_subscription(Metrics, 'recorder/status', self._on_recorder_status,
-                                     reliable(10))
-        self.clock_pub = self.create_publisher(Clock, '/clock', 10)
+                                     graph.qos_profile('recorder/status', 'reader'))
+        self.clock_pub = self.create_publisher(Clock, '/clock',
+                                               graph.qos_profile('/clock', 'writer'))
         self.tick = 0
         self.pending = {}
         self.versions = np.zeros(wc.num_uavs, dtype=np.uint64)
@@ -170,7 +175,7 @@ class SimNode(Node):
             return [f'recorder (status {status or "not heard yet"})']
         if not status.get('recorder/default_topics'):
             return []
-        expected = 3 + self.num_uavs * (3 if self.mode == 'train' else 2)
+        expected = len(graph.recorded_topics(self.num_uavs, self.mode))
         if matched < expected:
             return [f'recorder ({int(matched)}/{expected} topics matched)']
         readers = [(self.state_pub, 1 + (self.num_uavs if self.mode == 'baseline' else 0)),
@@ -248,7 +253,7 @@ class SimNode(Node):
         self.current = self.world.reset_worlds(done) if done.any() else step
         self.episode_start = done
         self.tick += 1
-        if self.tick < self.swarm.mission_steps:
+        if self.tick < self.mission_ticks:
             self.publish_tick()
         applied = step.info['applied_actions']
         self.last_power_level = applied % len(self.world_config.power_levels_w)
@@ -292,13 +297,13 @@ class SimNode(Node):
                                                  values, self.sim_time()))
 
     def run(self, executor):
-        """Fly the mission: ``swarm.mission_steps`` ticks in lock step with the agents."""
+        """Fly the mission: ``training.mission_ticks`` ticks in lock step with the agents."""
         self.wait_for_graph(executor)
         window = {'ticks': 0, 'throughput': 0.0, 'collisions': 0, 'start': time.monotonic()}
         start = time.monotonic()
         self.publish_tick()
         began = time.monotonic()
-        for _ in range(self.swarm.mission_steps):
+        for _ in range(self.mission_ticks):
             timeout = (self.swarm.startup_timeout_s if self.tick == 0
                        else self.swarm.action_timeout_s)
             step = self.step(self.collect_actions(executor, timeout))
@@ -332,7 +337,7 @@ class SimNode(Node):
         self.run_dir.mkdir(parents=True, exist_ok=True)
         summary = summarize(self.records)
         payload = {'policy': self.policy_name or self.mode, 'episodes': len(self.records),
-                   'seed': self.swarm.seed, **{k: summary[k] for k in METRIC_KEYS},
+                   'seed': self.seed, **{k: summary[k] for k in METRIC_KEYS},
                    'mode': self.mode, 'ticks': self.tick, 'num_worlds': self.num_worlds,
                    'env_steps': self.tick * self.num_worlds, 'wall_s': wall_s,
                    'ticks_per_s': self.tick / max(wall_s, 1e-9),

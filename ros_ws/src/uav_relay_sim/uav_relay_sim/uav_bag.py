@@ -17,6 +17,7 @@ from pathlib import Path
 import sys
 import time
 
+from uav_common import graph
 from uav_common.bags import BagError, read_metadata, recover, unreadable
 
 
@@ -98,7 +99,8 @@ def play(path, rate=1.0, topics=None, clock=True, delay_s=1.0):
         profiles = meta.get(connection.topic, {}).get('offered_qos_profiles') or [{}]
         publishers[connection.topic] = node.create_publisher(
             message_class(connection.msgtype), connection.topic, publisher_qos(profiles[0]))
-    clock_pub = node.create_publisher(Clock, '/clock', 10) if clock else None
+    clock_pub = (node.create_publisher(Clock, '/clock', graph.qos_profile('/clock', 'writer'))
+                 if clock else None)
     time.sleep(delay_s)
     count = 0
     start_wall = time.monotonic()

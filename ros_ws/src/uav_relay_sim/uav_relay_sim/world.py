@@ -293,8 +293,46 @@ class RelayWorld:
         """
         self._require_reset()
         actions = self._check_actions(actions)
-        c = self.config
         alive = self._alive  # at the start of the step, as the mask was computed
+        any_alive = self._any_alive
+        safe, masked, flight_penalty = self._fly(actions, alive)
+        self.step_count = self.step_count + 1
+        self._move_users()
+        self._refresh()
+        radio = self._radio(alive, any_alive)
+        collision, collision_penalty, cooperation = self._safety_and_cooperation(radio)
+        global_terms, individual_terms = self._reward_terms(
+            alive, radio, cooperation, collision_penalty, flight_penalty)
+        w = self.reward_weights
+        global_reward, individual = weighted_rewards(global_terms, individual_terms, w)
+        terms = {
+            'reward_throughput': w['w_thr'] * radio['throughput_mbps'],
+            'reward_cooperation': w['w_coop'] * cooperation,
+            'reward_collision': -w['w_col'] * collision_penalty,
+            'reward_flight': -w['w_fly'] * flight_penalty,
+        }
+        terminated = ~self._any_alive
+        truncated = (self.step_count >= self.config.episode_length) & self._any_alive
+        info = {
+            'uplink_rate_bps': radio['uplink'].T, 'downlink_rate_bps': radio['downlink'].T,
+            'pair_rate_bps': radio['pair_rate'].T, 'throughput_mbps': radio['throughput_mbps'],
+            'uav_throughput_mbps': radio['uav_throughput_mbps'].T,
+            'assignment': radio['assignment'].T, 'pairs_per_uav': radio['pairs_per_uav'].T,
+            'collision': collision, 'collision_penalty': collision_penalty,
+            'flight_penalty': flight_penalty, 'cooperation': cooperation,
+            'jammer_distance_m': self.jammer_distance(), 'energy_j': self._energy.T.copy(),
+            'applied_actions': safe, 'masked': masked, **terms,
+            'global_terms': global_terms, 'individual_terms': individual_terms,
+        }
+        return Step(self._obs, self._state, self._mask, global_reward, individual,
+                    terminated, truncated, info)
+
+    def _fly(self, actions, alive):
+        """
+        Mask the actions, move the UAVs and pay their flight energy (motion and energy).
+
+        :return: ``(applied actions (B, N), masked (B, N), P_fly (B,))``.
+        """
         # The safety mask: a masked action becomes Stay at the chosen power level.
         safe, masked = apply_mask(actions, self._mask, self.num_power_levels,
                                   row_offsets=self._mask_base)
@@ -302,7 +340,6 @@ class RelayWorld:
         # (N, B). The mask only lets a UAV with an empty battery stay, so no alive test here.
         move = move.T
         power = self.power_levels[level.T]
-
         np.add(self._pos, self._move_table[:, move], out=self._pos)
         extra = self._extra_energy[move]
         flight_penalty = extra.sum(axis=0) / self.num_uavs / self._max_extra  # mean over UAVs
@@ -312,12 +349,15 @@ class RelayWorld:
         self._tau_stay += 1.0
         self._tau_stay *= move == 0  # 0 after any move
         self._tx_power = np.where(alive, power, 0.0)
-        self.step_count = self.step_count + 1
-        any_alive = self._any_alive
-        self._move_users()
-        self._refresh()
-        radio = self._radio(alive, any_alive)
+        return safe, masked, flight_penalty
 
+    def _safety_and_cooperation(self, radio):
+        """
+        Return the terms of the UAV-UAV geometry after the move.
+
+        :return: ``(collision (B,) bool, P_col (B,), R_coop (B,))``.
+        """
+        c = self.config
         pair_dist = np.sqrt(self._d2.reshape(-1)[self._pair_flat])  # (pairs, B)
         collision = (pair_dist < c.collision_distance_m).any(axis=0)
         risk = (c.risk_distance_m - pair_dist) / (c.risk_distance_m - c.collision_distance_m)
@@ -329,19 +369,17 @@ class RelayWorld:
             spacing = np.tanh(nearest / c.ideal_spacing_m).sum(axis=0) / self.num_uavs
         else:
             spacing = np.ones(self.num_worlds)
-        load = radio['pairs_per_uav']
         balance = radio['relaying'].sum(axis=0) / min(self.num_uavs, self.num_pairs)
-        cooperation = 0.5 * (balance + spacing)
+        return collision, collision_penalty, 0.5 * (balance + spacing)
 
-        w = self.reward_weights
-        terms = {
-            'reward_throughput': w['w_thr'] * radio['throughput_mbps'],
-            'reward_cooperation': w['w_coop'] * cooperation,
-            'reward_collision': -w['w_col'] * collision_penalty,
-            'reward_flight': -w['w_fly'] * flight_penalty,
-        }
-        assign_bonus = np.minimum(load, self._fair_share) / self._fair_share
-        if c.credit == 'marginal':
+    def _reward_terms(self, alive, radio, cooperation, collision_penalty, flight_penalty):
+        """
+        Return the unweighted reward terms (``reward_terms.GLOBAL_TERMS``, ``INDIVIDUAL_TERMS``).
+
+        :return: ``(global terms (B, 4), individual terms (B, N, 3))``.
+        """
+        assign_bonus = np.minimum(radio['pairs_per_uav'], self._fair_share) / self._fair_share
+        if self.config.credit == 'marginal':
             credit = self._marginal_throughput(alive, radio['throughput_mbps'])
         else:
             credit = radio['uav_throughput_mbps']
@@ -349,23 +387,7 @@ class RelayWorld:
                                  flight_penalty), axis=-1)  # (B, 4)
         individual_terms = np.stack((credit.T, assign_bonus.T, np.broadcast_to(
             collision_penalty, (self.num_uavs, self.num_worlds)).T), axis=-1)  # (B, N, 3)
-        global_reward, individual = weighted_rewards(global_terms, individual_terms, w)
-
-        terminated = ~self._any_alive
-        truncated = (self.step_count >= c.episode_length) & self._any_alive
-        info = {
-            'uplink_rate_bps': radio['uplink'].T, 'downlink_rate_bps': radio['downlink'].T,
-            'pair_rate_bps': radio['pair_rate'].T, 'throughput_mbps': radio['throughput_mbps'],
-            'uav_throughput_mbps': radio['uav_throughput_mbps'].T,
-            'assignment': radio['assignment'].T, 'pairs_per_uav': load.T,
-            'collision': collision, 'collision_penalty': collision_penalty,
-            'flight_penalty': flight_penalty, 'cooperation': cooperation,
-            'jammer_distance_m': self.jammer_distance(), 'energy_j': self._energy.T.copy(),
-            'applied_actions': safe, 'masked': masked, **terms,
-            'global_terms': global_terms, 'individual_terms': individual_terms,
-        }
-        return Step(self._obs, self._state, self._mask, global_reward, individual,
-                    terminated, truncated, info)
+        return global_terms, individual_terms
 
     def _marginal_throughput(self, alive, throughput):
         """Each UAV's marginal contribution: team throughput minus it without that UAV."""

@@ -39,7 +39,7 @@
     training:
       # *paper*: environment steps of the whole run (summed over worlds).
       total_env_steps: 1200000
-      # B: worlds stepped together per iteration.
+      # B: worlds stepped together per iteration (per tick of a mission through the graph).
       num_worlds: 16
       # Learner updates per environment step (1/16: one per iteration of 16 worlds), any B.
       update_to_data_ratio: 0.0625
@@ -53,7 +53,7 @@
       epsilon_end: 0.05
       # Fraction of the run over which epsilon decays linearly.
       epsilon_fraction: 0.5
-      # Seed of the run (world, networks, exploration, replay).
+      # Seed of the run (world, networks, exploration, replay; a mission's worlds).
       seed: 0
       # Environment steps between two rows of metrics.csv.
       log_every: 5000

@@ -6,9 +6,8 @@ The default learner and training sections, and the tool that writes config/train
 
 import sys
 
-from uav_common.learner_config import LearnerConfig
+from uav_common import registry
 from uav_common.params import write_defaults_main
-from uav_common.train_config import TrainConfig
 
 HEADER = """Training of uav-relay-marl (uav_train, trainer_node); pairs with the world.yaml.
 Values marked *paper* are the paper's (Table I); the others are our choices.
@@ -17,7 +16,7 @@ Regenerate from the dataclass defaults: python -m uav_trainer.default_config"""
 
 def default_sections():
     """Return ``{section: default config}`` for every section of config/train.yaml."""
-    return {'learner': LearnerConfig(), 'training': TrainConfig()}
+    return registry.default_sections('train.yaml')
 
 
 def main(argv=None):

@@ -15,12 +15,13 @@ ticks behind loses the oldest, counted in ``train/lost_ticks``). After every
 transient_local, depth 1); started from one of its checkpoints it goes on from the version
 saved there. It checkpoints every ``training.checkpoint_every`` env steps and on a stop,
 publishes its losses and versions on ``metrics``, and after the last tick
-(``swarm.mission_steps``, or when the simulator has left) finishes the owed updates,
+(``training.mission_ticks``, or when the simulator has left) finishes the owed updates,
 writes ``policy.pt`` and exits.
 """
 
 import collections
 import contextlib
+import dataclasses
 from pathlib import Path
 import sys
 import threading
@@ -30,30 +31,28 @@ import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 import torch
 from uav_agent.checkpoint_io import load_checkpoint, save_atomic
 from uav_agent.policy_file import CHECKPOINT_FORMAT, POLICY_FORMAT, save_policy
 from uav_agent.policy_weights import weights_message
 from uav_agent.q_network import architecture_name
-from uav_common.curriculum_config import CurriculumConfig
-from uav_common.learner_config import LearnerConfig
-from uav_common.params import (config_to_params, ConfigError, node_parameter,
-                               sections_from_parameters)
-from uav_common.swarm_config import SwarmConfig
+from uav_common import graph
+from uav_common.params import config_to_params, ConfigError
+from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import MessageError, metrics_message, read_transition
-from uav_common.train_config import TrainConfig
-from uav_common.world_config import WorldConfig
 from uav_msgs.msg import Metrics, PolicyWeights, Transition
+from uav_trainer.checkpoints import checkpoint_payload, load_core
 from uav_trainer.learning import LearningCore, resolve_device
-from uav_trainer.training import checkpoint_payload, load_core
 
-SECTIONS = {'world': WorldConfig, 'learner': LearnerConfig, 'training': TrainConfig,
-            'curriculum': CurriculumConfig, 'swarm': SwarmConfig}
-IGNORED = ('qos_overrides', 'baselines')
-WEIGHTS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                         history=HistoryPolicy.KEEP_LAST)
+
+@dataclasses.dataclass(frozen=True)
+class TrainerNodeParameters:
+    """The trainer node's own parameters (``-p run_dir:=RUN``)."""
+
+    run_dir: str = ''
+    """Where checkpoints and the trained policy go ('' for nowhere)."""
+    checkpoint: str = ''
+    """A checkpoint (or policy) to start from ('' for fresh networks)."""
 
 
 class TrainerNode(Node):
@@ -63,12 +62,12 @@ class TrainerNode(Node):
         """Read the parameters; build the learner (optionally from a checkpoint)."""
         super().__init__('trainer', automatically_declare_parameters_from_overrides=True)
         params = self.get_parameters_by_prefix('')
-        run_dir = node_parameter(params, 'run_dir', '')
-        self.run_dir = Path(run_dir) if run_dir else None
+        own = node_parameters(params, TrainerNodeParameters, 'trainer')
+        self.run_dir = Path(own.run_dir) if own.run_dir else None
         if self.run_dir is not None:
             self.run_dir.mkdir(parents=True, exist_ok=True)
-        checkpoint = node_parameter(params, 'checkpoint', '')
-        self.sections = sections_from_parameters(params, SECTIONS, IGNORED)
+        checkpoint = own.checkpoint
+        self.sections = node_sections(params)
         wc, self.config = self.sections['world'], self.sections['training']
         self.learner_config, self.swarm = self.sections['learner'], self.sections['swarm']
         self.world_config = wc
@@ -90,14 +89,14 @@ class TrainerNode(Node):
         self.last_receive = time.monotonic()
         self.sim_seen = False
         self.torch_threads = torch.get_num_threads()
-        self.weight_pubs = [self.create_publisher(PolicyWeights, f'uav_{i}/policy', WEIGHTS_QOS)
+        self.weight_pubs = [self.create_publisher(PolicyWeights, f'uav_{i}/policy',
+                                                  graph.qos_profile('policy', 'writer'))
                             for i in range(wc.num_uavs)]
         self.metrics_pub = self.create_publisher(
-            Metrics, 'metrics', QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+            Metrics, 'metrics', graph.qos_profile('metrics', 'writer'))
         self.transition_sub = self.create_subscription(
             Transition, 'transition', self._on_transition,
-            QoSProfile(depth=self.swarm.transition_depth, history=HistoryPolicy.KEEP_LAST,
-                       reliability=ReliabilityPolicy.RELIABLE))
+            graph.qos_profile('transition', 'reader', depth=self.swarm.transition_depth))
         self.create_timer(self.swarm.metrics_period_s, self.publish_metrics)
         self.next_checkpoint = self.config.checkpoint_every
         self.publish_weights()
@@ -147,7 +146,7 @@ class TrainerNode(Node):
             self.last_tick = max(self.last_tick, tick)
             with self.lock:
                 self.core.add({**batch, 'actions': batch['actions'].astype(np.int64)})
-            if self.last_tick + 1 >= self.swarm.mission_steps:
+            if self.last_tick + 1 >= self.config.mission_ticks:
                 self.finished.set()
 
     # --------------------------------------------------------------- learning

@@ -10,7 +10,6 @@ future (networks, optimizers, replay, world, random generators, curriculum) is i
 checkpoint, so a resumed run continues bit for bit like an uninterrupted one.
 """
 
-import csv
 import math
 from pathlib import Path
 import time
@@ -22,25 +21,12 @@ from uav_agent.policy_file import CHECKPOINT_FORMAT, GreedyActorPolicy, save_pol
 from uav_agent.q_network import epsilon_greedy
 from uav_agent.schedules import linear_schedule
 from uav_common.params import config_to_params
-from uav_common.reward_terms import WEIGHT_NAMES
 from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
 from uav_relay_sim.world import RelayWorld
+from uav_trainer.checkpoints import checkpoint_payload, load_core
 from uav_trainer.learning import LearningCore, resolve_device, ValueCalibration
-
-
-def metric_columns(num_agents):
-    """Return the metrics.csv columns, namespaced like 'team/throughput_mbps'."""
-    columns = ['env_steps', 'iteration', 'wall_s']
-    columns += [f'team/{k}' for k in METRIC_KEYS] + [f'eval/{k}' for k in METRIC_KEYS]
-    columns += ['losses/critic', 'losses/actor'] + [f'agent_{i}/q_loss'
-                                                    for i in range(num_agents)]
-    columns += ['train/value', 'train/advantage', 'train/q_abs', 'train/epsilon', 'train/beta',
-                'train/updates', 'train/soft_updates', 'train/skipped_batches',
-                'train/episodes', 'train/env_steps_per_s', 'eval/value_s0', 'eval/mc_return',
-                'eval/value_calibration', 'curriculum/collision_ema', 'curriculum/set_point']
-    columns += [f'curriculum/{k}' for k in WEIGHT_NAMES]
-    return columns
+from uav_trainer.metrics_log import append_row, metric_columns, truncate_rows
 
 
 class Trainer:
@@ -192,13 +178,7 @@ class Trainer:
 
     # ----------------------------------------------------------- run folder
     def _append_csv(self, row):
-        path = self.run_dir / 'metrics.csv'
-        new = not path.exists()
-        with open(path, 'a', newline='') as f:
-            writer = csv.DictWriter(f, fieldnames=self.columns)
-            if new:
-                writer.writeheader()
-            writer.writerow(row)
+        append_row(self.run_dir / 'metrics.csv', self.columns, row)
 
     def _tensorboard(self):
         from torch.utils.tensorboard import SummaryWriter
@@ -253,47 +233,9 @@ class Trainer:
 
     def _truncate_csv(self):
         """Drop metrics rows written after the checkpoint (a crashed run's last rows)."""
-        path = self.run_dir / 'metrics.csv'
-        if not path.exists():
-            return
-        with open(path, newline='') as f:
-            rows = [r for r in csv.DictReader(f) if int(r['env_steps']) <= self.env_steps]
-        with open(path, 'w', newline='') as f:
-            writer = csv.DictWriter(f, fieldnames=self.columns)
-            writer.writeheader()
-            writer.writerows(rows)
+        truncate_rows(self.run_dir / 'metrics.csv', self.columns, self.env_steps)
 
     def save_policy(self, path):
         """Write the actors alone (what execution needs) as a small policy file."""
         save_policy(path, self.learner.actors, config_to_params(self.world_config),
                     extra={'env_steps': self.env_steps, 'seed': self.config.seed})
-
-
-def checkpoint_payload(core, sections, extra):
-    """
-    Return the checkpoint of a learning core: the one layout every trainer writes.
-
-    :param sections: the run's config sections (saved as plain values).
-    :param extra: what the caller adds (its own counters and state).
-    """
-    actors = core.learner.actors
-    state = core.state_dict()
-    return {
-        'format': CHECKPOINT_FORMAT,
-        'env_steps': core.env_steps,
-        'configs': {name: config_to_params(cfg) for name, cfg in sections.items()},
-        'actors_meta': {'num_agents': actors.num_agents, 'obs_dim': actors.obs_dim,
-                        'num_actions': actors.num_actions, 'hidden': list(actors.hidden)},
-        'learner': state['learner'], 'replay': to_tensors(state['replay']),
-        'curriculum': state['curriculum'],
-        'counters': {k: state[k] for k in ('env_steps', 'learned_env_steps', 'attempted')},
-        **extra,
-    }
-
-
-def load_core(core, payload, replay=True):
-    """Restore a learning core from ``checkpoint_payload``'s layout."""
-    core.load_state_dict({'learner': payload['learner'],
-                          'replay': to_arrays(payload['replay']) if replay else None,
-                          'curriculum': payload['curriculum'], **payload['counters']},
-                         replay=replay)

@@ -24,54 +24,12 @@ import sys
 from tqdm import tqdm
 from uav_agent.baselines import BASELINES, make_baseline
 from uav_common.bags import BagError
-from uav_common.baseline_config import BaselineConfig
-from uav_common.curriculum_config import CurriculumConfig
-from uav_common.learner_config import LearnerConfig
-from uav_common.params import build_config, ConfigError, dump_params, load_params
-from uav_common.swarm_config import SwarmConfig
-from uav_common.train_config import TrainConfig
-from uav_common.world_config import WorldConfig
+from uav_common.params import ConfigError, dump_params
+from uav_common.registry import resolve_sections
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
 from uav_trainer.bag_training import bag_transitions, check_bags, TransitionTrainer
 from uav_trainer.training import Trainer
-import yaml
-
-SECTIONS = {'world': WorldConfig, 'curriculum': CurriculumConfig, 'baselines': BaselineConfig,
-            'learner': LearnerConfig, 'training': TrainConfig, 'swarm': SwarmConfig}
-
-
-def default_sections():
-    """Return every section's default config."""
-    return {name: cls() for name, cls in SECTIONS.items()}
-
-
-def resolve_sections(config_paths, overrides):
-    """
-    Merge parameter files (in order) and ``section.key=value`` overrides into configs.
-
-    :raises ConfigError: naming the file or key that is wrong.
-    """
-    values = {name: {} for name in SECTIONS}
-    for path in config_paths:
-        for section, content in load_params(path).items():
-            if section not in SECTIONS:
-                raise ConfigError(f'{path}: unknown section {section!r} '
-                                  f'(known: {", ".join(SECTIONS)})')
-            if not isinstance(content, dict):
-                raise ConfigError(f'{path}: section {section} must be a mapping')
-            values[section].update(content)
-    for item in overrides:
-        key, sep, text = item.partition('=')
-        section, dot, field = key.partition('.')
-        if not sep or not dot or section not in SECTIONS:
-            raise ConfigError(f'--set {item!r}: expected section.key=value with a section of '
-                              f'{", ".join(SECTIONS)}')
-        value = yaml.safe_load(text)
-        if isinstance(value, float) and value.is_integer() and 'e' in text.lower():
-            value = int(value)  # 1.2e6 for an integer field
-        values[section][field] = value
-    return {name: build_config(cls, values[name], name) for name, cls in SECTIONS.items()}
 
 
 def evaluate_baselines(sections, path):

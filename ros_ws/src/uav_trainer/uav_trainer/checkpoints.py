@@ -1,0 +1,40 @@
+"""
+The checkpoint layout of a learning core: the one layout every trainer writes and reads.
+
+``uav_train`` (in-process and ``--from-bag``) and ``trainer_node`` save a ``LearningCore``
+with ``checkpoint_payload`` and restore it with ``load_core``; each adds its own counters.
+"""
+
+from uav_agent.checkpoint_io import to_arrays, to_tensors
+from uav_agent.policy_file import CHECKPOINT_FORMAT
+from uav_common.params import config_to_params
+
+
+def checkpoint_payload(core, sections, extra):
+    """
+    Return the checkpoint of a learning core: the one layout every trainer writes.
+
+    :param sections: the run's config sections (saved as plain values).
+    :param extra: what the caller adds (its own counters and state).
+    """
+    actors = core.learner.actors
+    state = core.state_dict()
+    return {
+        'format': CHECKPOINT_FORMAT,
+        'env_steps': core.env_steps,
+        'configs': {name: config_to_params(cfg) for name, cfg in sections.items()},
+        'actors_meta': {'num_agents': actors.num_agents, 'obs_dim': actors.obs_dim,
+                        'num_actions': actors.num_actions, 'hidden': list(actors.hidden)},
+        'learner': state['learner'], 'replay': to_tensors(state['replay']),
+        'curriculum': state['curriculum'],
+        'counters': {k: state[k] for k in ('env_steps', 'learned_env_steps', 'attempted')},
+        **extra,
+    }
+
+
+def load_core(core, payload, replay=True):
+    """Restore a learning core from ``checkpoint_payload``'s layout."""
+    core.load_state_dict({'learner': payload['learner'],
+                          'replay': to_arrays(payload['replay']) if replay else None,
+                          'curriculum': payload['curriculum'], **payload['counters']},
+                         replay=replay)

@@ -1,0 +1,99 @@
+"""The config registry and the graph contract: one place for each section and each topic."""
+
+import dataclasses
+import re
+
+import pytest
+from uav_common import graph, registry
+from uav_common.params import config_to_params, ConfigError, load_params
+from uav_relay_sim.sim_node import SimNodeParameters
+from workspace import REPO_ROOT, SRC
+
+SHIPPED = {'world.yaml': SRC / 'uav_relay_sim' / 'config' / 'world.yaml',
+           'train.yaml': SRC / 'uav_trainer' / 'config' / 'train.yaml'}
+
+
+@pytest.mark.parametrize('file', sorted(SHIPPED))
+def test_shipped_files_are_the_registered_defaults(file):
+    """world.yaml and train.yaml hold exactly their sections' defaults, key by key."""
+    params = load_params(SHIPPED[file])
+    sections = registry.default_sections(file)
+    assert set(params) == set(sections)
+    for name, config in sections.items():
+        assert params[name] == config_to_params(config), name
+
+
+def test_every_section_lives_in_exactly_one_file():
+    """Adding a section to SECTIONS without a file (or to two files) is caught here."""
+    placed = [name for names in registry.FILES.values() for name in names]
+    assert sorted(placed) == sorted(registry.SECTIONS)
+
+
+def test_node_sections_check_every_section_without_a_list():
+    """A node reads the whole params file: unknown sections and keys fail, ROS ones pass."""
+    sections = registry.node_sections({'training.num_worlds': 8, 'learner.actor_hidden': [4],
+                                       'qos_overrides./x.reliability': 'reliable',
+                                       'mode': 'train'})
+    assert set(sections) == set(registry.SECTIONS)
+    assert sections['training'].num_worlds == 8
+    assert sections['learner'].actor_hidden == (4,)
+    with pytest.raises(ConfigError, match="unknown parameter section 'trainig'"):
+        registry.node_sections({'trainig.seed': 1})
+    with pytest.raises(ConfigError, match='unknown parameter learner.gama'):
+        registry.node_sections({'learner.gama': 0.9})
+
+
+def test_node_parameters_are_a_dataclass_too():
+    """A node's own parameters are typed and checked; a typo names itself and the node."""
+    own = registry.node_parameters({'mode': 'train', 'record': True, 'world.num_uavs': 3,
+                                    'use_sim_time': False}, SimNodeParameters, 'sim')
+    assert own == SimNodeParameters(mode='train', record=True)
+    with pytest.raises(ConfigError, match='unknown parameter sim.recrod'):
+        registry.node_parameters({'recrod': True}, SimNodeParameters, 'sim')
+    with pytest.raises(ConfigError, match='sim.mode: must be one of'):
+        registry.node_parameters({'mode': 'fly'}, SimNodeParameters, 'sim')
+    with pytest.raises(ConfigError, match='sim.record: expected true or false'):
+        registry.node_parameters({'record': 'yes'}, SimNodeParameters, 'sim')
+
+
+def test_one_budget_sets_the_mission_length():
+    """A mission is ceil(total_env_steps / B) ticks; the swarm section no longer has one."""
+    training = registry.resolve_sections([], ['training.total_env_steps=1000',
+                                              'training.num_worlds=16'])['training']
+    assert training.mission_ticks == 63
+    names = {field.name for field in dataclasses.fields(registry.SECTIONS['swarm'])}
+    assert not names & {'num_worlds', 'mission_steps', 'seed'}
+
+
+def test_recorded_topics_follow_the_table_and_the_mode():
+    """Per-agent topics once per UAV; the weights topic only where a trainer publishes it."""
+    train = graph.recorded_topics(2, 'train')
+    execute = graph.recorded_topics(2, 'execute')
+    assert set(train) - set(execute) == {'/uav_0/policy', '/uav_1/policy'}
+    assert train['/uav_1/observation'] == 'uav_msgs/msg/Observation'
+    assert len(execute) == 3 + 2 * 2
+    assert '/recorder/status' not in graph.recorded_topics(2)
+
+
+def test_qos_profiles_come_from_the_table():
+    """Both ends of a topic get the table's durability; depths per side or overridden."""
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+    writer = graph.qos_profile('action', 'writer')
+    reader = graph.qos_profile('action', 'reader')
+    assert writer.durability == reader.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert writer.reliability == ReliabilityPolicy.RELIABLE
+    assert (writer.depth, reader.depth) == (100, 10)
+    assert graph.qos_profile('transition', 'writer', depth=7).depth == 7
+    with pytest.raises(KeyError, match='no topic'):
+        graph.qos_profile('transitions', 'writer')
+
+
+def test_readme_topic_table_is_the_graph_contract():
+    """The README's topic table is exactly graph.readme_table() (regenerated from there)."""
+    text = (REPO_ROOT / 'README.md').read_text()
+    section = text.split('## Topics', 1)[1]
+    table = [line for line in section.splitlines() if line.startswith('|')]
+    table = table[:len(graph.readme_table())]
+    assert table == graph.readme_table(), '\n'.join(graph.readme_table())
+    for name in graph.TOPICS:
+        assert re.search(re.escape(name.lstrip('/')), '\n'.join(table)), name
