@@ -5,7 +5,7 @@
 #   scripts/run_swarm.sh execute --checkpoint models/ctde_default.pt --worlds 16 --steps 100
 #   scripts/run_swarm.sh baseline safe_greedy --worlds 16 --steps 100
 #   scripts/run_swarm.sh train --worlds 16 --steps 5000
-#   scripts/run_swarm.sh --help                # every option (uav_trainer/uav_swarm.py)
+#   scripts/run_swarm.sh --help                # every option (uav_bringup/uav_swarm.py)
 #
 # Sets the project up if needed (scripts/setup.sh), then hands over to uav_swarm in this
 # same process (exec), so Ctrl-C or SIGTERM to this script reaches the launcher, which

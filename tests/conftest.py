@@ -26,13 +26,14 @@ def pytest_collection_modifyitems(items):
     """
     Mark every test ``graph``, ``slow`` or ``unit``.
 
-    ``graph`` if it uses a graph fixture, ``slow`` if its module says so, ``unit`` otherwise:
-    ``-m unit`` selects the quick pure tests, and no test goes unmarked.
+    ``graph`` if it uses a graph fixture (or is marked so: a module-scoped fixture that flies
+    a mission), ``slow`` if it or its module says so, ``unit`` otherwise: ``-m unit``
+    selects the quick pure tests, and no test goes unmarked.
     """
     for item in items:
         if GRAPH_FIXTURES & set(getattr(item, 'fixturenames', ())):
             item.add_marker(pytest.mark.graph)
-        elif item.get_closest_marker('slow') is None:
+        elif not (item.get_closest_marker('graph') or item.get_closest_marker('slow')):
             item.add_marker(pytest.mark.unit)
 
 

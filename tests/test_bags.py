@@ -46,6 +46,7 @@ def mission(tmp_path_factory):
     return run_dir
 
 
+@pytest.mark.graph  # the module-scoped mission fixture flies one
 def test_every_message_reads_back_with_rosbags_and_with_mcap_alone(mission):
     """The rosbags reader and mcap + mcap-ros2-support (embedded schemas only) agree."""
     from mcap.reader import make_reader
@@ -314,6 +315,7 @@ def in_process_transitions(world_config, policy_name, worlds, ticks, seed):
         current = world.reset_worlds(done) if done.any() else step
 
 
+@pytest.mark.graph  # the module-scoped mission fixture flies one
 def test_offline_training_from_the_bag_equals_in_process_training(mission, tmp_path):
     """uav_train --from-bag = the learner fed the same transitions in-process, bit for bit."""
     from uav_agent.policy_file import load_actors
@@ -346,6 +348,7 @@ def from_bag(bag, run_dir):
                           capture_output=True, text=True, cwd=REPO_ROOT, timeout=300)
 
 
+@pytest.mark.graph  # the module-scoped mission fixture flies one
 def test_bad_bags_are_named_and_leave_no_finished_run(mission, tmp_path):
     """Truncated, corrupt, other version, no metadata, no transitions: a clear error."""
     def copy(name):

@@ -1,24 +1,15 @@
-"""Config: the shipped YAML is the dataclass defaults; bad values are errors naming the key."""
+"""
+Config files: documented fields, round trips, and bad values that name the key.
+
+(That the shipped YAML files are the dataclass defaults is in test_registry.py.)
+"""
 
 import dataclasses
 
 import pytest
-from uav_common.params import (build_config, config_to_params, ConfigError, dump_params,
-                               field_docs, load_params)
+from uav_common.params import build_config, ConfigError, dump_params, field_docs
+from uav_common.registry import default_sections
 from uav_common.world_config import load_world_config, WorldConfig
-from uav_relay_sim.default_config import default_sections
-from workspace import SRC
-
-SHIPPED = SRC / 'uav_relay_sim' / 'config' / 'world.yaml'
-
-
-def test_shipped_yaml_matches_the_dataclass_defaults():
-    """config/world.yaml holds exactly the defaults, section by section, key by key."""
-    params = load_params(SHIPPED)
-    sections = default_sections()
-    assert set(params) == set(sections)
-    for name, config in sections.items():
-        assert params[name] == config_to_params(config), name
 
 
 def test_every_field_is_documented():

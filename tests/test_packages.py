@@ -1,6 +1,7 @@
 """The colcon packages are well formed: format 3, true dependencies, documented messages."""
 
 import ast
+import configparser
 import re
 import sys
 
@@ -102,21 +103,19 @@ def test_dependencies_are_true(package):
 @pytest.mark.parametrize('package', PYTHON_PACKAGES)
 def test_console_scripts_name_their_modules(package):
     """STYLE.md item 2: executable name = module stem, and the module has main()."""
-    tree = ast.parse((SRC / package / 'setup.py').read_text())
-    entry_points = [node for node in ast.walk(tree)
-                    if isinstance(node, ast.keyword) and node.arg == 'entry_points']
-    assert len(entry_points) == 1
-    scripts = ast.literal_eval(entry_points[0].value)['console_scripts']
+    setup_cfg = configparser.ConfigParser()
+    setup_cfg.read(SRC / package / 'setup.cfg')
+    assert setup_cfg['metadata']['name'] == package
+    scripts = setup_cfg.get('options.entry_points', 'console_scripts', fallback='').split('\n')
     modules = dict(python_modules(package))
-    for spec in scripts:
+    for spec in filter(None, (line.strip() for line in scripts)):
         executable, target = (part.strip() for part in spec.split('='))
         module, function = target.split(':')
         assert function == 'main', spec
         assert module.split('.')[-1] == executable, spec
         assert module in modules, f'{spec}: no module {module}'
         assert 'def main(' in modules[module].read_text(), f'{spec}: no main()'
-    setup_cfg = (SRC / package / 'setup.cfg').read_text()
-    assert f'install_scripts=$base/lib/{package}' in setup_cfg
+    assert setup_cfg['install']['install_scripts'] == f'$base/lib/{package}'
 
 
 FIELD = re.compile(r'^[A-Za-z_][\w/]*(\[\d*\])?\s+\w+(\s*=.*)?$')

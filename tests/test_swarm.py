@@ -16,6 +16,7 @@ import time
 
 from conftest import REPO_ROOT, ros_environment
 import numpy as np
+import pytest
 import torch
 from uav_agent.baselines import make_baseline
 from uav_agent.policy_file import load_actors
@@ -285,6 +286,7 @@ def test_sim_hovers_a_missing_agent_and_counts_it(processes, ros_domain, tmp_pat
     assert max(by_agent[:2] + by_agent[3:]) < by_agent[2]
 
 
+@pytest.mark.slow  # one launcher process per case
 def test_bad_arguments_are_named(tmp_path):
     """Unknown mode, baseline or node, a missing checkpoint or a bad config key: exit 2."""
     cases = [(['fly'], 'invalid choice'), (['baseline', 'nope'], 'baseline needs a name'),

@@ -7,6 +7,8 @@ import subprocess
 import pytest
 from uav_agent.baselines import BASELINES
 
+pytestmark = pytest.mark.slow  # each test runs the console script in its own process
+
 METRICS = ('throughput_mbps', 'collision_rate', 'collision_penalty', 'jammer_distance_m',
            'global_reward')
 

@@ -36,6 +36,7 @@ from uav_agent.policy_weights import check_weights, read_weights_message, Weight
 from uav_agent.q_network import agent_actor, architecture_name, epsilon_greedy, QNetwork
 from uav_agent.schedules import linear_schedule
 from uav_common import graph
+from uav_common.node_lifecycle import start_node, stop_node
 from uav_common.params import check, ConfigError
 from uav_common.policy_interface import PolicyView
 from uav_common.registry import node_parameters, node_sections
@@ -226,12 +227,8 @@ def main(args=None):
     # One small forward per tick: a thread pool per agent only fights the other processes
     # for the cores (5 agents x 2 OpenMP threads on 2 cores made ticks 4x slower).
     torch.set_num_threads(1)
-    rclpy.init(args=args)
-    try:
-        node = AgentNode()
-    except (ConfigError, ValueError, OSError) as error:
-        print(f'agent_node: error: {error}', file=sys.stderr)
-        rclpy.try_shutdown()
+    node = start_node(AgentNode, 'agent_node', args=args)
+    if node is None:
         return 2
     # The lock-step processes (sim, agents) spin rclpy's EventsExecutor: it dispatches each
     # message from C++ instead of rebuilding a wait set in Python on every spin, which was
@@ -244,9 +241,7 @@ def main(args=None):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        executor.remove_node(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        stop_node(node, executor)
     return 0
 
 

@@ -1,7 +1,7 @@
 """
 The paper's heuristic baselines as pure, batched policies, registered by name.
 
-Every policy is called with a ``PolicyView`` (``uav_relay_sim.evaluation``) and returns
+Every policy is called with a ``PolicyView`` (``uav_common.policy_interface``) and returns
 ``(B, N_U)`` integer actions; the world then applies the
 same safety mask to them as to a learned policy's (the paper's fair-comparison rule). What
 each policy reads (none of them is a CTDE actor, so they may read global positions):

@@ -17,10 +17,10 @@ from pathlib import Path
 import sys
 import time
 
-import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from uav_common import graph
+from uav_common.node_lifecycle import start_node, stop_node
 from uav_common.registry import node_parameters
 from uav_common.swarm_messages import read_metrics
 from uav_msgs.msg import Metrics
@@ -108,8 +108,9 @@ class MonitorNode(Node):
 
 def main(args=None):
     """Watch until shut down."""
-    rclpy.init(args=args)
-    node = MonitorNode()
+    node = start_node(MonitorNode, 'monitor_node', args=args)
+    if node is None:
+        return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
@@ -118,9 +119,7 @@ def main(args=None):
         pass
     finally:
         node.close()
-        executor.remove_node(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        stop_node(node, executor)
     return 0
 
 

@@ -8,7 +8,6 @@ load the same file into the same dataclass. An unknown key, a value of the wrong
 out of range is a ``ValueError`` that names the key.
 """
 
-import argparse
 import ast
 import dataclasses
 import inspect
@@ -217,20 +216,3 @@ def dump_params(sections, path=None, header=''):
         tmp.write_text(text)
         tmp.replace(path)
     return text
-
-
-def write_defaults_main(description, sections, header, argv=None):
-    """
-    Command-line entry of a ``default_config`` module: write ``sections`` to a path.
-
-    :param description: the module's one-line description.
-    :param sections: ``{section: default config}``.
-    :param header: the file's header comment.
-    :return: the exit status.
-    """
-    parser = argparse.ArgumentParser(description=description)
-    parser.add_argument('path', help='where to write the YAML')
-    args = parser.parse_args(argv)
-    dump_params(sections, args.path, header=header)
-    print(f'default_config: wrote {args.path}')
-    return 0

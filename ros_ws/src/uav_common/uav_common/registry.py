@@ -13,7 +13,8 @@ fails in whichever node reads it first) and its own, non-dotted parameters with
 from uav_common.baseline_config import BaselineConfig
 from uav_common.curriculum_config import CurriculumConfig
 from uav_common.learner_config import LearnerConfig
-from uav_common.params import build_config, ConfigError, load_params
+from uav_common.params import (build_config, ConfigError, load_params,
+                               sections_from_parameters)
 from uav_common.swarm_config import SwarmConfig
 from uav_common.train_config import TrainConfig
 from uav_common.world_config import WorldConfig
@@ -81,19 +82,7 @@ def node_sections(parameters):
     :param parameters: ``Node.get_parameters_by_prefix('')`` (name -> rclpy Parameter).
     :raises ConfigError: for an unknown section or key, a wrong type or a bad value.
     """
-    values = {name: {} for name in SECTIONS}
-    for name, value in parameters.items():
-        value = getattr(value, 'value', value)
-        section, dot, key = name.partition('.')
-        if not dot or section in ROS_PREFIXES:
-            continue
-        if section not in SECTIONS:
-            raise ConfigError(f'unknown parameter section {section!r} in {name!r} '
-                              f'(known: {", ".join(SECTIONS)})')
-        if not isinstance(value, (str, bytes)) and hasattr(value, '__len__'):
-            value = list(value)
-        values[section][key] = value
-    return {name: build_config(cls, values[name], name) for name, cls in SECTIONS.items()}
+    return sections_from_parameters(parameters, SECTIONS, ROS_PREFIXES)
 
 
 def node_parameters(parameters, cls, node):

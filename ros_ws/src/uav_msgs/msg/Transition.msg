@@ -23,11 +23,11 @@ float32[] global_reward
 # Individual rewards r_{i,t}, shape (num_worlds, num_agents), dimensionless.
 float32[] individual_rewards
 # The unweighted terms of R_t, shape (num_worlds, 4): total throughput (Mbit/s), R_coop,
-# P_col, P_fly (uav_relay_sim.world.GLOBAL_TERMS). The learner weights them when it samples,
+# P_col, P_fly (uav_common.reward_terms.GLOBAL_TERMS). The learner weights them when it samples,
 # so a change of the curriculum's weights never leaves stale rewards in its replay.
 float32[] global_terms
 # The unweighted terms of r_{i,t}, shape (num_worlds, num_agents, 3): R_i (Mbit/s, relayed
-# or marginal as world.credit says), B_assign(i), P_col (world.INDIVIDUAL_TERMS).
+# or marginal as world.credit says), B_assign(i), P_col (reward_terms.INDIVIDUAL_TERMS).
 float32[] individual_terms
 # Next global state s_{t+1}, shape (num_worlds, state_dim). For a world whose episode ended
 # this is the final state of that episode, not the first state of the next one.

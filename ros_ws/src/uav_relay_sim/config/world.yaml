@@ -1,6 +1,6 @@
 # The world of uav-relay-marl: every node and offline tool reads this file.
 # Values marked *paper* are fixed by the paper; all others are our choices (see README).
-# Regenerate from the dataclass defaults: python -m uav_relay_sim.default_config
+# Regenerate from the dataclass defaults: python -m uav_common.default_config world.yaml PATH
 /**:
   ros__parameters:
     world:

@@ -19,12 +19,12 @@ import signal
 import sys
 import time
 
-import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from uav_common import graph
 from uav_common.bags import BagError, message_class, qos_from_profile, SplitBagWriter
+from uav_common.node_lifecycle import start_node, stop_node
 from uav_common.params import ConfigError
 from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import metrics_message
@@ -188,15 +188,12 @@ class RecorderNode(Node):
 
 def main(args=None):
     """Record until SIGINT/SIGTERM; then drain, close the bag and write metadata.yaml."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, lambda signum, frame: stop.append(signum))
-    try:
-        node = RecorderNode()
-    except (ConfigError, BagError, ValueError) as error:
-        print(f'recorder_node: error: {error}', file=sys.stderr)
-        rclpy.try_shutdown()
+    node = start_node(RecorderNode, 'recorder_node', (ConfigError, BagError, ValueError),
+                      args=args, signal_handler_options=SignalHandlerOptions.NO)
+    if node is None:
         return 2
     try:
         node.run(stop)  # no executor: it only takes messages and asks the graph
@@ -207,8 +204,7 @@ def main(args=None):
         node.get_logger().info(f'bag closed: {sum(counts.values())} messages, '
                                + ', '.join(f'{t} {n}' for t, n in counts.items())
                                + f'; cpu {cpu:.3f} s over {wall:.3f} s')
-        node.destroy_node()
-        rclpy.try_shutdown()
+        stop_node(node)
     return 0
 
 

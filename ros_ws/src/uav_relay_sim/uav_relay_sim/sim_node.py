@@ -25,7 +25,6 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
@@ -33,6 +32,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from uav_common import graph
+from uav_common.node_lifecycle import start_node, stop_node
 from uav_common.params import check, ConfigError
 from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import (MessageError, metrics_message, observation_message,
@@ -361,17 +361,13 @@ class SimNode(Node):
 
 def main(args=None):
     """Run one mission; exit 0 when it completed, 1 on a timeout, 2 on a bad config."""
-    rclpy.init(args=args)
+    node = start_node(SimNode, 'sim_node', (ConfigError, ValueError), args=args)
+    if node is None:
+        return 2
     # The lock-step processes (sim, agents) spin rclpy's EventsExecutor: it dispatches each
     # message from C++ instead of rebuilding a wait set in Python on every spin, which was
     # most of a tick's CPU (scripts/bench_swarm.py measures the result).
     executor = EventsExecutor()
-    try:
-        node = SimNode()
-    except (ConfigError, ValueError) as error:
-        print(f'sim_node: error: {error}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
     executor.add_node(node)
     status = 0
     try:
@@ -384,9 +380,7 @@ def main(args=None):
         node.get_logger().info(f'stopped at tick {node.tick}')
         status = 130
     finally:
-        executor.remove_node(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        stop_node(node, executor)
     return status
 
 

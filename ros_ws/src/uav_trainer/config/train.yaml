@@ -1,6 +1,6 @@
-# Training of uav-relay-marl (uav_train, trainer_node); pairs with the world.yaml.
+# Training of uav-relay-marl (uav_train, trainer_node); pairs with world.yaml.
 # Values marked *paper* are the paper's (Table I); the others are our choices.
-# Regenerate from the dataclass defaults: python -m uav_trainer.default_config
+# Regenerate from the dataclass defaults: python -m uav_common.default_config train.yaml PATH
 /**:
   ros__parameters:
     learner:

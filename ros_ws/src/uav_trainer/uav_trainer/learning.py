@@ -10,8 +10,8 @@ apart. What the core owns, and all three share:
   environment step, counted from ``training.learning_starts``, whatever the number of
   worlds per tick (1/16: one update per iteration of 16 worlds).
 * **Reward terms, weighted when sampled.** The replay stores the unweighted terms of R_t
-  and r_i (``world.GLOBAL_TERMS``, ``world.INDIVIDUAL_TERMS``); each sampled batch is
-  weighted with the curriculum's current weights (``world.weighted_rewards``), so a change
+  and r_i (``reward_terms.GLOBAL_TERMS``, ``INDIVIDUAL_TERMS``); each sampled batch is
+  weighted with the curriculum's current weights (``reward_terms.weighted_rewards``), so a change
   of weights never leaves stale rewards in the buffer.
 * **The curriculum** (``uav_trainer.curriculum``), fed each tick's mean P_col.
 * **The target clock**: every update tells the learner how many env steps were collected,

@@ -37,7 +37,8 @@ from uav_agent.policy_file import CHECKPOINT_FORMAT, POLICY_FORMAT, save_policy
 from uav_agent.policy_weights import weights_message
 from uav_agent.q_network import architecture_name
 from uav_common import graph
-from uav_common.params import config_to_params, ConfigError
+from uav_common.node_lifecycle import start_node, stop_node
+from uav_common.params import config_to_params
 from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import MessageError, metrics_message, read_transition
 from uav_msgs.msg import Metrics, PolicyWeights, Transition
@@ -294,12 +295,8 @@ def spin(executor):
 
 def main(args=None):
     """Train until the mission's last tick is learned from; exit 2 on a bad config."""
-    rclpy.init(args=args)
-    try:
-        node = TrainerNode()
-    except (ConfigError, ValueError, OSError) as error:
-        print(f'trainer_node: error: {error}', file=sys.stderr)
-        rclpy.try_shutdown()
+    node = start_node(TrainerNode, 'trainer_node', args=args)
+    if node is None:
         return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
@@ -323,8 +320,7 @@ def main(args=None):
         receiver.join(timeout=2.0)
         node.finish()
         time.sleep(0.2)  # let the last weights and metrics leave
-        node.destroy_node()
-        rclpy.try_shutdown()
+        stop_node(node)
     return status
 
 
