@@ -61,8 +61,9 @@ def parse_args(argv):
                         help='omit for the default mission (ctde_default vs safe_greedy)')
     parser.add_argument('baseline', nargs='?', help=f'baseline name ({", ".join(BASELINES)})')
     parser.add_argument('--uavs', type=int, help='N_U (world.num_uavs)')
-    parser.add_argument('--worlds', type=int, default=1,
-                        help='B worlds per tick (training.num_worlds; default 1)')
+    parser.add_argument('--worlds', type=int,
+                        help='B worlds per tick (training.num_worlds; default 1, and 16 for the '
+                             'default mission)')
     parser.add_argument('--steps', type=int, default=100,
                         help='ticks of the mission (default 100): training.total_env_steps '
                              'becomes steps x B')
@@ -120,10 +121,12 @@ def mission_sections(args, mode, checkpoint):
             raise ConfigError(f'--checkpoint {checkpoint}: {error}') from None
         if not args.config:  # fly it in the world it was trained in, as uav_evaluate does
             overrides += [f'world.{k}={yaml_value(v)}' for k, v in trained_world.items()]
-    for flag, key in (('uavs', 'world.num_uavs'), ('worlds', 'training.num_worlds'),
-                      ('seed', 'training.seed')):
+    for flag, key in (('uavs', 'world.num_uavs'), ('seed', 'training.seed')):
         if getattr(args, flag) is not None:
             overrides.append(f'{key}={getattr(args, flag)}')
+    # A mission flies one world per tick unless told: the files' training.num_worlds is the
+    # in-process trainer's batch, not the graph's.
+    overrides.append(f'training.num_worlds={args.worlds or 1}')
     sections = resolve_sections(args.config, overrides + args.set)
     # One budget: a mission (and an online training run) is --steps ticks of B worlds.
     training = sections['training']
