@@ -65,6 +65,18 @@ def test_one_budget_sets_the_mission_length():
     assert not names & {'num_worlds', 'mission_steps', 'seed'}
 
 
+def test_the_launcher_sets_the_one_budget_from_its_flags():
+    """--worlds and --steps make training.num_worlds and total_env_steps; B = 1 unless told."""
+    from uav_bringup.uav_swarm import mission_sections, parse_args
+    default = mission_sections(parse_args(['baseline', 'safe_greedy']), 'baseline', None)
+    assert (default['training'].num_worlds, default['training'].mission_ticks) == (1, 100)
+    args = parse_args(['train', '--worlds', '4', '--steps', '10', '--seed', '3'])
+    training = mission_sections(args, 'train', None)['training']
+    assert (training.num_worlds, training.total_env_steps, training.seed) == (4, 40, 3)
+    args = parse_args(['train', '--steps', '10', '--set', 'training.num_worlds=8'])
+    assert mission_sections(args, 'train', None)['training'].total_env_steps == 80
+
+
 def test_recorded_topics_follow_the_table_and_the_mode():
     """Per-agent topics once per UAV; the weights topic only where a trainer publishes it."""
     train = graph.recorded_topics(2, 'train')

@@ -48,6 +48,18 @@ def assert_same_metrics(summary, reference):
         assert summary[key] == reference[key], key
 
 
+def test_default_mission_flies_the_policy_beside_safe_greedy(ros_domain, tmp_path):
+    """No mode (the README's first command): 16 worlds of ctde_default, then of safe_greedy."""
+    result = swarm('--steps', 5, domain_id=ros_domain, run_dir=tmp_path / 'run')
+    assert result.returncode == 0, result.stderr + node_logs(tmp_path / 'run')
+    comparison = json.loads((tmp_path / 'run' / 'comparison.json').read_text())
+    assert [row['policy'] for row in comparison] == ['ctde', 'safe_greedy']
+    for name in ('ctde', 'safe_greedy'):
+        summary = json.loads((tmp_path / 'run' / name / 'summary.json').read_text())
+        assert summary['num_worlds'] == 16, name
+        assert summary['ticks'] == 5, name
+
+
 def test_baseline_mission_equals_in_process_evaluation(ros_domain, tmp_path):
     """`baseline safe_greedy` through the graph = uav_evaluate --policy safe_greedy, exactly."""
     result = swarm('baseline', 'safe_greedy', '--worlds', 3, '--steps', 100, '--seed', 4,
