@@ -6,11 +6,12 @@ from uav_agent.policy_weights import check_weights, weights_digest, WeightsRejec
 from uav_agent.q_network import architecture_name, QNetwork, StackedQNetwork
 
 
-def message(version=3, agent=1, **changes):
+def message(version=3, agent=1, epoch=0, **changes):
     """Return a valid weights message of agent ``agent`` (as an agent node decodes it)."""
     tensors = {k: v.numpy() for k, v in
                StackedQNetwork(2, 6, 21, (8,)).agent_tensors(agent).items()}
-    msg = {'agent_id': agent, 'version': version, 'architecture': architecture_name((8,)),
+    msg = {'agent_id': agent, 'version': version, 'epoch': epoch,
+           'architecture': architecture_name((8,)),
            'tensors': tensors, 'digest_algorithm': 'sha256'}
     msg['digest'] = weights_digest(agent, version, msg['architecture'], tensors)
     msg.update(changes)
@@ -23,7 +24,7 @@ SHAPES = QNetwork(6, 21, (8,)).expected_shapes()
 def test_a_good_message_passes_and_loads():
     """A correct message passes every check and loads into the agent's network."""
     msg = message()
-    check_weights(msg, expected_agent=1, current_version=2, expected_shapes=SHAPES)
+    check_weights(msg, expected_agent=1, current_version=(0, 2), expected_shapes=SHAPES)
     QNetwork(6, 21, (8,)).load_tensors(msg['tensors'])
 
 
@@ -44,16 +45,24 @@ def test_digest_covers_every_part():
 
 
 @pytest.mark.parametrize('changes, current, match', [
-    ({'agent_id': 0}, 2, 'for agent 0'),
-    ({}, 3, 'not newer'),
-    ({}, 7, 'not newer'),
-    ({'digest_algorithm': 'md5'}, 2, 'unknown digest'),
-    ({'digest': '0' * 64}, 2, 'digest mismatch'),
+    ({'agent_id': 0}, (0, 2), 'for agent 0'),
+    ({}, (0, 3), 'not newer'),
+    ({}, (0, 7), 'not newer'),
+    ({'epoch': 5}, (6, 1), 'not newer'),  # an older trainer's weights, whatever the version
+    ({'version': 0}, (0, 0), 'version 0'),
+    ({'digest_algorithm': 'md5'}, (0, 2), 'unknown digest'),
+    ({'digest': '0' * 64}, (0, 2), 'digest mismatch'),
 ])
 def test_bad_messages_are_rejected(changes, current, match):
-    """Wrong agent, old version, unknown algorithm, bad digest: rejected with the reason."""
+    """Wrong agent, old (epoch, version), unknown algorithm, bad digest: rejected, named."""
     with pytest.raises(WeightsRejected, match=match):
         check_weights(message(**changes), 1, current, SHAPES)
+
+
+def test_a_restarted_trainer_s_weights_are_newer():
+    """A new epoch beats any version of an older one: a trainer restarted from v1 publishes."""
+    check_weights(message(version=1, epoch=8), 1, (7, 10**9), SHAPES)
+    check_weights(message(version=4, epoch=7), 1, (7, 3), SHAPES)
 
 
 def test_bad_tensors_are_rejected():
@@ -66,4 +75,4 @@ def test_bad_tensors_are_rejected():
         edit(msg['tensors'])
         msg['digest'] = weights_digest(1, 3, msg['architecture'], msg['tensors'])
         with pytest.raises(WeightsRejected, match=match):
-            check_weights(msg, 1, 0, SHAPES)
+            check_weights(msg, 1, (0, 0), SHAPES)

@@ -112,7 +112,7 @@ def test_weights_over_the_wire_give_the_same_actor():
     message = weights_message(3, 9, architecture, obs_dim, 21, tensors)
     decoded = read_weights_message(message)
     actor = QNetwork(obs_dim, 21, actors.hidden)
-    check_weights(decoded, 3, 8, actor.expected_shapes())
+    check_weights(decoded, 3, (0, 8), actor.expected_shapes())
     actor.load_tensors(decoded['tensors'])
     observations = torch.randn(64, obs_dim) * 30
     with torch.no_grad():

@@ -152,11 +152,12 @@ def two_hosts():
         ip('link', 'delete', a.veth, check=False)  # if it never left the root namespace
 
 
-def launcher(processes, host, domain_id, name, run_dir, nodes):
+def launcher(processes, host, domain_id, name, run_dir, nodes, key_file):
     """Start ``uav_swarm`` with ``MISSION`` and ``--nodes NODES`` in ``host``'s namespace."""
     command = ['ip', 'netns', 'exec', host.netns, sys.executable, '-m',
                'uav_bringup.uav_swarm', *MISSION, '--nodes', nodes,
-               '--domain-id', str(domain_id), '--run-dir', str(run_dir)]
+               '--domain-id', str(domain_id), '--run-dir', str(run_dir),
+               '--key-file', str(key_file), '--mission-id', 'two-hosts']
     return processes.start(command, domain_id, name, **DISCOVERY)
 
 
@@ -184,8 +185,10 @@ def test_training_across_two_hosts(two_hosts, ros_domain, processes, tmp_path):
     veth carried the data: A received more than discovery's share plus two versions of
     every agent's weights, and sent more than discovery's share plus every action.
     """
+    from uav_common.auth import create_key_file
     a, b = two_hosts
     agents_dir, sim_dir = tmp_path / 'agents', tmp_path / 'sim'
+    key_file = create_key_file(tmp_path / 'mission.key')  # "copied" to both hosts
     # A receives at least MIN_VERSIONS versions of every agent's weights; it sends at
     # least one Action datagram per agent and tick.
     min_received = DISCOVERY_BYTES + MIN_VERSIONS * NUM_UAVS * weights_bytes()
@@ -193,8 +196,9 @@ def test_training_across_two_hosts(two_hosts, ros_domain, processes, tmp_path):
     rx_before, tx_before = veth_bytes(a)
     started = time.monotonic()
     try:
-        agents = launcher(processes, a, ros_domain, 'agents', agents_dir, 'agents')
-        sim = launcher(processes, b, ros_domain, 'sim', sim_dir, 'sim,trainer,monitor')
+        agents = launcher(processes, a, ros_domain, 'agents', agents_dir, 'agents', key_file)
+        sim = launcher(processes, b, ros_domain, 'sim', sim_dir, 'sim,trainer,monitor',
+                       key_file)
         try:
             sim.wait(MISSION_TIMEOUT_S)
         except subprocess.TimeoutExpired:
@@ -216,6 +220,7 @@ def test_training_across_two_hosts(two_hosts, ros_domain, processes, tmp_path):
     summary = json.loads((sim_dir / 'summary.json').read_text())
     assert summary['ticks'] == TICKS, summary
     assert summary['fallbacks'] == 0, summary
+    assert summary['authenticated'] and summary['dropped_messages'] == {}, summary
     assert min(summary['policy_versions']) >= MIN_VERSIONS, summary
     trainer_log = (sim_dir / 'logs' / 'trainer.log').read_text()
     assert f'training done: {TICKS * WORLDS} env steps' in trainer_log, trainer_log[-2000:]

@@ -16,8 +16,11 @@ the tick, tagged with the policy version it flew. Modes:
   read global positions by definition, so this mode alone subscribes to ``world_state``.
 
 Weights on ``policy`` (reliable + transient_local, depth 1: a late or restarted agent gets
-the current ones at once) are checked (``uav_agent.policy_weights``) before use; a rejected
-message is logged and the agent keeps flying what it had.
+the current ones at once) are checked before use: their mission tag (``uav_common.auth``,
+under ``swarm.key_file``), then ``uav_agent.policy_weights`` (shapes, finite values, digest,
+(epoch, version) newer than the current ones). A rejected message is counted (carried in
+every Action as ``rejected_weights``), the first few are logged with their topic, and the
+agent keeps flying what it had. Its actions are tagged with the same key.
 """
 
 import dataclasses
@@ -36,6 +39,7 @@ from uav_agent.policy_weights import check_weights, read_weights_message, Weight
 from uav_agent.q_network import agent_actor, architecture_name, epsilon_greedy, QNetwork
 from uav_agent.schedules import linear_schedule
 from uav_common import graph
+from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
 from uav_common.node_lifecycle import start_node, stop_node
 from uav_common.params import check, ConfigError
 from uav_common.policy_interface import PolicyView
@@ -87,6 +91,9 @@ class AgentNode(Node):
         self.generator = torch.Generator().manual_seed(
             training.seed * 1009 + 17 + self.agent_id)
         self.version = 0
+        self.epoch = 0  # (epoch, version) of the weights flown; (0, 0) for none from a trainer
+        self.key = mission_key(self.swarm.key_file, self.swarm.mission_id)
+        self.drops = DropCounter(self.get_logger().warning)
         self.actor = None
         self.baseline = None
         self.policy_name = policy
@@ -122,8 +129,13 @@ class AgentNode(Node):
             self.create_subscription(WorldState, own.world_state_topic, self._on_world_state,
                                      graph.qos_profile('world_state', 'reader'))
         else:
-            self.create_subscription(PolicyWeights, 'policy', self._on_weights,
-                                     graph.qos_profile('policy', 'reader'))
+            # Raw bytes: the tag is checked on what came over the wire, before decoding.
+            self.policy_sub = self.create_subscription(
+                PolicyWeights, 'policy', self._on_weights, graph.qos_profile('policy', 'reader'),
+                raw=True)
+        if self.key is None:
+            self.get_logger().warning('no swarm.key_file: weights and actions are NOT '
+                                      'authenticated (any process on this domain can send them)')
         self.get_logger().info(f'agent {self.agent_id} ready: mode {self.mode}, policy '
                                f'{self.policy_name}'
                                + (f' from {checkpoint}' if checkpoint else ''))
@@ -139,7 +151,13 @@ class AgentNode(Node):
         self.actor = agent_actor(actors, self.agent_id)  # this agent's slice only
 
     # ------------------------------------------------------------------ weights
-    def _on_weights(self, message):
+    def _on_weights(self, serialized):
+        topic = self.policy_sub.topic_name
+        try:
+            message = open_message(self.key, serialized, PolicyWeights)
+        except AuthError as error:
+            self.drops.drop(topic, 'auth', f'{error}; still flying v{self.version}')
+            return
         try:
             if (message.architecture, message.obs_dim, message.num_actions) != (
                     self.architecture, self.actor.obs_dim, self.actor.num_actions):
@@ -149,15 +167,16 @@ class AgentNode(Node):
                     f'{self.architecture} over {self.actor.obs_dim} and '
                     f'{self.actor.num_actions}')
             decoded = read_weights_message(message)
-            check_weights(decoded, self.agent_id, self.version, self.actor.expected_shapes())
+            check_weights(decoded, self.agent_id, (self.epoch, self.version),
+                          self.actor.expected_shapes())
             candidate = QNetwork(self.actor.obs_dim, self.actor.num_actions, self.actor.hidden)
             candidate.load_tensors(decoded['tensors'])
         except (WeightsRejected, ValueError) as error:
-            self.get_logger().warning(f'rejected weights v{message.version}: {error}; still '
-                                      f'flying v{self.version}')
+            self.drops.drop(topic, 'invalid', f'rejected weights v{message.version}: {error}; '
+                                              f'still flying v{self.version}')
             return
         self.actor = candidate.eval()
-        self.version = decoded['version']
+        self.epoch, self.version = decoded['epoch'], decoded['version']
         self.get_logger().info(f'flying weights v{self.version}')
         if self.pending_obs is not None:
             self._act(*self.pending_obs)
@@ -207,9 +226,10 @@ class AgentNode(Node):
             else:
                 actions = greedy_actions(self.actor, observations, mask)
         self.pending_obs = None
-        self.action_pub.publish(action_message(
+        self.action_pub.publish(sign_message(self.key, action_message(
             message.tick, self.agent_id, actions, self.version, epsilon, self.policy_name,
-            message.header.stamp.sec + message.header.stamp.nanosec * 1e-9))
+            message.header.stamp.sec + message.header.stamp.nanosec * 1e-9,
+            rejected_weights=self.drops.total())))
 
     def _baseline_actions(self, state_message, observations, mask):
         snapshot = read_world_state(state_message)

@@ -46,15 +46,19 @@ def check_weights(message, expected_agent, current_version, expected_shapes):
     :param message: dict with ``agent_id``, ``version``, ``architecture``, ``tensors``
         (ordered name -> array), ``digest_algorithm`` and ``digest``.
     :param expected_agent: the agent's own index.
-    :param current_version: the version it flies now (0 for none).
+    :param current_version: ``(epoch, version)`` of the weights it flies now ((0, 0) for
+        none); the message's ``(epoch, version)`` must be newer (lexicographic order).
     :param expected_shapes: ``{name: shape}`` its network accepts.
     """
     if message['agent_id'] != expected_agent:
         raise WeightsRejected(f'weights for agent {message["agent_id"]}, '
                               f'this is agent {expected_agent}')
-    if message['version'] <= current_version:
-        raise WeightsRejected(f'version {message["version"]} is not newer than the current '
-                              f'{current_version}')
+    if message['version'] < 1:
+        raise WeightsRejected("version 0 is not a trainer's version (they start at 1)")
+    order = (message['epoch'], message['version'])
+    if order <= tuple(current_version):
+        raise WeightsRejected(f'(epoch, version) {order} is not newer than the current '
+                              f'{tuple(current_version)}')
     if message['digest_algorithm'] != DIGEST_ALGORITHM:
         raise WeightsRejected(f'unknown digest algorithm {message["digest_algorithm"]!r}')
     tensors = message['tensors']
@@ -77,9 +81,11 @@ def check_weights(message, expected_agent, current_version, expected_shapes):
         raise WeightsRejected('digest mismatch: the tensors are not the ones that were signed')
 
 
-def weights_message(agent_id, version, architecture, obs_dim, num_actions, tensors):
+def weights_message(agent_id, version, architecture, obs_dim, num_actions, tensors, epoch=0):
     """
-    Build the PolicyWeights message of one agent, signed with ``weights_digest``.
+    Build the PolicyWeights message of one agent, with its ``weights_digest``.
+
+    (Its mission tag is set when it is published: ``uav_common.auth``.)
 
     :param tensors: ordered ``{name: float32 array}`` (``StackedQNetwork.agent_tensors``).
     """
@@ -87,6 +93,7 @@ def weights_message(agent_id, version, architecture, obs_dim, num_actions, tenso
                for name, value in tensors.items()}
     message = PolicyWeights()
     message.agent_id, message.version = int(agent_id), int(version)
+    message.epoch = int(epoch)
     message.architecture = architecture
     message.obs_dim, message.num_actions = int(obs_dim), int(num_actions)
     message.tensors = [Tensor(name=name, shape=array.array('I', value.shape),
@@ -115,5 +122,6 @@ def read_weights_message(message):
             raise WeightsRejected(f'tensor {tensor.name} appears twice')
         tensors[tensor.name] = data.reshape(shape)
     return {'agent_id': int(message.agent_id), 'version': int(message.version),
+            'epoch': int(message.epoch),
             'architecture': message.architecture, 'tensors': tensors,
             'digest_algorithm': message.digest_algorithm, 'digest': message.digest}

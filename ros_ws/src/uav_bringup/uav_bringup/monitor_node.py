@@ -41,6 +41,10 @@ def status_line(latest, mission_steps):
         parts.append(f'weights v{int(sim.get("sim/policy_version_min", 0))}'
                      f'..v{int(sim.get("sim/policy_version_max", 0))}')
         parts.append(f'fallbacks {int(sim.get("sim/fallbacks", 0))}')
+    dropped = (sim.get('sim/dropped_messages', 0) + sim.get('sim/rejected_weights', 0)
+               + trainer.get('train/dropped_messages', 0))
+    if dropped:  # forged, replayed or malformed messages, every topic together
+        parts.append(f'DROPPED {int(dropped)}')
     if trainer:
         parts.append(f'updates {int(trainer.get("train/updates", 0))}')
         parts.append(f'pushed v{int(trainer.get("train/weights_version", 0))}')

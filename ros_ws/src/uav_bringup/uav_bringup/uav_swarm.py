@@ -16,6 +16,12 @@ Ctrl-C, SIGTERM or SIGHUP stops every process started here (SIGINT, then SIGKILL
 30 s), and each node gets SIGTERM if the launcher itself is killed. The last line printed is
 ``run folder: PATH``, also after a failure, which leaves a ``FAILED`` file in the folder.
 
+Every mission has a key (``uav_common.auth``): 32 random bytes in ``RUN/mission.key`` (mode
+0600), made here, or ``--key-file PATH``; and a mission id, drawn here or ``--mission-id``.
+Weights, actions and transitions carry an HMAC tag under them, and nodes drop what does not
+verify. A mission spread over several hosts needs the same key file and mission id on
+every host, so ``--nodes`` without all of the nodes requires both flags.
+
 Without ``--domain-id`` a free ROS_DOMAIN_ID is reserved (``domain_coordinator``) and
 discovery stays on this host unless ROS_AUTOMATIC_DISCOVERY_RANGE / ROS_STATIC_PEERS say
 otherwise; with ``--domain-id`` the caller's discovery settings are kept as they are.
@@ -30,12 +36,14 @@ import datetime
 import json
 import os
 from pathlib import Path
+import secrets
 import signal
 import subprocess
 import sys
 import time
 
 from uav_agent.baselines import BASELINES
+from uav_common.auth import create_key_file, read_key_file
 from uav_common.params import ConfigError, dump_params
 from uav_common.registry import resolve_sections
 from uav_relay_sim.episode_metrics import METRIC_KEYS
@@ -82,6 +90,12 @@ def parse_args(argv):
     parser.add_argument('--run-dir', type=Path, help='run folder (default: runs/<time>-<mode>)')
     parser.add_argument('--record', action='store_true',
                         help='record a bag (rosbag2, MCAP) into RUN/bag')
+    parser.add_argument('--key-file', type=Path,
+                        help='the mission key (32 bytes, mode 0600; default: a new one in '
+                             'RUN/mission.key); the same file on every host of a mission')
+    parser.add_argument('--mission-id',
+                        help='the mission id inside every tag (default: a random one); the '
+                             'same on every host of a mission')
     args = parser.parse_args(argv)
     if args.mode == 'baseline':
         if args.baseline not in BASELINES:
@@ -100,6 +114,15 @@ def parse_args(argv):
         parser.error('--domain-id must be in [0, 232]')
     if args.checkpoint is not None and not args.checkpoint.is_file():
         parser.error(f'--checkpoint {args.checkpoint}: no such file')
+    if set(nodes) != set(NODES) and (args.key_file is None or not args.mission_id):
+        parser.error(f'--nodes {args.nodes}: a mission on several hosts needs the same '
+                     '--key-file and --mission-id on every host')
+    if args.key_file is not None:
+        try:
+            read_key_file(args.key_file)
+        except ValueError as error:
+            parser.error(f'--key-file: {error}')
+        args.key_file = args.key_file.resolve()
     return args
 
 
@@ -109,9 +132,12 @@ def yaml_value(value):
         '...').strip()
 
 
-def mission_sections(args, mode, checkpoint):
+def mission_sections(args, mode, checkpoint, key_file=None, mission_id=None):
     """Resolve the run's config: files, then the flags, then ``--set`` overrides."""
     overrides = []
+    if key_file is not None:  # the path goes into config.yaml, the key never does
+        overrides += [f'swarm.key_file={yaml_value(str(key_file))}',
+                      f'swarm.mission_id={yaml_value(mission_id)}']
     actors = None
     if mode == 'execute' and checkpoint is not None:
         from uav_agent.policy_file import load_actors
@@ -256,14 +282,22 @@ def fly(args, mode, run_dir, env, checkpoint=None, baseline=None):
 
     :raises RunFailed: if a node dies or the run is interrupted.
     """
-    sections = mission_sections(args, mode, checkpoint)
+    key_file = args.key_file
+    mission_id = args.mission_id or secrets.token_hex(8)
+    sections = mission_sections(args, mode, checkpoint, key_file or run_dir / 'mission.key',
+                                mission_id)
     run_dir.mkdir(parents=True, exist_ok=True)
+    if key_file is None:
+        key_file = run_dir / 'mission.key'
+        if not key_file.exists():  # a rerun into the same folder keeps its key
+            create_key_file(key_file)
     config_path = run_dir / 'config.yaml'
     dump_params(sections, config_path, header=f'Resolved config of this swarm run ({mode}).')
     swarm = Swarm(run_dir, env)
     nodes = node_arguments(config_path, run_dir, mode, sections, args, checkpoint, baseline)
-    print(f'run_swarm: {mode} {baseline or ""} on ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}: '
-          f'starting {", ".join(nodes)}; logs in {run_dir / "logs"}', flush=True)
+    print(f'run_swarm: {mode} {baseline or ""} on ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}, '
+          f'mission {mission_id} (key {key_file}): starting {", ".join(nodes)}; logs in '
+          f'{run_dir / "logs"}', flush=True)
     try:
         for name, (module, ros_args) in nodes.items():
             swarm.start(name, module, ros_args, show_output=(name == 'monitor'))

@@ -30,6 +30,13 @@ class SwarmConfig:
     """The trainer publishes new weights to every agent after this many learner updates."""
     transition_depth: int = 1000
     """History depth of /transition (reliable, keep_last): ticks a slow trainer may lag."""
+    key_file: str = ''
+    """The mission key (32 random bytes, mode 0600) that tags weights, actions and
+    transitions (uav_common.auth); run_swarm.sh makes one per mission or takes --key-file.
+    '' = unauthenticated (nodes started by hand; each logs a warning)."""
+    mission_id: str = ''
+    """The mission's id, inside every tag: the same on every host of one mission, new for
+    each mission (run_swarm.sh draws one or takes --mission-id)."""
 
     def __post_init__(self):
         """Check ranges; a bad value is a ConfigError naming the field."""
@@ -38,6 +45,8 @@ class SwarmConfig:
         for key in ('action_timeout_s', 'startup_timeout_s', 'metrics_period_s'):
             check(getattr(self, key) > 0, key, 'must be > 0')
         check(self.fallback in FALLBACKS, 'fallback', f'must be one of {FALLBACKS}')
+        check(not self.key_file or self.mission_id, 'mission_id',
+              'must be set when key_file is (the same id on every host of the mission)')
 
 
 def load_swarm_config(values):

@@ -104,7 +104,8 @@ def read_observation(message, agent_id, obs_dim, num_actions):
 
 
 # ----------------------------------------------------------------------------- actions
-def action_message(tick, agent_id, actions, policy_version, epsilon, policy_name, sim_time_s):
+def action_message(tick, agent_id, actions, policy_version, epsilon, policy_name, sim_time_s,
+                   rejected_weights=0):
     """Build agent ``agent_id``'s Action of one tick: ``actions`` is ``(B,)`` ints."""
     message = Action()
     stamp(message.header, sim_time_s)
@@ -114,6 +115,7 @@ def action_message(tick, agent_id, actions, policy_version, epsilon, policy_name
     message.policy_version = int(policy_version)
     message.epsilon = float(epsilon)
     message.policy_name = policy_name
+    message.rejected_weights = int(rejected_weights)
     return message
 
 

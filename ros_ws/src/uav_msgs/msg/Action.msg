@@ -1,5 +1,8 @@
 # The actions one UAV chose for one tick, for every world: agent i -> /uav_<i>/action.
 
+# HMAC-SHA256 tag under the mission key (see PolicyWeights.auth_tag). Always first.
+uint8[32] auth_tag
+
 # stamp: simulated time of the observation this answers (copied from its header).
 std_msgs/Header header
 # Tick id of the observation this answers; the simulator drops actions for any other tick.
@@ -15,3 +18,5 @@ uint64 policy_version
 float32 epsilon
 # Name of what chose the actions: 'ctde' for the learned actor, else a baseline's name.
 string policy_name
+# Weights messages this agent has rejected so far (failed authentication, checks or order).
+uint32 rejected_weights

@@ -2,6 +2,9 @@
 # (s, {o_i}, {a_i}, R, {r_i}, s', {o'_i}, terminated, truncated). sim -> /transition.
 # Arrays are flattened row-major; their lengths must equal the products stated below.
 
+# HMAC-SHA256 tag under the mission key (see PolicyWeights.auth_tag). Always first.
+uint8[32] auth_tag
+
 # stamp: simulated time at which s' was observed.
 std_msgs/Header header
 # Tick id of s (the observations the actions answered); s' belongs to tick + 1.

@@ -128,3 +128,10 @@
       weights_every_updates: 100
       # History depth of /transition (reliable, keep_last): ticks a slow trainer may lag.
       transition_depth: 1000
+      # The mission key (32 random bytes, mode 0600) that tags weights, actions and transitions
+      # (uav_common.auth); run_swarm.sh makes one per mission or takes --key-file. '' =
+      # unauthenticated (nodes started by hand; each logs a warning).
+      key_file: ''
+      # The mission's id, inside every tag: the same on every host of one mission, new for each
+      # mission (run_swarm.sh draws one or takes --mission-id).
+      mission_id: ''

@@ -8,7 +8,11 @@ worlds in one message) and the global state (``world_state``), waits for every a
 action of tick t, steps the world, and publishes the transition (``transition``),
 ``/clock`` and, every ``swarm.metrics_period_s``, its metrics. An agent whose action of
 tick t has not come within ``swarm.action_timeout_s`` hovers (Stay at the power level it
-used last; counted in ``sim/fallbacks``) and the mission goes on. Transitions carry the
+used last; counted in ``sim/fallbacks``) and the mission goes on. Actions must carry the
+mission's tag (``uav_common.auth``, under ``swarm.key_file``); the first valid action of an
+agent for the current tick is the one flown, and a forged, replayed or duplicate action is
+dropped, counted per topic (``dropped_messages`` in summary.json) and changes nothing.
+Transitions go out tagged with the same key. Transitions carry the
 unweighted reward terms; the trainer's curriculum weights them. At the end it writes
 ``summary.json`` (the keys of ``uav_evaluate --json``) and ``mission.npz`` (trajectories
 of world 0 and the throughput per tick) into ``run_dir``.
@@ -32,6 +36,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from uav_common import graph
+from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
 from uav_common.node_lifecycle import start_node, stop_node
 from uav_common.params import check, ConfigError
 from uav_common.registry import node_parameters, node_sections
@@ -95,8 +100,8 @@ class SimNode(Node):
         self.action_subs = [self.create_subscription(
             Action, f'uav_{i}/action', functools.partial(self._on_action, i),
             graph.qos_profile('action', 'reader'),
-            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
-            for i in range(wc.num_uavs)]
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False), raw=True)
+            for i in range(wc.num_uavs)]  # raw: the tag is checked on the bytes received
         self.state_pub = self.create_publisher(WorldState, 'world_state',
                                                graph.qos_profile('world_state', 'writer'))
         self.transition_pub = self.create_publisher(
@@ -116,6 +121,12 @@ class SimNode(Node):
         self.policy_name = ''
         self.counts = {'fallbacks': 0, 'late_actions': 0, 'bad_actions': 0}
         self.fallbacks_by_agent = [0] * wc.num_uavs  # world-steps hovered, per agent
+        self.key = mission_key(sc.key_file, sc.mission_id)
+        if self.key is None:
+            self.get_logger().warning('no swarm.key_file: actions and transitions are NOT '
+                                      'authenticated (any process on this domain can send them)')
+        self.drops = DropCounter(self.get_logger().warning)
+        self.rejected_weights = [0] * wc.num_uavs  # as each agent last reported it
         self.records = []
         self.throughput = []
         self.trajectory = {'uav_positions': [], 'source_positions': [],
@@ -125,11 +136,21 @@ class SimNode(Node):
         self.version_first_seen = {}  # weight version -> wall time (s) of its first action
 
     # ------------------------------------------------------------------- graph
-    def _on_action(self, agent, message):
+    def _on_action(self, agent, serialized):
         """Take agent ``agent``'s action (the topic says who sent it, not the message)."""
+        topic = self.action_subs[agent].topic_name
+        try:
+            message = open_message(self.key, serialized, Action)
+        except AuthError as error:
+            self.drops.drop(topic, 'auth', str(error))
+            return
         if message.tick != self.tick:
             self.counts['late_actions'] += 1
             return
+        if agent in self.pending:  # one action per agent and tick: the first valid one
+            self.drops.drop(topic, 'duplicate', f'a second action for tick {message.tick}')
+            return
+        self.rejected_weights[agent] = int(message.rejected_weights)
         try:
             if message.agent_id != agent:
                 raise MessageError(f'Action on uav_{agent}/action says agent {message.agent_id}')
@@ -258,7 +279,7 @@ class SimNode(Node):
         applied = step.info['applied_actions']
         self.last_power_level = applied % len(self.world_config.power_levels_w)
         if self.transition_pub.get_subscription_count():
-            self.transition_pub.publish(transition_message(self.tick - 1, {
+            transition = transition_message(self.tick - 1, {
                 'state': before.state, 'observations': before.observations,
                 'actions': applied, 'global_reward': step.global_reward,
                 'individual_rewards': step.individual_rewards,
@@ -267,7 +288,8 @@ class SimNode(Node):
                 'next_observations': step.observations, 'next_action_mask': step.action_mask,
                 'terminated': step.terminated, 'truncated': step.truncated,
                 'policy_versions': self.versions,
-            }, self.sim_time()))
+            }, self.sim_time())
+            self.transition_pub.publish(sign_message(self.key, transition))
         self.records.extend(self.accumulator.add(step))
         self.throughput.append(step.info['throughput_mbps'].astype(np.float32))
         for key, values in self.trajectory.items():
@@ -292,6 +314,8 @@ class SimNode(Node):
             'sim/policy_version_min': float(self.versions.min()),
             'sim/policy_version_max': float(self.versions.max()),
             **{f'sim/{k}': v for k, v in self.counts.items()},
+            'sim/dropped_messages': self.drops.total(),
+            'sim/rejected_weights': sum(self.rejected_weights),
         }
         self.metrics_pub.publish(metrics_message('sim', self.tick, self.tick * self.num_worlds,
                                                  values, self.sim_time()))
@@ -345,6 +369,9 @@ class SimNode(Node):
                    'tick_ms_p99': float(np.percentile(self.tick_ms, 99)),
                    'policy_versions': [int(v) for v in self.versions],
                    'fallbacks_by_agent': self.fallbacks_by_agent,
+                   'dropped_messages': self.drops.counts,
+                   'rejected_weights_by_agent': self.rejected_weights,
+                   'authenticated': self.key is not None,
                    'version_first_seen': {str(k): v for k, v in
                                           sorted(self.version_first_seen.items())},
                    **self.counts}

@@ -160,6 +160,9 @@ def main(argv=None):
                 print(f'{entry["file"]}: {entry["messages"]} messages{note}')
             print(f'recovered {report["messages"]} messages into {args.bag}')
         else:
+            print('uav_bag: playing the recorded bytes as they are (no key needed): weights, '
+                  'actions and transitions keep the tags of the mission that recorded them, so '
+                  'a live mission under another key or mission id drops them', file=sys.stderr)
             count = play(args.bag, args.rate, args.topics, not args.no_clock, args.delay)
             print(f'played {count} messages from {args.bag}')
     except BagError as error:

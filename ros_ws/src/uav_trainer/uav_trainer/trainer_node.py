@@ -11,10 +11,15 @@ executor keeps receiving in another thread, so the simulator's loop never waits 
 (``transition`` is reliable keep_last: a trainer more than ``swarm.transition_depth``
 ticks behind loses the oldest, counted in ``train/lost_ticks``). After every
 ``swarm.weights_every_updates`` updates it publishes each agent's actor on
-``uav_<i>/policy`` (float32 tensors, a monotonic version, a sha256 digest; reliable +
-transient_local, depth 1); started from one of its checkpoints it goes on from the version
-saved there. It checkpoints every ``training.checkpoint_every`` env steps and on a stop,
-publishes its losses and versions on ``metrics``, and after the last tick
+``uav_<i>/policy`` (float32 tensors, its epoch and a monotonic version, a sha256 digest;
+reliable + transient_local, depth 1); started from one of its checkpoints it goes on from
+the version saved there. Its epoch is its start time (ns), so even a trainer restarted
+without a checkpoint publishes weights the agents take as newer. Transitions must carry the
+mission's tag and a tick newer than the last one taken (``uav_common.auth``): a forged or
+replayed one is dropped, counted (``train/dropped_messages``) and never learned from; the
+weights go out tagged with the same key. It checkpoints every ``training.checkpoint_every``
+env steps and on a stop, publishes its losses and versions on ``metrics``, and after the
+last tick
 (``training.mission_ticks``, or when the simulator has left) finishes the owed updates,
 writes ``policy.pt`` and exits.
 """
@@ -22,6 +27,7 @@ writes ``policy.pt`` and exits.
 import collections
 import contextlib
 import dataclasses
+import json
 from pathlib import Path
 import sys
 import threading
@@ -37,6 +43,7 @@ from uav_agent.policy_file import CHECKPOINT_FORMAT, POLICY_FORMAT, save_policy
 from uav_agent.policy_weights import weights_message
 from uav_agent.q_network import architecture_name
 from uav_common import graph
+from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
 from uav_common.node_lifecycle import start_node, stop_node
 from uav_common.params import config_to_params
 from uav_common.registry import node_parameters, node_sections
@@ -77,12 +84,19 @@ class TrainerNode(Node):
                                  self.sections['curriculum'], device=self.device)
         self.learner, self.replay = self.core.learner, self.core.replay
         self.version = 0
+        self.epoch = time.time_ns()
+        self.key = mission_key(self.swarm.key_file, self.swarm.mission_id)
+        if self.key is None:
+            self.get_logger().warning('no swarm.key_file: weights and transitions are NOT '
+                                      'authenticated (any process on this domain can send them)')
+        self.drops = DropCounter(self.get_logger().warning)
+        self.last_received_tick = -1  # receiver thread: the newest tick taken
         if checkpoint:
             self._load(checkpoint)
         self.lock = threading.Lock()  # learner statistics, shared with the metrics timer
         self.last_tick = -1
         self.lost_ticks = 0
-        self.bad_messages = 0
+        self.received_ticks = 0
         self.updates_since_push = 0
         self.finished = threading.Event()
         self.inbox = collections.deque()
@@ -97,7 +111,8 @@ class TrainerNode(Node):
             Metrics, 'metrics', graph.qos_profile('metrics', 'writer'))
         self.transition_sub = self.create_subscription(
             Transition, 'transition', self._on_transition,
-            graph.qos_profile('transition', 'reader', depth=self.swarm.transition_depth))
+            graph.qos_profile('transition', 'reader', depth=self.swarm.transition_depth),
+            raw=True)  # the tag is checked on the bytes received
         self.create_timer(self.swarm.metrics_period_s, self.publish_metrics)
         self.next_checkpoint = self.config.checkpoint_every
         self.publish_weights()
@@ -124,16 +139,26 @@ class TrainerNode(Node):
         self.get_logger().info(f'starting from {path}')
 
     # ------------------------------------------------------------------- data in
-    def _on_transition(self, message):
-        """Decode a tick's transitions and hand them to the learner (receiver thread)."""
+    def _on_transition(self, serialized):
+        """Check and decode a tick's transitions, hand them to the learner (receiver thread)."""
         wc = self.world_config
+        topic = self.transition_sub.topic_name
+        try:
+            message = open_message(self.key, serialized, Transition)
+        except AuthError as error:
+            self.drops.drop(topic, 'auth', str(error))
+            return
+        if message.tick <= self.last_received_tick:
+            self.drops.drop(topic, 'replay', f'tick {message.tick} after tick '
+                                             f'{self.last_received_tick}')
+            return
         try:
             batch = read_transition(message, wc.num_uavs, wc.state_dim, wc.obs_dim,
                                     wc.num_actions)
         except MessageError as error:
-            self.bad_messages += 1
-            self.get_logger().warning(f'dropped a transition: {error}')
+            self.drops.drop(topic, 'invalid', str(error))
             return
+        self.last_received_tick = message.tick
         self.inbox.append((message.tick, batch))  # a deque: no lock, never waits
         self.last_receive = time.monotonic()
         self.arrived.set()
@@ -142,6 +167,7 @@ class TrainerNode(Node):
         """Move every received tick into the replay (main thread: it alone mutates them)."""
         while self.inbox:
             tick, batch = self.inbox.popleft()
+            self.received_ticks += 1
             if tick > self.last_tick + 1:
                 self.lost_ticks += tick - self.last_tick - 1
             self.last_tick = max(self.last_tick, tick)
@@ -227,10 +253,10 @@ class TrainerNode(Node):
             self.version += 1
             version = self.version
         architecture = architecture_name(actors.hidden)
-        messages = [weights_message(agent, version, architecture, actors.obs_dim,
-                                    actors.num_actions,
-                                    {k: v.cpu().numpy() for k, v in tensors.items()})
-                    for agent, tensors in enumerate(slices)]
+        messages = [sign_message(self.key, weights_message(
+            agent, version, architecture, actors.obs_dim, actors.num_actions,
+            {k: v.cpu().numpy() for k, v in tensors.items()}, epoch=self.epoch))
+            for agent, tensors in enumerate(slices)]
         published = time.time()
         for publisher, message in zip(self.weight_pubs, messages):
             publisher.publish(message)
@@ -250,7 +276,7 @@ class TrainerNode(Node):
                            'train/weights_version': self.version,
                            'train/replay_size': len(self.replay),
                            'train/lost_ticks': self.lost_ticks,
-                           'train/bad_messages': self.bad_messages})
+                           'train/dropped_messages': self.drops.total()})
             tick, env_steps = self.last_tick, self.env_steps
         values = {k: v for k, v in values.items() if v == v}  # NaN: nothing to report yet
         self.metrics_pub.publish(metrics_message('trainer', max(tick, 0), env_steps, values,
@@ -272,6 +298,19 @@ class TrainerNode(Node):
         self.get_logger().info(f'checkpoint {path}')
         return path
 
+    def write_summary(self):
+        """Write trainer_summary.json: what was received, lost, dropped and learned."""
+        if self.run_dir is None:
+            return
+        payload = {'received_ticks': self.received_ticks, 'lost_ticks': self.lost_ticks,
+                   'last_tick': self.last_tick, 'env_steps': self.env_steps,
+                   'updates': self.learner.updates, 'weights_version': self.version,
+                   'epoch': self.epoch, 'dropped_messages': self.drops.counts,
+                   'authenticated': self.key is not None}
+        path = self.run_dir / 'trainer_summary.json'
+        path.with_suffix('.tmp').write_text(json.dumps(payload, indent=2) + '\n')
+        path.with_suffix('.tmp').replace(path)
+
     def finish(self):
         """Write policy.pt (small, first), the last checkpoint; publish the last weights."""
         if self.run_dir is not None:
@@ -280,6 +319,7 @@ class TrainerNode(Node):
                         extra={'env_steps': self.env_steps, 'source': 'trainer_node',
                                'weights_version': self.version})
         self.save_checkpoint()
+        self.write_summary()
         with contextlib.suppress(Exception):  # the context may be shut down by a signal
             self.publish_weights()
             self.publish_metrics()

@@ -105,6 +105,9 @@ def main(argv=None):
             print(f'uav_train: {env_steps}/{total_steps} steps: {status}', file=sys.stderr)
 
     if args.from_bag:
+        print("uav_train: the bags' transitions are used without checking their mission tags "
+              '(no key needed: offline data is trusted by whoever holds the files)',
+              file=sys.stderr)
         trainer = TransitionTrainer(sections, run_dir,
                                     bag_transitions(args.from_bag, sections['world']),
                                     progress=progress)

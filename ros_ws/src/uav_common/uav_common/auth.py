@@ -1,0 +1,194 @@
+"""
+The mission's authenticated control plane: HMAC-SHA256 tags on weights, actions, transitions.
+
+The Fast DDS wheel has no DDS Security plugins (and there is no sros2 wheel), so a process
+on the same ROS domain could otherwise publish weights, actions or transitions of its own.
+Every ``PolicyWeights``, ``Action`` and ``Transition`` therefore starts with ``uint8[32]
+auth_tag``: HMAC-SHA256 (Python's ``hmac``) under the mission key, a file of 32 random bytes
+that never goes on the wire, into a bag, a log or a checkpoint, over
+
+    b'uav-relay-marl/auth/1' 0 mission_id 0 type_name 0 CDR[:4] CDR[36:]
+
+where CDR is the message serialized (rclpy/Fast-CDR): its 4-byte encapsulation header, the
+tag (bytes 4..36, a fixed-size field first in the message, so nothing after it moves with
+its value) and everything else. The tag thus covers every field, including the message's
+own sequence number (``Action.tick``, ``Transition.tick``) or order (``PolicyWeights``'
+epoch and version), and the mission id ties it to one mission: a message recorded in
+another mission with the same key does not verify. What a receiver does with the order is
+its own rule (the simulator takes one action per agent for the current tick, the trainer
+one transition per new tick, an agent only newer weights); a message that fails is dropped,
+counted per topic (``DropCounter``) and never changes state.
+
+``MissionKey.sign`` / ``open`` work on rclpy messages and serialized bytes (rclpy is
+imported when they are called); the tag itself is pure ``hmac``. Without a key (``None``),
+``sign_message`` publishes the message as it is and ``open_message`` only deserializes:
+the mode of nodes started by hand without ``swarm.key_file``, which they log as a warning.
+"""
+
+import hashlib
+import hmac
+import os
+from pathlib import Path
+import secrets
+
+KEY_BYTES = 32
+TAG_BYTES = 32
+_TAG = slice(4, 4 + TAG_BYTES)  # after the CDR encapsulation header
+_DOMAIN = b'uav-relay-marl/auth/1\0'
+
+
+class AuthError(ValueError):
+    """A message failed authentication; the text says why (never the key)."""
+
+
+def create_key_file(path):
+    """
+    Write a new mission key (32 random bytes) to ``path``, readable by its owner only.
+
+    :raises FileExistsError: if ``path`` exists (a key is never overwritten).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(descriptor, 'wb') as f:
+        f.write(secrets.token_bytes(KEY_BYTES))
+    return path
+
+
+def read_key_file(path):
+    """
+    Return the 32 key bytes of ``path``.
+
+    :raises ValueError: naming the file if it is missing, not 32 bytes, or readable or
+        writable by anyone but its owner (the key is as secret as the mission).
+    """
+    path = Path(path)
+    try:
+        mode = path.stat().st_mode
+        secret = path.read_bytes()
+    except OSError as error:
+        raise ValueError(f'mission key {path}: {error.strerror}') from None
+    if mode & 0o077:
+        raise ValueError(f'mission key {path}: mode {mode & 0o777:o} lets others read it; '
+                         f'chmod 600 {path}')
+    if len(secret) != KEY_BYTES:
+        raise ValueError(f'mission key {path}: {len(secret)} bytes, expected {KEY_BYTES}')
+    return secret
+
+
+class MissionKey:
+    """The mission key and id: tags messages and checks tags. Its repr hides the key."""
+
+    def __init__(self, secret, mission_id):
+        """
+        Hold the key of one mission.
+
+        :param secret: the 32 key bytes.
+        :param mission_id: the mission's id (text, the same on every host of the mission).
+        """
+        if len(secret) != KEY_BYTES:
+            raise ValueError(f'a mission key has {KEY_BYTES} bytes, got {len(secret)}')
+        if not mission_id:
+            raise ValueError('a mission key needs a mission id')
+        self._secret = bytes(secret)
+        self.mission_id = str(mission_id)
+        self._prefix = _DOMAIN + self.mission_id.encode() + b'\0'
+
+    @classmethod
+    def from_file(cls, path, mission_id):
+        """Return the key of ``path`` (see ``read_key_file``) for ``mission_id``."""
+        return cls(read_key_file(path), mission_id)
+
+    def __repr__(self):
+        """Show the mission id, never the key."""
+        return f'MissionKey(mission_id={self.mission_id!r})'
+
+    def tag(self, type_name, serialized):
+        """Return the 32-byte tag of a serialized message (its tag bytes are skipped)."""
+        mac = hmac.new(self._secret, self._prefix + type_name.encode() + b'\0',
+                       hashlib.sha256)
+        view = memoryview(serialized)
+        mac.update(view[:_TAG.start])
+        mac.update(view[_TAG.stop:])
+        return mac.digest()
+
+    def sign(self, message):
+        """Return ``message`` serialized with its tag set (bytes for ``publish``)."""
+        from rclpy.serialization import serialize_message
+        serialized = bytearray(serialize_message(message))
+        serialized[_TAG] = self.tag(type_name(type(message)), serialized)
+        return bytes(serialized)
+
+    def check(self, serialized, msg_type):
+        """Raise AuthError unless the serialized message's tag is this mission's."""
+        if len(serialized) < _TAG.stop:
+            raise AuthError(f'{len(serialized)} bytes: too short for a tagged message')
+        expected = self.tag(type_name(msg_type), serialized)
+        if not hmac.compare_digest(expected, bytes(serialized[_TAG])):
+            raise AuthError('bad authentication tag (another key, another mission or '
+                            'altered bytes)')
+
+    def open(self, serialized, msg_type):  # noqa: A003 (a method, not the builtin)
+        """Return the message of ``serialized`` after checking its tag (AuthError if bad)."""
+        self.check(serialized, msg_type)
+        return deserialize(serialized, msg_type)
+
+
+def type_name(msg_type):
+    """Return ``package/msg/Name`` of a generated message class."""
+    module = msg_type.__module__.split('.')
+    return f'{module[0]}/msg/{msg_type.__name__}'
+
+
+def deserialize(serialized, msg_type):
+    """Deserialize CDR bytes; AuthError (naming the type) if they are not that message."""
+    from rclpy.serialization import deserialize_message
+    try:
+        return deserialize_message(bytes(serialized), msg_type)
+    except Exception as error:  # noqa: B902  (rclpy raises a bare RuntimeError-like type)
+        raise AuthError(f'not a {type_name(msg_type)}: {error}') from None
+
+
+def sign_message(key, message):
+    """Return what to publish: the signed bytes, or the message itself without a key."""
+    return message if key is None else key.sign(message)
+
+
+def open_message(key, serialized, msg_type):
+    """Return the message of received bytes, checked when there is a key (AuthError)."""
+    return deserialize(serialized, msg_type) if key is None else key.open(serialized,
+                                                                          msg_type)
+
+
+def mission_key(key_file, mission_id):
+    """Return the MissionKey of a ``swarm.key_file`` / ``swarm.mission_id`` pair, or None."""
+    if not key_file:
+        return None
+    return MissionKey.from_file(key_file, mission_id)
+
+
+class DropCounter:
+    """Messages dropped per topic and reason; the first few of each topic are logged."""
+
+    def __init__(self, log, first=5):
+        """
+        Count from zero.
+
+        :param log: callable taking one line (e.g. a node logger's ``warning``).
+        :param first: how many drops of each topic to log (then every 1000th).
+        """
+        self.log, self.first = log, first
+        self.counts = {}
+
+    def drop(self, topic, reason, detail=''):
+        """Count one dropped message of ``topic`` for ``reason`` ('auth', 'replay', ...)."""
+        per_topic = self.counts.setdefault(topic, {})
+        per_topic[reason] = per_topic.get(reason, 0) + 1
+        total = sum(per_topic.values())
+        if total <= self.first or total % 1000 == 0:
+            self.log(f'dropped a message on {topic} ({reason}, {total} dropped there so far)'
+                     + (f': {detail}' if detail else ''))
+
+    def total(self):
+        """Return the number of messages dropped on every topic."""
+        return sum(sum(reasons.values()) for reasons in self.counts.values())
