@@ -20,6 +20,7 @@ import sys
 import yaml
 
 SWITCHES = (('world', 'obs_mode'), ('world', 'credit'), ('world', 'obs_num_users'),
+            ('world', 'obs_num_uavs'),
             ('learner', 'advantage_weight'), ('learner', 'tau'),
             ('learner', 'target_update_clock'), ('learner', 'actor_hidden'),
             ('training', 'update_to_data_ratio'), ('curriculum', 'enabled'))

@@ -11,7 +11,14 @@ uav_swarm: start the swarm's nodes as separate ROS 2 processes, watch them, stop
 process started with ``--ros-args`` (namespace, the run's resolved params file, its own
 ``-p`` values); their logs go to ``RUN/logs/<node>.log``. The simulator waits until the
 graph is connected; the monitor prints one status line per second and writes
-``metrics.csv``. A node that dies makes the run fail loudly (its log's tail is shown);
+``metrics.csv``. An agent or the trainer that dies mid-mission is started again, like
+``ros2 launch``'s ``respawn=True`` (``--respawn N`` times each, after a back-off of 0.5 s
+doubling to 8 s; on by default in execute and train mode): meanwhile the simulator hovers
+that UAV (counted in its fallbacks), a restarted agent gets the current weights at once
+(transient_local), a restarted trainer resumes from the mission's latest checkpoint and
+goes on with its version sequence, and ``summary.json`` records the restarts. Any other
+node that dies, or one out of restarts (or with ``--no-respawn``), fails the run loudly
+(its log's tail is shown);
 Ctrl-C, SIGTERM or SIGHUP stops every process started here (SIGINT, then SIGKILL after
 30 s), and each node gets SIGTERM if the launcher itself is killed. The last line printed is
 ``run folder: PATH``, also after a failure, which leaves a ``FAILED`` file in the folder.
@@ -56,6 +63,8 @@ MODULES = {'sim': 'uav_relay_sim.sim_node', 'recorder': 'uav_relay_sim.recorder_
 REPO_ROOT = Path(os.environ.get('UAV_RELAY_MARL_ROOT', '.')).resolve()
 DEFAULT_POLICY = REPO_ROOT / 'models' / 'ctde_default.pt'
 STOP_TIMEOUT_S = 30.0  # a trainer saving a big replay on its way out needs time
+RESPAWN_DEFAULT = 3
+BACKOFF_S = (0.5, 8.0)  # first wait before a restart, and the longest
 
 
 class RunFailed(RuntimeError):
@@ -90,6 +99,11 @@ def parse_args(argv):
     parser.add_argument('--run-dir', type=Path, help='run folder (default: runs/<time>-<mode>)')
     parser.add_argument('--record', action='store_true',
                         help='record a bag (rosbag2, MCAP) into RUN/bag')
+    parser.add_argument('--respawn', type=int, metavar='N',
+                        help=f'restart a dead agent or trainer up to N times each (default '
+                             f'{RESPAWN_DEFAULT} in execute and train mode, 0 in baseline)')
+    parser.add_argument('--no-respawn', dest='respawn', action='store_const', const=0,
+                        help='fail the run as soon as any node dies')
     parser.add_argument('--key-file', type=Path,
                         help='the mission key (32 bytes, mode 0600; default: a new one in '
                              'RUN/mission.key); the same file on every host of a mission')
@@ -110,6 +124,8 @@ def parse_args(argv):
     for name in ('uavs', 'worlds', 'steps'):
         if getattr(args, name) is not None and getattr(args, name) < 1:
             parser.error(f'--{name} must be >= 1')
+    if args.respawn is not None and args.respawn < 0:
+        parser.error('--respawn must be >= 0')
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         parser.error('--domain-id must be in [0, 232]')
     if args.checkpoint is not None and not args.checkpoint.is_file():
@@ -184,7 +200,11 @@ class Swarm:
 
     def start(self, name, module, ros_args, show_output=False):
         """Start ``python -m module --ros-args ...`` as node process ``name``."""
-        log = open(self.run_dir / 'logs' / f'{name}.log', 'wb')
+        # A restarted node appends to the log of its previous life.
+        previous = self.processes.get(name)
+        if previous is not None:
+            previous.log.close()
+        log = open(self.run_dir / 'logs' / f'{name}.log', 'ab' if previous else 'wb')
         command = [sys.executable, '-m', module, '--ros-args', *ros_args]
         process = subprocess.Popen(command, env=self.env, stdin=subprocess.DEVNULL,
                                    stdout=None if show_output else log,
@@ -201,14 +221,16 @@ class Swarm:
         text = path.read_text(errors='replace') if path.exists() else ''
         return '\n'.join(text.splitlines()[-lines:])
 
-    def check(self, allowed_exits=()):
-        """Raise RunFailed if a process died (other than those in ``allowed_exits``)."""
-        for name, process in self.processes.items():
-            code = process.poll()
-            if code is not None and not (code == 0 and name in allowed_exits):
-                raise RunFailed(f'{name} exited with status {code}; last lines of '
-                                f'{self.run_dir / "logs" / (name + ".log")}:\n'
-                                f'{self.log_tail(name)}')
+    def died(self, allowed_exits=()):
+        """Return ``{name: status}`` of the exited processes (but 0 in ``allowed_exits``)."""
+        return {name: process.returncode for name, process in self.processes.items()
+                if process.poll() is not None
+                and not (process.returncode == 0 and name in allowed_exits)}
+
+    def failure(self, name, status, why=''):
+        """Return the RunFailed of a dead node: its status and its log's tail."""
+        return RunFailed(f'{name} exited with status {status}{why}; last lines of '
+                         f'{self.run_dir / "logs" / (name + ".log")}:\n{self.log_tail(name)}')
 
     def stop(self, names=None):
         """SIGINT the named (default: all) process groups; SIGKILL what is left after 30 s."""
@@ -276,6 +298,69 @@ def node_arguments(config_path, run_dir, mode, sections, args, checkpoint, basel
     return chosen
 
 
+def respawn_arguments(name, ros_args, run_dir, mission_over):
+    """
+    Return the ros args of a node started again: a trainer resumes this mission.
+
+    A trainer goes on from the run's ``checkpoints/latest.pt`` (``resume``) when there is
+    one, else from what it started from; after the simulator has finished it only pays
+    what it owes and writes its results (``mission_over``).
+    """
+    if name != 'trainer':
+        return ros_args
+    latest = run_dir / 'checkpoints' / 'latest.pt'
+    arguments = []
+    pairs = iter(ros_args)
+    for argument in pairs:
+        if argument == '-p':
+            value = next(pairs)
+            if latest.exists() and value.startswith('checkpoint:='):
+                continue
+            arguments += [argument, value]
+        else:
+            arguments.append(argument)
+    if latest.exists():
+        arguments += ['-p', f'checkpoint:={latest}', '-p', 'resume:=true']
+    if mission_over:
+        arguments += ['-p', 'mission_over:=true']
+    return arguments
+
+
+def watch(swarm, nodes, respawn):
+    """
+    Wait until the simulator and the trainer (if started here) finished; restart the dead.
+
+    An agent or the trainer that dies is started again after a back-off, up to ``respawn``
+    times each; any other death, or one more, raises RunFailed.
+
+    :return: ``{name: restarts}`` of the nodes started again.
+    """
+    finishing = {'sim', 'trainer'} & set(nodes)
+    restartable = {n for n in nodes if n.startswith('agent_') or n == 'trainer'}
+    restarts, due = {}, {}
+    while True:
+        for name, status in swarm.died(allowed_exits=finishing).items():
+            if name in due:
+                continue
+            used = restarts.get(name, 0)
+            if name not in restartable or used >= respawn:
+                raise swarm.failure(name, status, f' after {used} restarts' if used else '')
+            wait = min(BACKOFF_S[0] * 2 ** used, BACKOFF_S[1])
+            restarts[name] = used + 1
+            print(f'run_swarm: {name} exited with status {status}; starting it again in '
+                  f'{wait:.1f} s (restart {used + 1} of {respawn})', flush=True)
+            due[name] = time.monotonic() + wait
+        for name in [n for n, at in due.items() if at <= time.monotonic()]:
+            del due[name]
+            module, ros_args = nodes[name]
+            over = 'sim' in nodes and swarm.processes['sim'].poll() == 0
+            swarm.start(name, module, respawn_arguments(name, ros_args, swarm.run_dir, over))
+        done = [n for n in finishing if swarm.processes[n].poll() == 0]
+        if finishing and len(done) == len(finishing) and not due:
+            return restarts
+        time.sleep(0.2)
+
+
 def fly(args, mode, run_dir, env, checkpoint=None, baseline=None):
     """
     Run one mission (or training) to its end; return its summary (or None without a sim).
@@ -301,18 +386,18 @@ def fly(args, mode, run_dir, env, checkpoint=None, baseline=None):
     try:
         for name, (module, ros_args) in nodes.items():
             swarm.start(name, module, ros_args, show_output=(name == 'monitor'))
-        finishing = {'sim', 'trainer'} & set(nodes)
-        while True:
-            swarm.check(allowed_exits=finishing)
-            done = [n for n in finishing if swarm.processes[n].poll() == 0]
-            if finishing and len(done) == len(finishing):
-                break
-            time.sleep(0.2)
+        respawn = args.respawn
+        if respawn is None:
+            respawn = RESPAWN_DEFAULT if mode in ('execute', 'train') else 0
+        restarts = watch(swarm, nodes, respawn)
     finally:
         swarm.stop()
     if 'sim' not in nodes:
         return None
     summary = json.loads((run_dir / 'summary.json').read_text())
+    summary['restarts'] = restarts
+    (run_dir / 'summary.json.tmp').write_text(json.dumps(summary, indent=2) + '\n')
+    (run_dir / 'summary.json.tmp').replace(run_dir / 'summary.json')
     try:
         from uav_bringup.mission_plots import plot_mission
         plot_mission(run_dir)

@@ -30,6 +30,9 @@ class SwarmConfig:
     """The trainer publishes new weights to every agent after this many learner updates."""
     transition_depth: int = 1000
     """History depth of /transition (reliable, keep_last): ticks a slow trainer may lag."""
+    checkpoint_period_s: float = 60.0
+    """The trainer node also checkpoints this often (wall time, when it has new data), on
+    top of ``training.checkpoint_every`` env steps: a crashed trainer loses no more work."""
     key_file: str = ''
     """The mission key (32 random bytes, mode 0600) that tags weights, actions and
     transitions (uav_common.auth); run_swarm.sh makes one per mission or takes --key-file.
@@ -42,7 +45,8 @@ class SwarmConfig:
         """Check ranges; a bad value is a ConfigError naming the field."""
         for key in ('weights_every_updates', 'transition_depth'):
             check(getattr(self, key) >= 1, key, 'must be >= 1')
-        for key in ('action_timeout_s', 'startup_timeout_s', 'metrics_period_s'):
+        for key in ('action_timeout_s', 'startup_timeout_s', 'metrics_period_s',
+                    'checkpoint_period_s'):
             check(getattr(self, key) > 0, key, 'must be > 0')
         check(self.fallback in FALLBACKS, 'fallback', f'must be one of {FALLBACKS}')
         check(not self.key_file or self.mission_id, 'mission_id',

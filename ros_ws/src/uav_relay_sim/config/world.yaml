@@ -128,6 +128,9 @@
       weights_every_updates: 100
       # History depth of /transition (reliable, keep_last): ticks a slow trainer may lag.
       transition_depth: 1000
+      # The trainer node also checkpoints this often (wall time, when it has new data), on top
+      # of ``training.checkpoint_every`` env steps: a crashed trainer loses no more work.
+      checkpoint_period_s: 60.0
       # The mission key (32 random bytes, mode 0600) that tags weights, actions and transitions
       # (uav_common.auth); run_swarm.sh makes one per mission or takes --key-file. '' =
       # unauthenticated (nodes started by hand; each logs a warning).

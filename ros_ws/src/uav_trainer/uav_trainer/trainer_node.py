@@ -61,6 +61,14 @@ class TrainerNodeParameters:
     """Where checkpoints and the trained policy go ('' for nowhere)."""
     checkpoint: str = ''
     """A checkpoint (or policy) to start from ('' for fresh networks)."""
+    resume: bool = False
+    """The checkpoint is this mission's own (a respawned trainer): go on with its counters,
+    replay, curriculum and version sequence instead of starting a new budget; the ticks it
+    did not keep (sent while it was down, or received after its last checkpoint) are
+    counted in ``lost_ticks``."""
+    mission_over: bool = False
+    """The simulator has already finished (a trainer respawned after the last tick): pay
+    the owed updates, write the results and exit without waiting for ticks."""
 
 
 class TrainerNode(Node):
@@ -84,21 +92,23 @@ class TrainerNode(Node):
                                  self.sections['curriculum'], device=self.device)
         self.learner, self.replay = self.core.learner, self.core.replay
         self.version = 0
+        self.last_tick = -1
+        self.lost_ticks = 0
+        self.received_ticks = 0
         self.epoch = time.time_ns()
         self.key = mission_key(self.swarm.key_file, self.swarm.mission_id)
         if self.key is None:
             self.get_logger().warning('no swarm.key_file: weights and transitions are NOT '
                                       'authenticated (any process on this domain can send them)')
         self.drops = DropCounter(self.get_logger().warning)
-        self.last_received_tick = -1  # receiver thread: the newest tick taken
         if checkpoint:
-            self._load(checkpoint)
+            self._load(checkpoint, own.resume)
+        self.last_received_tick = self.last_tick
         self.lock = threading.Lock()  # learner statistics, shared with the metrics timer
-        self.last_tick = -1
-        self.lost_ticks = 0
-        self.received_ticks = 0
         self.updates_since_push = 0
         self.finished = threading.Event()
+        if own.mission_over:
+            self.finished.set()
         self.inbox = collections.deque()
         self.arrived = threading.Event()
         self.last_receive = time.monotonic()
@@ -114,21 +124,32 @@ class TrainerNode(Node):
             graph.qos_profile('transition', 'reader', depth=self.swarm.transition_depth),
             raw=True)  # the tag is checked on the bytes received
         self.create_timer(self.swarm.metrics_period_s, self.publish_metrics)
-        self.next_checkpoint = self.config.checkpoint_every
+        self.next_checkpoint = (self.env_steps // self.config.checkpoint_every + 1
+                                ) * self.config.checkpoint_every
+        self.last_checkpoint_s = time.monotonic()
+        self.checkpointed_env_steps = self.env_steps
         self.publish_weights()
 
-    def _load(self, path):
+    def _load(self, path, resume=False):
         payload = load_checkpoint(path)
         if payload['format'] == CHECKPOINT_FORMAT:
+            own = payload.get('source') == 'trainer_node'
+            if resume and not own:
+                raise ValueError(f'{path}: resume needs a checkpoint of trainer_node')
             try:
-                load_core(self.core, payload, replay=payload.get('source') == 'trainer_node')
+                load_core(self.core, payload, replay=own)
             except KeyError as error:
                 raise ValueError(f'{path}: not a checkpoint of this version (no {error})') \
                     from None
-            # A mission is a new budget (the launcher sets training.total_env_steps to it):
-            # keep the networks, optimizers and (a trainer_node's own) replay, but count env
-            # steps, owed updates, the target clock and the curriculum from this mission on.
-            self.core.restart_counting()
+            if resume:  # this mission's own checkpoint: go on counting where it was
+                self.last_tick = int(payload['last_tick'])
+                self.received_ticks = int(payload['received_ticks'])
+                self.lost_ticks = int(payload['lost_ticks'])
+            else:
+                # A mission is a new budget (the launcher sets training.total_env_steps to
+                # it): keep the networks, optimizers and (a trainer_node's own) replay, but
+                # count env steps, owed updates, the target clock and the curriculum anew.
+                self.core.restart_counting()
             # Go on from the version agents of that run hold: older ones are refused.
             self.version = int(payload.get('weights_version', 0))
         elif payload['format'] == POLICY_FORMAT:
@@ -136,7 +157,8 @@ class TrainerNode(Node):
             self.learner.target_actors.load_state_dict(payload['actors'])
         else:
             raise ValueError(f'{path}: holds no actors ({payload["format"]})')
-        self.get_logger().info(f'starting from {path}')
+        self.get_logger().info(f'starting from {path}'
+                               + (f' (resuming after tick {self.last_tick})' if resume else ''))
 
     # ------------------------------------------------------------------- data in
     def _on_transition(self, serialized):
@@ -231,6 +253,7 @@ class TrainerNode(Node):
                         f'the simulator left after tick {self.last_tick}; finishing')
                     self.finished.set()
                     continue
+                self._checkpoint_if_due()  # ticks stored before learning starts count too
                 self.arrived.wait(0.1)
                 self.arrived.clear()
                 continue
@@ -241,9 +264,22 @@ class TrainerNode(Node):
             if self.updates_since_push >= self.swarm.weights_every_updates:
                 self.updates_since_push = 0
                 self.publish_weights()
-            if self.env_steps >= self.next_checkpoint:
+            self._checkpoint_if_due()
+
+    def _checkpoint_if_due(self):
+        """
+        Checkpoint when ``training.checkpoint_every`` env steps or ``checkpoint_period_s`` passed.
+
+        The wall-time period (``swarm.checkpoint_period_s``) counts only when new data came
+        since the last checkpoint: a crashed trainer loses at most that much work.
+        """
+        by_steps = self.env_steps >= self.next_checkpoint
+        by_time = (time.monotonic() - self.last_checkpoint_s >= self.swarm.checkpoint_period_s
+                   and self.env_steps != self.checkpointed_env_steps)
+        if by_steps or by_time:
+            while self.next_checkpoint <= self.env_steps:
                 self.next_checkpoint += self.config.checkpoint_every
-                self.save_checkpoint()
+            self.save_checkpoint()
 
     def publish_weights(self):
         """Publish every agent's actor as version + 1."""
@@ -289,12 +325,15 @@ class TrainerNode(Node):
         with self.lock:
             version = self.version
         # The main thread alone changes the learning core (and saves), so no copy is needed.
-        payload = checkpoint_payload(self.core, self.sections,
-                                     {'source': 'trainer_node', 'weights_version': version})
+        payload = checkpoint_payload(self.core, self.sections, {
+            'source': 'trainer_node', 'weights_version': version, 'last_tick': self.last_tick,
+            'received_ticks': self.received_ticks, 'lost_ticks': self.lost_ticks})
         folder = self.run_dir / 'checkpoints'
         path = folder / f'step_{payload["env_steps"]:09d}.pt'
         save_atomic(payload, path)
         save_atomic(payload, folder / 'latest.pt')
+        self.last_checkpoint_s = time.monotonic()
+        self.checkpointed_env_steps = payload['env_steps']
         self.get_logger().info(f'checkpoint {path}')
         return path
 

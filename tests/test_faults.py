@@ -1,0 +1,143 @@
+"""
+Faults injected into real missions: a killed agent, a killed trainer, a stop at any moment.
+
+Each test starts the launcher (``uav_swarm``, the process behind ``run_swarm.sh``) on its
+own domain and injects the fault into one of its node processes; every node log of the run
+is then checked for tracebacks and FATAL lines.
+"""
+
+import json
+import os
+from pathlib import Path
+import re
+import signal
+import subprocess
+import sys
+import time
+
+from conftest import REPO_ROOT, ros_environment
+from test_swarm import children_of, node_logs, wait_for_line
+
+TRAIN = ['--set', 'training.learning_starts=400', '--set', 'learner.batch_size=32',
+         '--set', 'swarm.weights_every_updates=25', '--set', 'swarm.action_timeout_s=0.2']
+
+
+def start(mode_args, run_dir, domain_id):
+    """Start the launcher; return the Popen (output piped)."""
+    command = [sys.executable, '-m', 'uav_bringup.uav_swarm', *map(str, mode_args),
+               '--domain-id', str(domain_id), '--run-dir', str(run_dir)]
+    return subprocess.Popen(command, env=ros_environment(domain_id), cwd=REPO_ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def node_pid(launcher, needle):
+    """Return the pid of the launcher's child whose command line holds ``needle``."""
+    for pid in children_of(launcher.pid):
+        try:
+            if needle in Path(f'/proc/{pid}/cmdline').read_text().replace('\0', ' '):
+                return pid
+        except OSError:
+            continue
+    raise AssertionError(f'no child with {needle!r}')
+
+
+def assert_clean_logs(run_dir):
+    """No node log of the run holds a Python traceback or a FATAL line."""
+    for path in sorted((Path(run_dir) / 'logs').glob('*.log')):
+        text = path.read_text(errors='replace')
+        assert 'Traceback' not in text, f'{path}:\n{text[-3000:]}'
+        assert not re.search(r'\bFATAL\b', text), f'{path}:\n{text[-3000:]}'
+
+
+def finish(launcher, timeout=300):
+    """Wait for the launcher; return its output (killing it if it hangs)."""
+    try:
+        output, _ = launcher.communicate(timeout=timeout)
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+    return output
+
+
+def test_a_killed_agent_is_respawned_and_flies_the_current_weights(ros_domain, tmp_path):
+    """SIGKILL of one agent mid-training: hover meanwhile, one restart, current version."""
+    run_dir = tmp_path / 'run'
+    launcher = start(['train', '--worlds', 4, '--steps', 1500, *TRAIN], run_dir, ros_domain)
+    try:
+        agent_log = run_dir / 'logs' / 'agent_2.log'
+        assert wait_for_line(agent_log, 'flying weights v2', 120), node_logs(run_dir)
+        os.kill(node_pid(launcher, 'agent_id:=2'), signal.SIGKILL)
+    finally:
+        output = finish(launcher)
+    assert launcher.returncode == 0, output + node_logs(run_dir)
+    assert 'agent_2 exited with status -9; starting it again' in output
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    assert summary['restarts'] == {'agent_2': 1}, summary
+    assert summary['ticks'] == 1500
+    by_agent = summary['fallbacks_by_agent']
+    assert by_agent[2] > 0 and by_agent[2] == max(by_agent), summary
+    # After its restart the agent took the current weights at once (transient_local) and
+    # its actions carried the version every other agent flew at the end.
+    lives = agent_log.read_text().split('agent 2 ready')
+    assert len(lives) == 3, 'the log should show two starts of agent 2'
+    versions = [int(v) for v in re.findall(r'flying weights v(\d+)$', lives[2], re.M)]
+    assert versions and versions[0] >= 2, lives[2][-2000:]
+    assert summary['policy_versions'][2] == max(summary['policy_versions']), summary
+    assert_clean_logs(run_dir)
+
+
+def test_a_killed_trainer_resumes_from_its_checkpoint(ros_domain, tmp_path):
+    """
+    SIGKILL of the trainer mid-training: agents keep flying, the trainer comes back.
+
+    It resumes from the mission's latest checkpoint (written every second of new data
+    here), new versions reach every agent, and every tick is accounted for: received and
+    learned from, or counted as lost (sent while it was down or after its last checkpoint).
+    """
+    run_dir = tmp_path / 'run'
+    ticks, worlds = 2000, 4
+    launcher = start(['train', '--worlds', worlds, '--steps', ticks, *TRAIN,
+                      '--set', 'swarm.checkpoint_period_s=1.0'], run_dir, ros_domain)
+    try:
+        assert wait_for_line(run_dir / 'logs' / 'trainer.log', 'checkpoint', 120), \
+            node_logs(run_dir)
+        time.sleep(1.0)
+        pushed_before = int((run_dir / 'weights.csv').read_text().split()[-1].split(',')[0])
+        os.kill(node_pid(launcher, 'uav_trainer.trainer_node'), signal.SIGKILL)
+    finally:
+        output = finish(launcher)
+    assert launcher.returncode == 0, output + node_logs(run_dir)
+    assert 'trainer exited with status -9; starting it again' in output
+    log = (run_dir / 'logs' / 'trainer.log').read_text()
+    assert re.search(r'starting from .*latest\.pt \(resuming after tick \d+\)', log), log
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    assert summary['restarts'] == {'trainer': 1} and summary['ticks'] == ticks, summary
+    trainer = json.loads((run_dir / 'trainer_summary.json').read_text())
+    assert trainer['received_ticks'] + trainer['lost_ticks'] == ticks, trainer
+    assert trainer['received_ticks'] > 0 and trainer['last_tick'] == ticks - 1, trainer
+    # The version sequence went on from the checkpoint, and the new trainer's weights
+    # (a newer epoch) reached every agent.
+    pushed = [int(line.split(',')[0]) for line in
+              (run_dir / 'weights.csv').read_text().splitlines() if line[:1].isdigit()]
+    assert pushed[-1] > pushed_before
+    for agent in range(5):
+        flown = re.findall(r'flying weights v(\d+)$',
+                           (run_dir / 'logs' / f'agent_{agent}.log').read_text(), re.M)
+        assert int(flown[-1]) > pushed_before, (agent, flown, pushed_before)
+    assert (run_dir / 'policy.pt').is_file()
+    assert_clean_logs(run_dir)
+
+
+def test_no_respawn_fails_the_run_loudly(ros_domain, tmp_path):
+    """With --no-respawn a killed agent ends a train mission at once, named, exit 1."""
+    run_dir = tmp_path / 'run'
+    launcher = start(['train', '--worlds', 2, '--steps', 100000, '--no-respawn', *TRAIN],
+                     run_dir, ros_domain)
+    try:
+        assert wait_for_line(run_dir / 'logs' / 'sim.log', 'graph connected', 120)
+        os.kill(node_pid(launcher, 'agent_id:=1'), signal.SIGKILL)
+    finally:
+        output = finish(launcher, timeout=120)
+    assert launcher.returncode == 1, output
+    assert 'agent_1 exited with status -9;' in output and 'starting it again' not in output
+    assert (run_dir / 'FAILED').is_file()
