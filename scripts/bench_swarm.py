@@ -32,8 +32,16 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    baselines' evaluation (in-process) or discovery (graph), and the final checkpoint and
    policy files; the subprocesses' total wall times are reported as well.
 
+5. The cost of the authenticated control plane (``uav_common.auth``): B = 1 execute
+   missions with and without the mission key (``--set swarm.key_file=''``), alternated
+   ``--auth-pairs`` times, their median ticks/s side by side; the weight-push latency of
+   3. with and without the key; and, in this process, the time to tag one agent's weights
+   (the checkpoint's architecture) and to check them, and to tag and check one Action and
+   one Transition at B = 1. ``--only auth`` runs this part alone.
+
 The targets (B = 1: >= 250 ticks/s and p99 <= 10 ms; B = 64: >= 10,000 env-steps/s; online
-training <= 1.5x in-process) are checked and written with the numbers.
+training <= 1.5x in-process; authentication <= 5 % of the B = 1 tick rate and <= 2 ms per
+weight push) are checked and written with the numbers.
 """
 
 import argparse
@@ -135,12 +143,16 @@ def steady_ticks_per_s(metrics_path):
     return (rows[-1][1] - rows[0][1]) / (rows[-1][0] - rows[0][0])
 
 
-def graph_mission(root, checkpoint, size, steps):
+NO_KEY = ('--set', "swarm.key_file=''")  # a mission without its key: for this comparison only
+
+
+def graph_mission(root, checkpoint, size, steps, extra=(), name=None):
     """Fly ``steps`` ticks of ``size`` worlds through the graph; return its numbers."""
-    run_dir = root / f'execute_b{size}'
+    name = name or f'execute_b{size}'
+    run_dir = root / name
     started, seconds = run_logged(
-        swarm_command('execute', run_dir, size, steps, ['--checkpoint', str(checkpoint)]),
-        root / f'execute_b{size}.log')
+        swarm_command('execute', run_dir, size, steps,
+                      ['--checkpoint', str(checkpoint), *extra]), root / f'{name}.log')
     summary = json.loads((run_dir / 'summary.json').read_text())
     connected = log_time(run_dir / 'logs' / 'sim.log', 'sim', 'graph connected')
     return {'ticks': summary['ticks'], 'ticks_per_s': summary['ticks_per_s'],
@@ -167,15 +179,15 @@ def inprocess_world(policy, world_config, size, steps, seed=0, warmup=5):
     return steps * size / (time.perf_counter() - start)
 
 
-def weight_push(root, quick):
+def weight_push(root, quick, extra=(), name='weights'):
     """Run one short train mission; return the push latencies (ms) of versions >= 2."""
     # A light learner (small B and batch), so that versions come while the mission flies.
     size, steps = 2, (300 if quick else 1000)
     settings = {'training.learning_starts': 64, 'learner.batch_size': 32,
                 'swarm.weights_every_updates': 10}
-    run_dir = root / 'weights'
-    run_logged(swarm_command('train', run_dir, size, steps, sets(settings)),
-               root / 'weights.log')
+    run_dir = root / name
+    run_logged(swarm_command('train', run_dir, size, steps, [*sets(settings), *extra]),
+               root / f'{name}.log')
     with open(run_dir / 'weights.csv', newline='') as f:
         published = {int(r['version']): float(r['published_wall_s']) for r in csv.DictReader(f)}
     seen = json.loads((run_dir / 'summary.json').read_text())['version_first_seen']
@@ -183,6 +195,84 @@ def weight_push(root, quick):
                  if v >= 2 and str(v) in seen]
     return latencies, {'worlds': size, 'steps': steps, **settings,
                        'published': len(published), 'flown': len(latencies)}
+
+
+def per_call_ms(function, repeats):
+    """Return the median wall time of ``function()`` over ``repeats`` calls, in ms."""
+    times = []
+    for _ in range(repeats):
+        begin = time.perf_counter()
+        function()
+        times.append((time.perf_counter() - begin) * 1e3)
+    return statistics.median(times)
+
+
+def tagging_ms(actors, world_config):
+    """Return the in-process cost (ms) of tagging and checking each control-plane message."""
+    import secrets
+    from rclpy.serialization import serialize_message
+    from uav_agent.policy_weights import weights_message
+    from uav_agent.q_network import architecture_name
+    from uav_common.auth import MissionKey
+    from uav_common.swarm_messages import action_message, transition_message
+    from uav_msgs.msg import Action, PolicyWeights, Transition
+    key = MissionKey(secrets.token_bytes(32), 'bench')
+    wc = world_config
+    weights = weights_message(0, 2, architecture_name(actors.hidden), actors.obs_dim,
+                              actors.num_actions,
+                              {k: v.numpy() for k, v in actors.agent_tensors(0).items()})
+    world = RelayWorld(wc, 1)
+    before = world.reset(0)
+    step = world.step(np.zeros((1, wc.num_uavs), np.int64))
+    transition = transition_message(0, {
+        'state': before.state, 'observations': before.observations,
+        'actions': step.info['applied_actions'], 'global_reward': step.global_reward,
+        'individual_rewards': step.individual_rewards,
+        'global_terms': step.info['global_terms'],
+        'individual_terms': step.info['individual_terms'], 'next_state': step.state,
+        'next_observations': step.observations, 'next_action_mask': step.action_mask,
+        'terminated': step.terminated, 'truncated': step.truncated,
+        'policy_versions': np.zeros(wc.num_uavs, np.uint64)}, 0.0)
+    action = action_message(0, 0, np.zeros(1), 2, 0.0, 'ctde', 0.0)
+    result = {}
+    for name, message, msg_type in (('weights', weights, PolicyWeights),
+                                    ('action', action, Action),
+                                    ('transition', transition, Transition)):
+        signed = key.sign(message)
+        result[f'{name}_bytes'] = len(signed)
+        result[f'{name}_serialize_ms'] = per_call_ms(lambda m=message: serialize_message(m), 200)
+        result[f'{name}_sign_ms'] = per_call_ms(lambda m=message: key.sign(m), 200)
+        result[f'{name}_check_ms'] = per_call_ms(lambda s=signed, t=msg_type: key.check(s, t),
+                                                 200)
+    # A push: the trainer tags N agents' weights, each agent checks its own.
+    result['push_ms'] = (wc.num_uavs * (result['weights_sign_ms']
+                                        - result['weights_serialize_ms'])
+                         + result['weights_check_ms'])
+    return result
+
+
+def auth_cost(root, checkpoint, actors, world_config, pairs, quick):
+    """Measure B = 1 missions and weight pushes with and without the key, side by side."""
+    steps = steps_for(1, quick)
+    runs = {'with': [], 'without': []}
+    for pair in range(pairs):
+        for label, extra in (('with', ()), ('without', NO_KEY)):
+            mission = graph_mission(root, checkpoint, 1, steps, extra,
+                                    name=f'auth_{label}_{pair}')
+            runs[label].append(mission['ticks_per_s'])
+            print(f'auth: B=1 {label} key, run {pair + 1}/{pairs}: '
+                  f'{mission["ticks_per_s"]:,.0f} ticks/s', flush=True)
+    pushes = {}
+    for label, extra in (('with', ()), ('without', NO_KEY)):
+        latencies, _ = weight_push(root, quick, extra, name=f'auth_weights_{label}')
+        pushes[label] = statistics.median(latencies) if latencies else None
+    with_key, without = statistics.median(runs['with']), statistics.median(runs['without'])
+    tagging = tagging_ms(actors, world_config)
+    return {'b1_ticks_per_s_with_key': runs['with'], 'b1_ticks_per_s_without_key':
+            runs['without'], 'b1_tick_rate_ratio': with_key / without,
+            'push_latency_ms_with_key': pushes['with'],
+            'push_latency_ms_without_key': pushes['without'], 'tagging': tagging,
+            'steps': steps, 'pairs': pairs}
 
 
 def graph_training(root, size, steps, settings):
@@ -231,7 +321,52 @@ def check_targets(result):
                                       lambda v: v >= 10_000),
         'training_ratio': target('online training wall <= 1.5x in-process',
                                  result['training']['ratio'], lambda v: v <= 1.5),
+        **auth_targets(result['auth']),
     }
+
+
+def auth_targets(auth):
+    """Return the authentication targets: <= 5 % of the B = 1 tick rate, <= 2 ms a push."""
+    ratio, push = auth['b1_tick_rate_ratio'], auth['tagging']['push_ms']
+    return {
+        'auth_b1_tick_rate': {'target': 'B=1 tick rate with the key >= 0.95x without',
+                              'value': ratio, 'met': bool(ratio >= 0.95)},
+        'auth_push_ms': {'target': 'tagging + checking a weight push <= 2 ms',
+                         'value': push, 'met': bool(push <= 2.0)},
+    }
+
+
+def auth_lines(auth):
+    """Return the printed lines of the authentication measurement."""
+    tagging = auth['tagging']
+    lines = [f'auth: B=1 ticks/s with the key {auth["b1_ticks_per_s_with_key"]}, without '
+             f'{auth["b1_ticks_per_s_without_key"]}: median ratio '
+             f'{auth["b1_tick_rate_ratio"]:.3f}']
+    if auth['push_latency_ms_with_key'] and auth['push_latency_ms_without_key']:
+        lines.append(f'auth: weight push latency median {auth["push_latency_ms_with_key"]:.1f}'
+                     f' ms with the key, {auth["push_latency_ms_without_key"]:.1f} ms without')
+    for name in ('weights', 'action', 'transition'):
+        lines.append(f'auth: {name} ({tagging[name + "_bytes"]} B): serialize '
+                     f'{tagging[name + "_serialize_ms"]:.3f} ms, serialize + tag '
+                     f'{tagging[name + "_sign_ms"]:.3f} ms, check '
+                     f'{tagging[name + "_check_ms"]:.3f} ms')
+    lines.append(f'auth: one push (tag {auth["tagging"]["push_ms"]:.3f} ms of work: N agents\' '
+                 'tags + one check)')
+    return lines
+
+
+def report_auth(args, auth):
+    """Print and write the authentication part alone (``--only auth``)."""
+    targets = auth_targets(auth)
+    lines = auth_lines(auth)
+    for item in targets.values():
+        lines.append(f'target {item["target"]}: {item["value"]:,.3f} -> '
+                     f'{"met" if item["met"] else "MISSED"}')
+    print('\n'.join(lines))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({'auth': auth, 'targets': targets}, indent=2) + '\n')
+    return 0
 
 
 def table(result):
@@ -264,6 +399,7 @@ def table(result):
                  f'{training["inprocess_total_s"]:.1f} s, {training["inprocess_updates"]} '
                  'updates): ratio '
                  + (f'{training["ratio"]:.2f}x' if training['ratio'] else '?'))
+    lines += auth_lines(result['auth'])
     for item in result['targets'].values():
         verdict = {True: 'met', False: 'MISSED', None: 'not measured'}[item['met']]
         value = item['value']
@@ -284,6 +420,9 @@ def main(argv=None):
     parser.add_argument('--run-root', type=Path,
                         help='keep every run folder and log here (default: a temporary '
                              'folder, removed at the end)')
+    parser.add_argument('--auth-pairs', type=int, default=3,
+                        help='B = 1 missions with and without the key, alternated')
+    parser.add_argument('--only', choices=('auth',), help='run one part alone')
     parser.add_argument('--json', type=Path)
     args = parser.parse_args(argv)
     if not args.checkpoint.is_file():
@@ -311,6 +450,9 @@ def measure(args, root):
                                     'wall_s', 'startup_s', 'launcher_s', 'fallbacks',
                                     'steady_ticks_per_s')}
     print(f'bench_swarm: runs in {root}', flush=True)
+    if args.only == 'auth':
+        return report_auth(args, auth_cost(root, args.checkpoint, actors, world_config,
+                                           args.auth_pairs, args.quick))
     for size in args.sizes:
         steps = steps_for(size, args.quick)
         graph = graph_mission(root, args.checkpoint, size, steps)
@@ -369,6 +511,8 @@ def measure(args, root):
                      **settings, 'inprocess': {'training.eval_every': 10 * size * steps,
                                                'training.eval_episodes': 1}},
     }
+    result['auth'] = auth_cost(root, args.checkpoint, actors, world_config, args.auth_pairs,
+                               args.quick)
     result['targets'] = check_targets(result)
     result['settings'] = {'quick': args.quick, 'checkpoint': str(args.checkpoint),
                           'inprocess_torch_threads': 1, 'training_torch_threads': threads}

@@ -16,7 +16,8 @@ import sys
 import time
 
 from conftest import REPO_ROOT, ros_environment
-from test_swarm import children_of, node_logs, wait_for_line
+import pytest
+from test_swarm import alive, children_of, node_logs, wait_for_line
 
 TRAIN = ['--set', 'training.learning_starts=400', '--set', 'learner.batch_size=32',
          '--set', 'swarm.weights_every_updates=25', '--set', 'swarm.action_timeout_s=0.2']
@@ -141,3 +142,34 @@ def test_no_respawn_fails_the_run_loudly(ros_domain, tmp_path):
     assert launcher.returncode == 1, output
     assert 'agent_1 exited with status -9;' in output and 'starting it again' not in output
     assert (run_dir / 'FAILED').is_file()
+
+
+@pytest.mark.parametrize('moment', ['starting', 'flying', 'after_a_death'])
+def test_a_stop_at_any_moment_is_clean(ros_domain, tmp_path, moment):
+    """
+    SIGTERM to the launcher while nodes import, mid-mission, or just after an agent died.
+
+    Exit 130, no process left, a FAILED file, and no traceback or FATAL in any node log.
+    """
+    run_dir = tmp_path / 'run'
+    launcher = start(['train', '--worlds', 2, '--steps', 100000, *TRAIN], run_dir,
+                     ros_domain)
+    try:
+        if moment == 'starting':
+            assert wait_for_line(run_dir / 'logs' / 'sim.log', '', 60)  # started, not ready
+            time.sleep(0.5)
+        else:
+            assert wait_for_line(run_dir / 'logs' / 'sim.log', 'graph connected', 120), \
+                node_logs(run_dir)
+            time.sleep(1.0)
+        if moment == 'after_a_death':
+            os.kill(node_pid(launcher, 'agent_id:=3'), signal.SIGKILL)
+            time.sleep(0.3)
+        children = children_of(launcher.pid)
+        launcher.send_signal(signal.SIGTERM)
+    finally:
+        output = finish(launcher, timeout=120)
+    assert launcher.returncode == 130, output
+    assert [pid for pid in children if alive(pid)] == []
+    assert (run_dir / 'FAILED').is_file()
+    assert_clean_logs(run_dir)

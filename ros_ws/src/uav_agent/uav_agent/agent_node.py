@@ -27,9 +27,7 @@ import dataclasses
 import sys
 
 import numpy as np
-import rclpy
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 import torch
@@ -40,7 +38,7 @@ from uav_agent.q_network import agent_actor, architecture_name, epsilon_greedy, 
 from uav_agent.schedules import linear_schedule
 from uav_common import graph
 from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
-from uav_common.node_lifecycle import start_node, stop_node
+from uav_common.node_lifecycle import publish, spin_until_stopped, start_node, stop_node
 from uav_common.params import check, ConfigError
 from uav_common.policy_interface import PolicyView
 from uav_common.registry import node_parameters, node_sections
@@ -226,7 +224,7 @@ class AgentNode(Node):
             else:
                 actions = greedy_actions(self.actor, observations, mask)
         self.pending_obs = None
-        self.action_pub.publish(sign_message(self.key, action_message(
+        publish(self, self.action_pub, sign_message(self.key, action_message(
             message.tick, self.agent_id, actions, self.version, epsilon, self.policy_name,
             message.header.stamp.sec + message.header.stamp.nanosec * 1e-9,
             rejected_weights=self.drops.total())))
@@ -255,11 +253,8 @@ def main(args=None):
     # most of a tick's CPU (scripts/bench_swarm.py measures the result).
     executor = EventsExecutor()
     executor.add_node(node)
-    try:
-        while rclpy.ok():  # its spin() never dispatched a callback here (rclpy 7.1.6)
-            executor.spin_once(timeout_sec=1.0)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+    try:  # spin_once in a loop: its spin() never dispatched a callback here (rclpy 7.1.6)
+        spin_until_stopped(node, executor)
     finally:
         stop_node(node, executor)
     return 0

@@ -17,10 +17,10 @@ from pathlib import Path
 import sys
 import time
 
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from uav_common import graph
-from uav_common.node_lifecycle import start_node, stop_node
+from uav_common.node_lifecycle import spin_until_stopped, start_node, stop_node
 from uav_common.registry import node_parameters
 from uav_common.swarm_messages import read_metrics
 from uav_msgs.msg import Metrics
@@ -118,9 +118,7 @@ def main(args=None):
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        spin_until_stopped(node, executor)
     finally:
         node.close()
         stop_node(node, executor)

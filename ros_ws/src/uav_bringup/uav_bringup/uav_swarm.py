@@ -19,8 +19,10 @@ that UAV (counted in its fallbacks), a restarted agent gets the current weights 
 goes on with its version sequence, and ``summary.json`` records the restarts. Any other
 node that dies, or one out of restarts (or with ``--no-respawn``), fails the run loudly
 (its log's tail is shown);
-Ctrl-C, SIGTERM or SIGHUP stops every process started here (SIGINT, then SIGKILL after
-30 s), and each node gets SIGTERM if the launcher itself is killed. The last line printed is
+Ctrl-C, SIGTERM or SIGHUP stops every process started here (SIGTERM, then SIGKILL after
+30 s), and each node gets SIGTERM if the launcher itself is killed. SIGTERM, not SIGINT: a
+node still importing dies silently, where SIGINT printed a KeyboardInterrupt traceback, and
+a running node's rclpy handler shuts it down cleanly either way. The last line printed is
 ``run folder: PATH``, also after a failure, which leaves a ``FAILED`` file in the folder.
 
 Every mission has a key (``uav_common.auth``): 32 random bytes in ``RUN/mission.key`` (mode
@@ -233,7 +235,7 @@ class Swarm:
                          f'{self.run_dir / "logs" / (name + ".log")}:\n{self.log_tail(name)}')
 
     def stop(self, names=None):
-        """SIGINT the named (default: all) process groups; SIGKILL what is left after 30 s."""
+        """SIGTERM the named (default: all) process groups; SIGKILL what is left after 30 s."""
         chosen = {n: p for n, p in self.processes.items() if names is None or n in names}
         # A second Ctrl-C or SIGTERM must not cut the stop short and leave orphans.
         handlers = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT,
@@ -248,13 +250,13 @@ class Swarm:
         for process in chosen.values():
             if process.poll() is None:
                 with contextlib.suppress(ProcessLookupError):
-                    os.killpg(process.pid, signal.SIGINT)
+                    os.killpg(process.pid, signal.SIGTERM)
         deadline = time.monotonic() + STOP_TIMEOUT_S
         for name, process in chosen.items():
             try:
                 process.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                print(f'run_swarm: {name} did not stop within {STOP_TIMEOUT_S:.0f} s of SIGINT;'
+                print(f'run_swarm: {name} did not stop within {STOP_TIMEOUT_S:.0f} s of SIGTERM;'
                       ' killing it', file=sys.stderr, flush=True)
                 with contextlib.suppress(ProcessLookupError):
                     os.killpg(process.pid, signal.SIGKILL)

@@ -25,7 +25,6 @@ imported when they are called); the tag itself is pure ``hmac``. Without a key (
 the mode of nodes started by hand without ``swarm.key_file``, which they log as a warning.
 """
 
-import hashlib
 import hmac
 import os
 from pathlib import Path
@@ -93,6 +92,7 @@ class MissionKey:
         self._secret = bytes(secret)
         self.mission_id = str(mission_id)
         self._prefix = _DOMAIN + self.mission_id.encode() + b'\0'
+        self._prefixes = {}  # type name -> what precedes the message's bytes in the MAC
 
     @classmethod
     def from_file(cls, path, mission_id):
@@ -105,19 +105,20 @@ class MissionKey:
 
     def tag(self, type_name, serialized):
         """Return the 32-byte tag of a serialized message (its tag bytes are skipped)."""
-        mac = hmac.new(self._secret, self._prefix + type_name.encode() + b'\0',
-                       hashlib.sha256)
-        view = memoryview(serialized)
-        mac.update(view[:_TAG.start])
-        mac.update(view[_TAG.stop:])
-        return mac.digest()
+        prefix = self._prefixes.get(type_name)
+        if prefix is None:
+            prefix = self._prefixes[type_name] = self._prefix + type_name.encode() + b'\0'
+        # One-shot HMAC (OpenSSL's C path): several times faster than hmac.new + update on
+        # the small messages of every tick; the copy of the body costs less than that.
+        return hmac.digest(self._secret, b''.join((prefix, serialized[:_TAG.start],
+                                                   serialized[_TAG.stop:])), 'sha256')
 
     def sign(self, message):
         """Return ``message`` serialized with its tag set (bytes for ``publish``)."""
         from rclpy.serialization import serialize_message
-        serialized = bytearray(serialize_message(message))
-        serialized[_TAG] = self.tag(type_name(type(message)), serialized)
-        return bytes(serialized)
+        serialized = serialize_message(message)
+        tag = self.tag(type_name(type(message)), serialized)
+        return b''.join((serialized[:_TAG.start], tag, serialized[_TAG.stop:]))
 
     def check(self, serialized, msg_type):
         """Raise AuthError unless the serialized message's tag is this mission's."""

@@ -38,3 +38,47 @@ def stop_node(node, executor=None):
         executor.remove_node(node)
     node.destroy_node()
     rclpy.try_shutdown()
+
+
+def publish(node, publisher, message):
+    """
+    Publish ``message``; drop it and return False if a stop already shut ``node`` down.
+
+    A SIGINT/SIGTERM shuts the context down from rclpy's signal handler, possibly between a
+    callback's start and its publish: that publish is part of the stop, not an error. Any
+    other failure is raised.
+    """
+    from rclpy._rclpy_pybind11 import RCLError
+    try:
+        publisher.publish(message)
+    except RCLError:
+        if node.context.ok():
+            raise
+        return False
+    return True
+
+
+def stopped(error, node):
+    """
+    Return True if ``error`` is how a stop (SIGINT/SIGTERM) shows up in a node's main loop.
+
+    That is a KeyboardInterrupt, rclpy's ExternalShutdownException, or any rclpy error
+    raised because the context was already shut down (a publish or a graph query in the
+    middle of the loop when the signal came).
+    """
+    from rclpy._rclpy_pybind11 import RCLError
+    from rclpy.executors import ExternalShutdownException
+    if isinstance(error, (KeyboardInterrupt, ExternalShutdownException)):
+        return True
+    return isinstance(error, RCLError) and not node.context.ok()
+
+
+def spin_until_stopped(node, executor):
+    """Spin ``executor`` until a stop; a stop's error is swallowed, any other raised."""
+    import rclpy
+    try:
+        while rclpy.ok(context=node.context):
+            executor.spin_once(timeout_sec=1.0)
+    except BaseException as error:  # noqa: B902  (KeyboardInterrupt included)
+        if not stopped(error, node):
+            raise

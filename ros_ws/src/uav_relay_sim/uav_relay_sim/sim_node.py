@@ -31,13 +31,12 @@ import time
 import numpy as np
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from uav_common import graph
 from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
-from uav_common.node_lifecycle import start_node, stop_node
+from uav_common.node_lifecycle import publish, start_node, stop_node, stopped
 from uav_common.params import check, ConfigError
 from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import (MessageError, metrics_message, observation_message,
@@ -231,12 +230,12 @@ class SimNode(Node):
         now = self.sim_time()
         current = self.current
         for i, publisher in enumerate(self.obs_pubs):
-            publisher.publish(observation_message(
+            publish(self, publisher, observation_message(
                 self.tick, i, current.observations[:, i], current.action_mask[:, i],
                 self.episode_start, now))
         if self.state_pub.get_subscription_count():
-            self.state_pub.publish(world_state_message(self.tick, self.world.snapshot(),
-                                                       self.world_config.jammer_power_w, now))
+            publish(self, self.state_pub, world_state_message(
+                self.tick, self.world.snapshot(), self.world_config.jammer_power_w, now))
 
     def collect_actions(self, executor, timeout_s):
         """Spin until every agent's action of this tick is in or ``timeout_s`` passed."""
@@ -289,7 +288,7 @@ class SimNode(Node):
                 'terminated': step.terminated, 'truncated': step.truncated,
                 'policy_versions': self.versions,
             }, self.sim_time())
-            self.transition_pub.publish(sign_message(self.key, transition))
+            publish(self, self.transition_pub, sign_message(self.key, transition))
         self.records.extend(self.accumulator.add(step))
         self.throughput.append(step.info['throughput_mbps'].astype(np.float32))
         for key, values in self.trajectory.items():
@@ -299,7 +298,7 @@ class SimNode(Node):
             clock = Clock()
             clock.clock.sec = int(self.sim_time())
             clock.clock.nanosec = int(round((self.sim_time() % 1) * 1e9))
-            self.clock_pub.publish(clock)
+            publish(self, self.clock_pub, clock)
         return step
 
     def publish_metrics(self, window):
@@ -317,8 +316,8 @@ class SimNode(Node):
             'sim/dropped_messages': self.drops.total(),
             'sim/rejected_weights': sum(self.rejected_weights),
         }
-        self.metrics_pub.publish(metrics_message('sim', self.tick, self.tick * self.num_worlds,
-                                                 values, self.sim_time()))
+        publish(self, self.metrics_pub, metrics_message(
+            'sim', self.tick, self.tick * self.num_worlds, values, self.sim_time()))
 
     def run(self, executor):
         """Fly the mission: ``training.mission_ticks`` ticks in lock step with the agents."""
@@ -403,7 +402,9 @@ def main(args=None):
     except TimeoutError as error:
         node.get_logger().error(str(error))
         status = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except BaseException as error:  # noqa: B902  (a stop, or raised again)
+        if not stopped(error, node):
+            raise
         node.get_logger().info(f'stopped at tick {node.tick}')
         status = 130
     finally:

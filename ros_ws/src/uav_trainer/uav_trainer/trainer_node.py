@@ -44,7 +44,7 @@ from uav_agent.policy_weights import weights_message
 from uav_agent.q_network import architecture_name
 from uav_common import graph
 from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
-from uav_common.node_lifecycle import start_node, stop_node
+from uav_common.node_lifecycle import publish, start_node, stop_node
 from uav_common.params import config_to_params
 from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import MessageError, metrics_message, read_transition
@@ -295,7 +295,7 @@ class TrainerNode(Node):
             for agent, tensors in enumerate(slices)]
         published = time.time()
         for publisher, message in zip(self.weight_pubs, messages):
-            publisher.publish(message)
+            publish(self, publisher, message)
         if self.run_dir is not None:  # for the weight-push latency (bench_swarm.py)
             path = self.run_dir / 'weights.csv'
             new = not path.exists()
@@ -315,8 +315,8 @@ class TrainerNode(Node):
                            'train/dropped_messages': self.drops.total()})
             tick, env_steps = self.last_tick, self.env_steps
         values = {k: v for k, v in values.items() if v == v}  # NaN: nothing to report yet
-        self.metrics_pub.publish(metrics_message('trainer', max(tick, 0), env_steps, values,
-                                                 0.0))
+        publish(self, self.metrics_pub, metrics_message('trainer', max(tick, 0), env_steps,
+                                                        values, 0.0))
 
     def save_checkpoint(self):
         """Write checkpoints/step_<n>.pt and latest.pt atomically; return the path."""
