@@ -53,16 +53,21 @@ def test_forgeries_are_dropped_counted_and_change_nothing(processes, ros_domain,
     summary = json.loads((run_dir / 'summary.json').read_text())
     trainer = json.loads((run_dir / 'trainer_summary.json').read_text())
     assert summary['authenticated'] and trainer['authenticated']
-    # Forged actions: dropped on /uav_1/action, never flown (no fallback: the real agent's
-    # action was taken every tick).
+    # Forged actions: dropped on /uav_1/action, never flown: every action the simulator took
+    # carried a version the trainer pushed, never the rogue's 10^9. (A flood can still cost
+    # the real agent a tick now and then, its action pushed out of the reader's queue: that
+    # UAV hovers, counted as a fallback.)
     assert summary['dropped_messages']['/uav_1/action']['auth'] > 0, summary
-    assert summary['fallbacks'] == 0 and summary['ticks'] == TICKS
+    assert summary['ticks'] == TICKS
+    assert str(10**9) not in summary['version_first_seen'], summary['version_first_seen']
+    assert summary['fallbacks'] <= 0.05 * TICKS * WORLDS, summary
     # Forged and replayed weights: each agent rejected them, and flew the trainer's versions.
-    assert min(summary['rejected_weights_by_agent']) > 0, summary
+    assert min(summary['agent_dropped_messages']) > 0, summary
     pushed = [int(line.split(',')[0]) for line in
               (run_dir / 'weights.csv').read_text().splitlines()[1:]]
     assert len(pushed) >= 3
     assert set(summary['policy_versions']) <= set(pushed), (summary, pushed)
+    assert {int(v) for v in summary['version_first_seen']} <= set(pushed) | {0}
     assert min(summary['policy_versions']) >= 2
     for agent in range(5):
         log = (run_dir / 'logs' / f'agent_{agent}.log').read_text()

@@ -173,3 +173,46 @@ def test_a_stop_at_any_moment_is_clean(ros_domain, tmp_path, moment):
     assert [pid for pid in children if alive(pid)] == []
     assert (run_dir / 'FAILED').is_file()
     assert_clean_logs(run_dir)
+
+
+def test_garbage_on_every_topic_crashes_nothing_and_is_not_kept(processes, ros_domain,
+                                                                tmp_path):
+    """
+    Random CDR, wrong sizes and NaN/inf on every subscribed topic, for a whole train mission.
+
+    No node crashes or logs a traceback; every tick is flown and learned from; each node
+    counts what it dropped; the bag holds exactly the mission's own ticks on /transition,
+    and metrics.csv only finite values of the mission's nodes.
+    """
+    from rosbags.highlevel import AnyReader
+    from uav_common.bags import typestore
+    run_dir, ticks = tmp_path / 'run', 600
+    garbage = processes.python('tests/garbage_node.py', 5, domain_id=ros_domain,
+                               name='garbage')
+    launcher = start(['train', '--worlds', 2, '--steps', ticks, '--record', *TRAIN,
+                      '--set', 'swarm.action_timeout_s=5.0'], run_dir, ros_domain)
+    output = finish(launcher)
+    assert launcher.returncode == 0, output + node_logs(run_dir) + processes.logs()
+    assert garbage.poll() is None and wait_for_line(garbage.log_path, 'garbage messages', 5)
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    trainer = json.loads((run_dir / 'trainer_summary.json').read_text())
+    assert summary['ticks'] == ticks and summary['fallbacks'] == 0, summary
+    assert all(summary['dropped_messages'][f'/uav_{i}/action']['auth'] > 0 for i in range(5))
+    assert min(summary['agent_dropped_messages']) > 0, summary
+    assert trainer['received_ticks'] == ticks and trainer['lost_ticks'] == 0, trainer
+    assert trainer['dropped_messages']['/transition']['auth'] > 0, trainer
+    for agent in range(5):
+        log = (run_dir / 'logs' / f'agent_{agent}.log').read_text()
+        assert f'dropped a message on /uav_{agent}/observation (invalid' in log
+        assert log.count('dropped a message on') < 40  # the first few, not every one
+    recorder_log = (run_dir / 'logs' / 'recorder.log').read_text()
+    assert re.search(r'; [1-9]\d* dropped \(bad tags\)', recorder_log), recorder_log[-2000:]
+    with AnyReader([run_dir / 'bag'], default_typestore=typestore()) as reader:
+        counts = {}
+        for connection in reader.connections:
+            counts[connection.topic] = counts.get(connection.topic, 0) + connection.msgcount
+    assert counts['/transition'] == ticks, counts
+    rows = (run_dir / 'metrics.csv').read_text().splitlines()[1:]
+    assert rows and {r.split(',')[1] for r in rows} <= {'sim', 'trainer', 'recorder'}
+    assert not any(v.split(',')[-1] in ('nan', 'inf', '-inf') for v in rows)
+    assert_clean_logs(run_dir)

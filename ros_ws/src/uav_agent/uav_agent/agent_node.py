@@ -18,9 +18,10 @@ the tick, tagged with the policy version it flew. Modes:
 Weights on ``policy`` (reliable + transient_local, depth 1: a late or restarted agent gets
 the current ones at once) are checked before use: their mission tag (``uav_common.auth``,
 under ``swarm.key_file``), then ``uav_agent.policy_weights`` (shapes, finite values, digest,
-(epoch, version) newer than the current ones). A rejected message is counted (carried in
-every Action as ``rejected_weights``), the first few are logged with their topic, and the
-agent keeps flying what it had. Its actions are tagged with the same key.
+(epoch, version) newer than the current ones). A rejected message (or a malformed
+observation or world state) is counted (carried in every Action as ``dropped_messages``),
+the first few are logged with their topic, and the agent keeps flying what it had. Its
+actions are tagged with the same key.
 """
 
 import dataclasses
@@ -119,13 +120,14 @@ class AgentNode(Node):
         self.action_pub = self.create_publisher(
             Action, 'action', graph.qos_profile('action', 'writer'),
             event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
-        self.create_subscription(
+        self.observation_topic = self.create_subscription(
             Observation, 'observation', self._on_observation,
             graph.qos_profile('observation', 'reader'),
-            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False)).topic_name
         if self.baseline is not None:
-            self.create_subscription(WorldState, own.world_state_topic, self._on_world_state,
-                                     graph.qos_profile('world_state', 'reader'))
+            self.world_state_topic = self.create_subscription(
+                WorldState, own.world_state_topic, self._on_world_state,
+                graph.qos_profile('world_state', 'reader')).topic_name
         else:
             # Raw bytes: the tag is checked on what came over the wire, before decoding.
             self.policy_sub = self.create_subscription(
@@ -181,7 +183,15 @@ class AgentNode(Node):
 
     # ------------------------------------------------------------------- acting
     def _on_world_state(self, message):
-        self.world_states[message.tick] = message
+        try:
+            snapshot = read_world_state(message)
+            if snapshot['uav_positions'].shape[1] != self.world_config.num_uavs:
+                raise MessageError(f'WorldState of {snapshot["uav_positions"].shape[1]} UAVs, '
+                                   f'this world has {self.world_config.num_uavs}')
+        except MessageError as error:
+            self.drops.drop(self.world_state_topic, 'invalid', str(error))
+            return
+        self.world_states.setdefault(message.tick, snapshot)  # the first valid one
         for tick in [t for t in self.world_states if t < message.tick - 10]:
             del self.world_states[tick]
         if self.pending_obs is not None and self.pending_obs[0].tick == message.tick:
@@ -193,7 +203,7 @@ class AgentNode(Node):
                                                   self.world_config.obs_dim,
                                                   self.world_config.num_actions)
         except MessageError as error:
-            self.get_logger().warning(f'dropped an observation: {error}')
+            self.drops.drop(self.observation_topic, 'invalid', str(error))
             return
         self.pending_obs = (message, observations, mask)
         self._act(message, observations, mask)
@@ -211,6 +221,8 @@ class AgentNode(Node):
             if state is None:
                 return  # acts when the world state of this tick arrives
             actions = self._baseline_actions(state, observations, mask)
+            if actions is None:
+                return
             epsilon = 0.0
         else:
             if self.mode == 'train' and self.version == 0:
@@ -227,11 +239,12 @@ class AgentNode(Node):
         publish(self, self.action_pub, sign_message(self.key, action_message(
             message.tick, self.agent_id, actions, self.version, epsilon, self.policy_name,
             message.header.stamp.sec + message.header.stamp.nanosec * 1e-9,
-            rejected_weights=self.drops.total())))
+            dropped_messages=self.drops.total())))
 
-    def _baseline_actions(self, state_message, observations, mask):
-        snapshot = read_world_state(state_message)
+    def _baseline_actions(self, snapshot, observations, mask):
         b, n = snapshot['uav_positions'].shape[:2]
+        if b != len(observations):
+            return None  # a world state of another batch: wait for one of this tick
         full_mask = np.ones((b, n, self.world_config.num_actions), dtype=bool)
         full_mask[:, self.agent_id] = mask
         full_obs = np.zeros((b, n, self.world_config.obs_dim), dtype=np.float32)

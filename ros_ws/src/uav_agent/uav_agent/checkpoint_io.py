@@ -43,12 +43,26 @@ def to_arrays(value):
 
 
 def save_atomic(payload, path):
-    """Write ``payload`` with torch.save to ``path`` via a temp file and a rename."""
+    """
+    Write ``payload`` with torch.save to ``path`` via a temp file, fsync and a rename.
+
+    A process killed mid-write leaves the previous ``path`` whole (and a ``.tmp`` that the
+    next save overwrites); the fsyncs keep the rename from reaching the disk before the
+    data after a power loss.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f'.{path.name}.tmp')
-    torch.save(payload, tmp)
+    with open(tmp, 'wb') as f:
+        torch.save(payload, f)
+        f.flush()
+        os.fsync(f.fileno())
     os.replace(tmp, path)
+    folder = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(folder)
+    finally:
+        os.close(folder)
 
 
 def load_checkpoint(path, kind=None):

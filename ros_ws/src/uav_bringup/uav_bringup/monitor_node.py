@@ -20,16 +20,21 @@ import time
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from uav_common import graph
+from uav_common.auth import DropCounter
 from uav_common.node_lifecycle import spin_until_stopped, start_node, stop_node
 from uav_common.registry import node_parameters
-from uav_common.swarm_messages import read_metrics
+from uav_common.swarm_messages import MessageError, read_metrics
 from uav_msgs.msg import Metrics
 
 COLUMNS = ('wall_s', 'source', 'tick', 'env_steps', 'key', 'value')
 
 
-def status_line(latest, mission_steps):
-    """Return the one-line status from the latest metrics of each source."""
+def status_line(latest, mission_steps, dropped_here=0):
+    """
+    Return the one-line status from the latest metrics of each source.
+
+    :param dropped_here: metrics messages the monitor itself dropped.
+    """
     sim, trainer = latest.get('sim', {}), latest.get('trainer', {})
     parts = []
     if sim:
@@ -41,8 +46,8 @@ def status_line(latest, mission_steps):
         parts.append(f'weights v{int(sim.get("sim/policy_version_min", 0))}'
                      f'..v{int(sim.get("sim/policy_version_max", 0))}')
         parts.append(f'fallbacks {int(sim.get("sim/fallbacks", 0))}')
-    dropped = (sim.get('sim/dropped_messages', 0) + sim.get('sim/rejected_weights', 0)
-               + trainer.get('train/dropped_messages', 0))
+    dropped = (sim.get('sim/dropped_messages', 0) + sim.get('sim/agent_dropped_messages', 0)
+               + trainer.get('train/dropped_messages', 0) + dropped_here)
     if dropped:  # forged, replayed or malformed messages, every topic together
         parts.append(f'DROPPED {int(dropped)}')
     if trainer:
@@ -85,12 +90,18 @@ class MonitorNode(Node):
             self.writer = csv.writer(self.file)
             if new:
                 self.writer.writerow(COLUMNS)
-        self.create_subscription(Metrics, 'metrics', self._on_metrics,
-                                 graph.qos_profile('metrics', 'reader'))
+        self.metrics_topic = self.create_subscription(
+            Metrics, 'metrics', self._on_metrics,
+            graph.qos_profile('metrics', 'reader')).topic_name
+        self.drops = DropCounter(self.get_logger().warning)
         self.create_timer(1.0, self._print_status)
 
     def _on_metrics(self, message):
-        values = read_metrics(message)
+        try:
+            values = read_metrics(message)
+        except MessageError as error:
+            self.drops.drop(self.metrics_topic, 'invalid', str(error))
+            return
         wall = round(time.monotonic() - self.start, 3)
         if self.file is not None:
             for key, value in values.items():
@@ -102,7 +113,7 @@ class MonitorNode(Node):
 
     def _print_status(self):
         print(f'[{time.monotonic() - self.start:6.1f} s] '
-              f'{status_line(self.latest, self.mission_steps)}', flush=True)
+              f'{status_line(self.latest, self.mission_steps, self.drops.total())}', flush=True)
 
     def close(self):
         """Close metrics.csv."""

@@ -105,7 +105,7 @@ def read_observation(message, agent_id, obs_dim, num_actions):
 
 # ----------------------------------------------------------------------------- actions
 def action_message(tick, agent_id, actions, policy_version, epsilon, policy_name, sim_time_s,
-                   rejected_weights=0):
+                   dropped_messages=0):
     """Build agent ``agent_id``'s Action of one tick: ``actions`` is ``(B,)`` ints."""
     message = Action()
     stamp(message.header, sim_time_s)
@@ -115,7 +115,7 @@ def action_message(tick, agent_id, actions, policy_version, epsilon, policy_name
     message.policy_version = int(policy_version)
     message.epsilon = float(epsilon)
     message.policy_name = policy_name
-    message.rejected_weights = int(rejected_weights)
+    message.dropped_messages = int(dropped_messages)
     return message
 
 
@@ -234,6 +234,21 @@ def metrics_message(source, tick, env_steps, values, sim_time_s):
     return message
 
 
+METRIC_SOURCES = ('sim', 'trainer', 'recorder')
+"""The nodes that publish Metrics."""
+
+
 def read_metrics(message):
-    """Return ``{key: value}`` of a Metrics message."""
-    return {m.key: m.value for m in message.metrics}
+    """
+    Return ``{key: value}`` of a Metrics message.
+
+    :raises MessageError: for an unknown source or a non-finite value (nodes leave out
+        what they cannot report yet rather than send NaN).
+    """
+    if message.source not in METRIC_SOURCES:
+        raise MessageError(f'Metrics from unknown source {message.source!r}')
+    values = {m.key: m.value for m in message.metrics}
+    bad = sorted(k for k, v in values.items() if not np.isfinite(v))
+    if bad:
+        raise MessageError(f'Metrics from {message.source}: non-finite {", ".join(bad[:3])}')
+    return values

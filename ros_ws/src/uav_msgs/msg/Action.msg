@@ -18,5 +18,5 @@ uint64 policy_version
 float32 epsilon
 # Name of what chose the actions: 'ctde' for the learned actor, else a baseline's name.
 string policy_name
-# Weights messages this agent has rejected so far (failed authentication, checks or order).
-uint32 rejected_weights
+# Messages this agent has dropped so far, every topic (failed authentication, checks, order).
+uint32 dropped_messages

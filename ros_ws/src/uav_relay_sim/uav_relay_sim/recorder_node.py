@@ -23,12 +23,13 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from uav_common import graph
+from uav_common.auth import AuthError, DropCounter, mission_key
 from uav_common.bags import BagError, message_class, qos_from_profile, SplitBagWriter
 from uav_common.node_lifecycle import start_node, stop_node
 from uav_common.params import ConfigError
 from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import metrics_message
-from uav_msgs.msg import Metrics
+from uav_msgs.msg import Action, Metrics, PolicyWeights, Transition
 
 DEPTH = 1000
 
@@ -60,6 +61,10 @@ def subscription_qos(offered):
                                   else DurabilityPolicy.VOLATILE))
 
 
+TAGGED = (Action, PolicyWeights, Transition)
+"""The message types that carry a mission tag (uav_common.auth)."""
+
+
 class RecorderNode(Node):
     """Subscribe to the chosen topics as they appear; write every message to the bag."""
 
@@ -69,7 +74,12 @@ class RecorderNode(Node):
         params = self.get_parameters_by_prefix('')
 
         own = node_parameters(params, RecorderNodeParameters, 'recorder')
-        world = node_sections(params)['world']
+        sections = node_sections(params)
+        world, swarm = sections['world'], sections['swarm']
+        # With the mission key, weights, actions and transitions that fail their tag are
+        # not recorded (counted, the first few logged): a bag holds the mission's own.
+        self.key = mission_key(swarm.key_file, swarm.mission_id)
+        self.drops = DropCounter(self.get_logger().warning)
         bag = own.bag
         if not bag:
             raise ConfigError('recorder_node needs -p bag:=PATH (a new folder)')
@@ -132,7 +142,8 @@ class RecorderNode(Node):
             'recorder', 0, 0, {'recorder/matched_topics': matched,
                                'recorder/unmatched_topics': unmatched,
                                'recorder/default_topics': float(self.default_topics),
-                               'recorder/messages': sum(self.writer.counts.values())}, 0.0))
+                               'recorder/messages': sum(self.writer.counts.values()),
+                               'recorder/dropped_messages': self.drops.total()}, 0.0))
 
     def take_all(self):
         """
@@ -150,6 +161,12 @@ class RecorderNode(Node):
                 if result is None:
                     break
                 data, info = result
+                if self.key is not None and subscription.msg_type in TAGGED:
+                    try:
+                        self.key.check(data, subscription.msg_type)
+                    except AuthError as error:
+                        self.drops.drop(topic, 'auth', str(error))
+                        continue
                 self.writer.write(topic, info.get('received_timestamp') or time.time_ns(),
                                   data)
                 taken += 1
@@ -203,6 +220,7 @@ def main(args=None):
                                                      node.started))
         node.get_logger().info(f'bag closed: {sum(counts.values())} messages, '
                                + ', '.join(f'{t} {n}' for t, n in counts.items())
+                               + f'; {node.drops.total()} dropped (bad tags)'
                                + f'; cpu {cpu:.3f} s over {wall:.3f} s')
         stop_node(node)
     return 0

@@ -40,7 +40,7 @@ from uav_common.node_lifecycle import publish, start_node, stop_node, stopped
 from uav_common.params import check, ConfigError
 from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import (MessageError, metrics_message, observation_message,
-                                       read_action, transition_message,
+                                       read_action, read_metrics, transition_message,
                                        world_state_message)
 from uav_msgs.msg import Action, Metrics, Observation, Transition, WorldState
 from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS, summarize
@@ -110,8 +110,9 @@ class SimNode(Node):
                                                  graph.qos_profile('metrics', 'writer'))
         self.recorder_status = {}
         if self.record:
-            self.create_subscription(Metrics, 'recorder/status', self._on_recorder_status,
-                                     graph.qos_profile('recorder/status', 'reader'))
+            self.recorder_status_topic = self.create_subscription(
+                Metrics, 'recorder/status', self._on_recorder_status,
+                graph.qos_profile('recorder/status', 'reader')).topic_name
         self.clock_pub = self.create_publisher(Clock, '/clock',
                                                graph.qos_profile('/clock', 'writer'))
         self.tick = 0
@@ -125,7 +126,7 @@ class SimNode(Node):
             self.get_logger().warning('no swarm.key_file: actions and transitions are NOT '
                                       'authenticated (any process on this domain can send them)')
         self.drops = DropCounter(self.get_logger().warning)
-        self.rejected_weights = [0] * wc.num_uavs  # as each agent last reported it
+        self.agent_drops = [0] * wc.num_uavs  # as each agent last reported it
         self.records = []
         self.throughput = []
         self.trajectory = {'uav_positions': [], 'source_positions': [],
@@ -149,7 +150,7 @@ class SimNode(Node):
         if agent in self.pending:  # one action per agent and tick: the first valid one
             self.drops.drop(topic, 'duplicate', f'a second action for tick {message.tick}')
             return
-        self.rejected_weights[agent] = int(message.rejected_weights)
+        self.agent_drops[agent] = int(message.dropped_messages)
         try:
             if message.agent_id != agent:
                 raise MessageError(f'Action on uav_{agent}/action says agent {message.agent_id}')
@@ -205,7 +206,12 @@ class SimNode(Node):
                 if p.get_subscription_count() < count]
 
     def _on_recorder_status(self, message):
-        self.recorder_status = {m.key: m.value for m in message.metrics}
+        try:
+            if message.source != 'recorder':
+                raise MessageError(f'status from {message.source!r}, not the recorder')
+            self.recorder_status = read_metrics(message)
+        except MessageError as error:
+            self.drops.drop(self.recorder_status_topic, 'invalid', str(error))
 
     def wait_for_graph(self, executor):
         """Spin until every peer is matched; raise TimeoutError naming what is missing."""
@@ -314,7 +320,7 @@ class SimNode(Node):
             'sim/policy_version_max': float(self.versions.max()),
             **{f'sim/{k}': v for k, v in self.counts.items()},
             'sim/dropped_messages': self.drops.total(),
-            'sim/rejected_weights': sum(self.rejected_weights),
+            'sim/agent_dropped_messages': sum(self.agent_drops),
         }
         publish(self, self.metrics_pub, metrics_message(
             'sim', self.tick, self.tick * self.num_worlds, values, self.sim_time()))
@@ -369,7 +375,7 @@ class SimNode(Node):
                    'policy_versions': [int(v) for v in self.versions],
                    'fallbacks_by_agent': self.fallbacks_by_agent,
                    'dropped_messages': self.drops.counts,
-                   'rejected_weights_by_agent': self.rejected_weights,
+                   'agent_dropped_messages': self.agent_drops,
                    'authenticated': self.key is not None,
                    'version_first_seen': {str(k): v for k, v in
                                           sorted(self.version_first_seen.items())},

@@ -289,13 +289,12 @@ class TrainerNode(Node):
             self.version += 1
             version = self.version
         architecture = architecture_name(actors.hidden)
-        messages = [sign_message(self.key, weights_message(
-            agent, version, architecture, actors.obs_dim, actors.num_actions,
-            {k: v.cpu().numpy() for k, v in tensors.items()}, epoch=self.epoch))
-            for agent, tensors in enumerate(slices)]
-        published = time.time()
-        for publisher, message in zip(self.weight_pubs, messages):
-            publish(self, publisher, message)
+        published = time.time()  # before building and tagging: push latency includes them
+        for agent, (publisher, tensors) in enumerate(zip(self.weight_pubs, slices)):
+            # Each agent's message goes out as soon as it is tagged.
+            publish(self, publisher, sign_message(self.key, weights_message(
+                agent, version, architecture, actors.obs_dim, actors.num_actions,
+                {k: v.cpu().numpy() for k, v in tensors.items()}, epoch=self.epoch)))
         if self.run_dir is not None:  # for the weight-push latency (bench_swarm.py)
             path = self.run_dir / 'weights.csv'
             new = not path.exists()
