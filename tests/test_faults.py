@@ -216,3 +216,87 @@ def test_garbage_on_every_topic_crashes_nothing_and_is_not_kept(processes, ros_d
     assert rows and {r.split(',')[1] for r in rows} <= {'sim', 'trainer', 'recorder'}
     assert not any(v.split(',')[-1] in ('nan', 'inf', '-inf') for v in rows)
     assert_clean_logs(run_dir)
+
+
+def test_an_incompatible_qos_fails_the_simulator_fast(processes, ros_domain, ros_node):
+    """A best-effort writer on /uav_0/action: the simulator names topic and policy, exits 1."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from uav_msgs.msg import Action
+    config = REPO_ROOT / 'ros_ws' / 'src' / 'uav_relay_sim' / 'config' / 'world.yaml'
+    sim = processes.start([sys.executable, '-m', 'uav_relay_sim.sim_node', '--ros-args',
+                           '--params-file', config, '-p', 'mode:=execute'], ros_domain, 'sim')
+    node = ros_node('best_effort_agent')
+    node.create_publisher(Action, '/uav_0/action',
+                          QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    started = time.monotonic()
+    deadline = started + 60
+    while sim.poll() is None and time.monotonic() < deadline:
+        ros_node.executor.spin_once(timeout_sec=0.1)
+    assert sim.returncode == 1, processes.logs()
+    assert time.monotonic() - started < 30  # not the 60 s startup timeout
+    log = sim.log_path.read_text()
+    assert 'incompatible QoS on /uav_0/action' in log and 'reliability' in log, log
+    assert 'Traceback' not in log
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """Yield a 3 MiB tmpfs folder (root only: mount); unmounted after."""
+    disk = tmp_path / 'disk'
+    disk.mkdir()
+    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=3m', 'tmpfs', str(disk)],
+                             capture_output=True, text=True)
+    if mounted.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs here: {mounted.stderr.strip()}')
+    try:
+        yield disk
+    finally:
+        subprocess.run(['umount', '-l', str(disk)], check=False)
+
+
+def test_a_full_disk_stops_the_recording_not_the_mission(processes, ros_domain, tmp_path,
+                                                         small_disk):
+    """
+    The bag fills a 3 MiB disk: one clear error naming it, and the mission finishes.
+
+    The bag, copied off the full disk, is salvaged by ``uav_bag recover`` from tick 0 on.
+    """
+    import shutil
+    config = REPO_ROOT / 'ros_ws' / 'src' / 'uav_relay_sim' / 'config' / 'world.yaml'
+    bag = small_disk / 'bag'
+    common = ['--params-file', config, '-p', 'training.total_env_steps:=12000',
+              '-p', 'training.num_worlds:=8']
+    recorder = processes.start([sys.executable, '-m', 'uav_relay_sim.recorder_node',
+                                '--ros-args', *common, '-p', f'bag:={bag}',
+                                '-p', 'split_max_bytes:=1000000'], ros_domain, 'recorder')
+    sim = processes.start([sys.executable, '-m', 'uav_relay_sim.sim_node', '--ros-args',
+                           *common, '-p', 'mode:=baseline', '-p', 'record:=true',
+                           '-p', f'run_dir:={tmp_path / "run"}'], ros_domain, 'sim')
+    for i in range(5):
+        processes.start([sys.executable, '-m', 'uav_agent.agent_node', '--ros-args',
+                         '-r', f'__ns:=/uav_{i}', *common, '-p', f'agent_id:={i}',
+                         '-p', 'mode:=baseline', '-p', 'policy:=safe_greedy'],
+                        ros_domain, f'agent_{i}')
+    assert sim.wait(240) == 0, processes.logs()
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    assert summary['ticks'] == 1500
+    assert recorder.poll() is None, processes.logs()  # it stopped recording, not running
+    log = recorder.log_path.read_text()
+    assert log.count('stopped: No space left on device') == 1, log
+    assert str(bag) in log and 'Traceback' not in log
+    processes.stop()
+    copy = tmp_path / 'bag'
+    shutil.copytree(bag, copy)
+    result = subprocess.run([sys.executable, '-m', 'uav_relay_sim.uav_bag', 'recover',
+                             str(copy)], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert 'recovered' in result.stdout
+    from rosbags.highlevel import AnyReader
+    from uav_common.bags import typestore
+    from uav_msgs.msg import Transition
+    from rclpy.serialization import deserialize_message
+    with AnyReader([copy], default_typestore=typestore()) as reader:
+        connections = [c for c in reader.connections if c.topic == '/transition']
+        ticks = [deserialize_message(bytes(raw), Transition).tick
+                 for _, _, raw in reader.messages(connections=connections)]
+    assert ticks and ticks == list(range(len(ticks))) and len(ticks) < 1500, ticks[-3:]

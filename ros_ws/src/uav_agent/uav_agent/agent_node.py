@@ -28,7 +28,6 @@ import dataclasses
 import sys
 
 import numpy as np
-from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 import torch
@@ -39,7 +38,8 @@ from uav_agent.q_network import agent_actor, architecture_name, epsilon_greedy, 
 from uav_agent.schedules import linear_schedule
 from uav_common import graph
 from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
-from uav_common.node_lifecycle import publish, spin_until_stopped, start_node, stop_node
+from uav_common.node_lifecycle import (publish, QoSWatch, spin_until_stopped, start_node,
+                                       stop_node)
 from uav_common.params import check, ConfigError
 from uav_common.policy_interface import PolicyView
 from uav_common.registry import node_parameters, node_sections
@@ -117,13 +117,15 @@ class AgentNode(Node):
         # Transient-local, so a reader this writer matches late (DDS matching is not
         # symmetric: a recorder can hold this writer before this writer holds it) still
         # gets the actions already sent, up to the history of 100 kept for a slow recorder.
+        self.qos = QoSWatch(self)  # an incompatible peer is logged, naming topic and policy
         self.action_pub = self.create_publisher(
             Action, 'action', graph.qos_profile('action', 'writer'),
-            event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+            event_callbacks=self.qos.writer('action', f'/uav_{self.agent_id}/action'))
         self.observation_topic = self.create_subscription(
             Observation, 'observation', self._on_observation,
             graph.qos_profile('observation', 'reader'),
-            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False)).topic_name
+            event_callbacks=self.qos.reader('observation',
+                                            f'/uav_{self.agent_id}/observation')).topic_name
         if self.baseline is not None:
             self.world_state_topic = self.create_subscription(
                 WorldState, own.world_state_topic, self._on_world_state,

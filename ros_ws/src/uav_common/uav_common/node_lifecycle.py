@@ -82,3 +82,44 @@ def spin_until_stopped(node, executor):
     except BaseException as error:  # noqa: B902  (KeyboardInterrupt included)
         if not stopped(error, node):
             raise
+
+
+class QoSWatch:
+    """
+    Incompatible-QoS events of a node's graph endpoints: logged at once, kept for the node.
+
+    ``reader(name, topic)`` / ``writer(name, topic)`` (``name``: the topic's row in
+    ``uav_common.graph``) return the event callbacks to pass to
+    ``create_subscription`` / ``create_publisher``; each incompatibility is logged as an
+    error naming the topic, the side, the policy and the profile the graph contract
+    (``uav_common.graph``) asks for, and appended to ``failures``.
+    """
+
+    def __init__(self, node):
+        """Watch the endpoints ``node`` creates with these callbacks."""
+        self.node = node
+        self.failures = []
+
+    def _report(self, name, topic, side, status):
+        from uav_common import graph
+        policy = getattr(status.last_policy_kind, 'name', str(status.last_policy_kind))
+        profile = graph.qos_profile(name, side)
+        text = (f"incompatible QoS on {topic}: a peer's {policy.lower()} does not match "
+                f"this {side}'s (reliability {profile.reliability.name.lower()}, durability "
+                f'{profile.durability.name.lower()}); {status.total_count} peer(s) so far')
+        self.failures.append(text)
+        self.node.get_logger().error(text)
+
+    def reader(self, name, topic):
+        """Return SubscriptionEventCallbacks reporting an incompatible QoS on ``topic``."""
+        from rclpy.event_handler import SubscriptionEventCallbacks
+        return SubscriptionEventCallbacks(
+            incompatible_qos=lambda status: self._report(name, topic, 'reader', status),
+            use_default_callbacks=False)
+
+    def writer(self, name, topic):
+        """Return PublisherEventCallbacks reporting an incompatible QoS on ``topic``."""
+        from rclpy.event_handler import PublisherEventCallbacks
+        return PublisherEventCallbacks(
+            incompatible_qos=lambda status: self._report(name, topic, 'writer', status),
+            use_default_callbacks=False)

@@ -93,6 +93,8 @@ class RecorderNode(Node):
         self.last_message = time.monotonic()
         self.started = (time.monotonic(), time.process_time())
         self.default_topics = not own.topics
+        self.bag_path = bag
+        self.failed = None  # the OSError (e.g. disk full) that stopped the recording
         # Its status goes on a topic of its own, so it never records itself on /metrics.
         self.status_pub = self.create_publisher(
             Metrics, 'recorder/status', graph.qos_profile('recorder/status', 'writer'))
@@ -178,6 +180,9 @@ class RecorderNode(Node):
         """Record until ``stop`` is non-empty; then drain until the graph is quiet."""
         next_discover = next_report = 0.0
         while not stop:
+            if self.failed is not None:  # recording stopped; the mission goes on
+                time.sleep(0.1)
+                continue
             now = time.monotonic()
             # Graph queries cost milliseconds each: often while the graph forms, rarely once
             # messages flow (a late publisher, e.g. a trainer, is still picked up).
@@ -188,18 +193,41 @@ class RecorderNode(Node):
             if now >= next_report:
                 self.report()
                 next_report = now + (5.0 if recording else 0.3)
-            if not self.take_all():
-                time.sleep(0.005)  # queues hold DEPTH messages per topic: nothing is lost
+            try:
+                if not self.take_all():
+                    time.sleep(0.005)  # queues hold DEPTH messages per topic: nothing lost
+            except OSError as error:  # disk full, I/O error: stop recording, say it once
+                self.failed = error
+                self.get_logger().error(
+                    f'recording to {self.bag_path} stopped: {error.strerror or error} '
+                    f'after {sum(self.writer.counts.values())} messages; the closed splits '
+                    f'are whole, the open one holds what reached the disk (uav_bag recover '
+                    f'{self.bag_path} once there is space); the mission goes on unrecorded')
+                # Leave the graph's reliable writers nothing to wait for.
+                for subscription in self.subscriptions_by_topic.values():
+                    self.destroy_subscription(subscription)
+                self.subscriptions_by_topic = {}
+        if self.failed is not None:
+            return
         deadline = time.monotonic() + 5.0  # well inside the launcher's stop timeout
         self.last_message = time.monotonic()
-        while (time.monotonic() - self.last_message < self.drain_quiet_s
-               and time.monotonic() < deadline):
-            if not self.take_all():
-                time.sleep(0.002)
+        try:
+            while (time.monotonic() - self.last_message < self.drain_quiet_s
+                   and time.monotonic() < deadline):
+                if not self.take_all():
+                    time.sleep(0.002)
+        except OSError as error:
+            self.failed = error
+            self.get_logger().error(f'recording to {self.bag_path} stopped while draining: '
+                                    f'{error.strerror or error}')
 
     def close(self):
-        """Close the bag; return ``{topic: messages recorded}``."""
-        self.writer.close()
+        """Close the bag (what a full disk allows); return ``{topic: messages recorded}``."""
+        try:
+            self.writer.close()
+        except OSError as error:
+            self.get_logger().error(f'{self.bag_path}: not closed ({error.strerror or error});'
+                                    f' uav_bag recover {self.bag_path} salvages it')
         return dict(self.writer.counts)
 
 

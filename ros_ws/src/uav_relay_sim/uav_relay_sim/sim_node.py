@@ -30,13 +30,13 @@ import time
 
 import numpy as np
 from rclpy.duration import Duration
-from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from uav_common import graph
 from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
-from uav_common.node_lifecycle import publish, start_node, stop_node, stopped
+from uav_common.node_lifecycle import publish, QoSWatch, start_node, stop_node, stopped
 from uav_common.params import check, ConfigError
 from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import (MessageError, metrics_message, observation_message,
@@ -64,6 +64,17 @@ class SimNodeParameters:
               f'must be one of {graph.MODES}, got {self.mode!r}')
 
 
+class GraphIncompatible(RuntimeError):
+    """A peer's QoS can never match this node's on a graph topic; the text names both."""
+
+
+def full(shape, value, dtype=np.float64):
+    """Return an array of ``value`` whose pages are all touched (resident) now."""
+    array = np.empty(shape, dtype)
+    array.fill(value)
+    return array
+
+
 class SimNode(Node):
     """The simulator: world, clock, lock step with the agents, transitions and metrics."""
 
@@ -86,11 +97,13 @@ class SimNode(Node):
         # Hover fallback: Stay (move 0) at the level each UAV used last; lowest at first.
         self.last_power_level = np.zeros((self.num_worlds, wc.num_uavs), dtype=np.int64)
 
-        # The lock-step topics skip rclpy's default QoS-event handlers: each is one more
-        # entity in every wait of the tick loop (both ends' QoS are fixed here).
+        # The lock-step topics skip rclpy's default QoS-event handlers and report only an
+        # incompatible QoS (QoSWatch): before the mission starts one means a peer that can
+        # never connect, and the simulator fails at once naming it.
+        self.qos = QoSWatch(self)
         self.obs_pubs = [self.create_publisher(
             Observation, f'uav_{i}/observation', graph.qos_profile('observation', 'writer'),
-            event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+            event_callbacks=self.qos.writer('observation', f'/uav_{i}/observation'))
             for i in range(wc.num_uavs)]
         # Actions are transient_local at both ends: this side seeing an agent's writer (what
         # graph_ready checks) does not mean that writer sees this reader yet (DDS matching
@@ -99,13 +112,14 @@ class SimNode(Node):
         self.action_subs = [self.create_subscription(
             Action, f'uav_{i}/action', functools.partial(self._on_action, i),
             graph.qos_profile('action', 'reader'),
-            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False), raw=True)
+            event_callbacks=self.qos.reader('action', f'/uav_{i}/action'), raw=True)
             for i in range(wc.num_uavs)]  # raw: the tag is checked on the bytes received
         self.state_pub = self.create_publisher(WorldState, 'world_state',
                                                graph.qos_profile('world_state', 'writer'))
         self.transition_pub = self.create_publisher(
             Transition, 'transition',
-            graph.qos_profile('transition', 'writer', depth=sc.transition_depth))
+            graph.qos_profile('transition', 'writer', depth=sc.transition_depth),
+            event_callbacks=self.qos.writer('transition', '/transition'))
         self.metrics_pub = self.create_publisher(Metrics, 'metrics',
                                                  graph.qos_profile('metrics', 'writer'))
         self.recorder_status = {}
@@ -127,12 +141,19 @@ class SimNode(Node):
                                       'authenticated (any process on this domain can send them)')
         self.drops = DropCounter(self.get_logger().warning)
         self.agent_drops = [0] * wc.num_uavs  # as each agent last reported it
-        self.records = []
-        self.throughput = []
-        self.trajectory = {'uav_positions': [], 'source_positions': [],
-                           'destination_positions': []}
-        self.tick_ms = []
-        self.episode_ends = []  # world 0: True where its episode ended at that tick
+        # What summary.json and mission.npz are made of, allocated (and touched) for the
+        # whole mission now: a long mission's memory is known at its start and flat after.
+        ticks, b = self.mission_ticks, self.num_worlds
+        episodes = b * (ticks // wc.episode_length + 1)  # at most, every world's episodes
+        self.records = full((episodes, len(METRIC_KEYS)), np.nan)
+        self.episodes = 0
+        self.throughput = full((ticks, b), 0.0, np.float32)
+        self.trajectory = {'uav_positions': full((ticks, wc.num_uavs, 3), 0.0, np.float32),
+                           'source_positions': full((ticks, wc.num_pairs, 3), 0.0, np.float32),
+                           'destination_positions': full((ticks, wc.num_pairs, 3), 0.0,
+                                                         np.float32)}
+        self.tick_ms = full(ticks, 0.0)
+        self.episode_ends = full(ticks, False, bool)  # world 0: its episode ended there
         self.version_first_seen = {}  # weight version -> wall time (s) of its first action
 
     # ------------------------------------------------------------------- graph
@@ -218,6 +239,8 @@ class SimNode(Node):
         deadline = time.monotonic() + self.swarm.startup_timeout_s
         missing = self.graph_ready()
         while missing:
+            if self.qos.failures:
+                raise GraphIncompatible('; '.join(self.qos.failures))
             if time.monotonic() > deadline:
                 raise TimeoutError(f'graph not connected after {self.swarm.startup_timeout_s} s;'
                                    f' missing: {", ".join(missing)}')
@@ -295,11 +318,17 @@ class SimNode(Node):
                 'policy_versions': self.versions,
             }, self.sim_time())
             publish(self, self.transition_pub, sign_message(self.key, transition))
-        self.records.extend(self.accumulator.add(step))
-        self.throughput.append(step.info['throughput_mbps'].astype(np.float32))
+        row = self.tick - 1
+        for record in self.accumulator.add(step):
+            if self.episodes == len(self.records):  # episodes cut short (e.g. batteries)
+                self.records = np.concatenate((self.records, np.full_like(self.records,
+                                                                          np.nan)))
+            self.records[self.episodes] = [record[k] for k in METRIC_KEYS]
+            self.episodes += 1
+        self.throughput[row] = step.info['throughput_mbps']
         for key, values in self.trajectory.items():
-            values.append(snapshot[key][0].astype(np.float32))
-        self.episode_ends.append(bool(done[0]))
+            values[row] = snapshot[key][0]
+        self.episode_ends[row] = done[0]
         if self.clock_pub.get_subscription_count():
             clock = Clock()
             clock.clock.sec = int(self.sim_time())
@@ -312,10 +341,11 @@ class SimNode(Node):
         ticks = max(window['ticks'], 1)
         values = {
             'sim/tick_rate_hz': window['ticks'] / max(time.monotonic() - window['start'], 1e-9),
-            'sim/tick_ms_p50': float(np.median(self.tick_ms[-ticks:])) if self.tick_ms else 0.0,
+            'sim/tick_ms_p50': (float(np.median(self.tick_ms[self.tick - ticks:self.tick]))
+                                if self.tick else 0.0),
             'team/throughput_mbps': window['throughput'] / ticks,
             'team/collisions': window['collisions'],
-            'sim/episodes': len(self.records),
+            'sim/episodes': self.episodes,
             'sim/policy_version_min': float(self.versions.min()),
             'sim/policy_version_max': float(self.versions.max()),
             **{f'sim/{k}': v for k, v in self.counts.items()},
@@ -337,7 +367,7 @@ class SimNode(Node):
                        else self.swarm.action_timeout_s)
             step = self.step(self.collect_actions(executor, timeout))
             now = time.monotonic()  # a tick: from its observations out to the next ones out
-            self.tick_ms.append((now - began) * 1e3)
+            self.tick_ms[self.tick - 1] = (now - began) * 1e3
             began = now
             window['ticks'] += 1
             window['throughput'] += float(step.info['throughput_mbps'].mean())
@@ -354,7 +384,7 @@ class SimNode(Node):
             if publisher.get_subscription_count():
                 publisher.wait_for_all_acked(Duration(seconds=10))
         self.get_logger().info(f'mission done: {self.tick} ticks in {wall:.1f} s, '
-                               f'{len(self.records)} episodes, {self.counts["fallbacks"]} '
+                               f'{self.episodes} episodes, {self.counts["fallbacks"]} '
                                f'fallback actions')
         return wall
 
@@ -364,14 +394,18 @@ class SimNode(Node):
         if self.run_dir is None:
             return
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        summary = summarize(self.records)
-        payload = {'policy': self.policy_name or self.mode, 'episodes': len(self.records),
+        records = [dict(zip(METRIC_KEYS, map(float, row)))
+                   for row in self.records[:self.episodes]]
+        summary = summarize(records)
+        tick_ms, done = self.tick_ms[:self.tick], self.tick
+        payload = {'policy': self.policy_name or self.mode, 'episodes': self.episodes,
                    'seed': self.seed, **{k: summary[k] for k in METRIC_KEYS},
                    'mode': self.mode, 'ticks': self.tick, 'num_worlds': self.num_worlds,
                    'env_steps': self.tick * self.num_worlds, 'wall_s': wall_s,
                    'ticks_per_s': self.tick / max(wall_s, 1e-9),
-                   'tick_ms_p50': float(np.percentile(self.tick_ms, 50)),
-                   'tick_ms_p99': float(np.percentile(self.tick_ms, 99)),
+                   'tick_ms_p50': float(np.percentile(tick_ms, 50)),
+                   'tick_ms_p99': float(np.percentile(tick_ms, 99)),
+                   'tick_ms_max': float(np.max(tick_ms)),
                    'policy_versions': [int(v) for v in self.versions],
                    'fallbacks_by_agent': self.fallbacks_by_agent,
                    'dropped_messages': self.drops.counts,
@@ -384,11 +418,11 @@ class SimNode(Node):
         tmp.write_text(json.dumps(payload, indent=2) + '\n')
         tmp.replace(self.run_dir / 'summary.json')
         np.savez_compressed(
-            self.run_dir / 'mission.npz', throughput_mbps=np.stack(self.throughput),
+            self.run_dir / 'mission.npz', throughput_mbps=self.throughput[:done],
             jammer_positions=self.world.jammers, area_size_m=self.world_config.area_size_m,
             step_duration_s=self.world_config.step_duration_s,
-            episode_ends=np.array(self.episode_ends, dtype=bool),
-            **{k: np.stack(v) for k, v in self.trajectory.items()})
+            episode_ends=self.episode_ends[:done],
+            **{k: v[:done] for k, v in self.trajectory.items()})
 
 
 def main(args=None):
@@ -405,7 +439,7 @@ def main(args=None):
     try:
         wall = node.run(executor)
         node.write_results(wall)
-    except TimeoutError as error:
+    except (TimeoutError, GraphIncompatible) as error:
         node.get_logger().error(str(error))
         status = 1
     except BaseException as error:  # noqa: B902  (a stop, or raised again)

@@ -1,0 +1,183 @@
+#!/usr/bin/env python3
+"""
+Soak: a long train mission with recording, watched for leaks, stalls and lost data.
+
+    python scripts/soak.py --ticks 100000 --worlds 16 --json runs/soak.json
+
+Runs ``uav_swarm train --record`` (the process behind ``run_swarm.sh``) and, once a second,
+samples every node process's resident memory (``/proc/<pid>/status``, VmRSS) and the
+simulator's tick. At the end it prints, per node, the RSS growth after the warm-up
+(``--warmup`` of the run: the replay fills, torch and DDS allocate what they keep), and it
+checks the mission's own accounting: no fallback actions, every tick learned from by the
+trainer (``trainer_summary.json``: received = ticks, none lost) and recorded in the bag
+(``/transition``), and the worst tick. The replay is ``--buffer`` transitions (small by
+default, so that it is full after the warm-up and its growth is not mistaken for a leak),
+and the learner makes ``--updates-per-env-step`` updates (1/320 by default: it keeps up
+with B = 16 at this machine's tick rate, so the run ends with the mission; the soak
+tests the system, not the learning).
+Run it with ``scripts/env.sh`` sourced; the run folder is kept (``--run-dir``).
+"""
+
+import argparse
+import json
+from pathlib import Path
+import subprocess
+import sys
+import tempfile
+import time
+
+
+def node_processes(launcher_pid):
+    """Return ``{node name: pid}`` of the launcher's children, named from their command."""
+    found = {}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            parent = int((entry / 'stat').read_text().rsplit(')', 1)[1].split()[1])
+            command = (entry / 'cmdline').read_text().split('\0')
+        except (OSError, IndexError, ValueError):
+            continue
+        if parent != launcher_pid or len(command) < 3:
+            continue
+        module = command[2] if command[1] == '-m' else command[1]
+        name = module.rsplit('.', 1)[-1].removesuffix('_node')
+        agent = [a for a in command if a.startswith('agent_id:=')]
+        found[f'agent_{agent[0].split("=")[1]}' if agent else name] = int(entry.name)
+    return found
+
+
+def rss_mib(pid):
+    """Return the resident memory of ``pid`` in MiB (None if it is gone)."""
+    try:
+        for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+            if line.startswith('VmRSS:'):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        return None
+    return None
+
+
+def last_tick(run_dir):
+    """Return the simulator's latest tick from the monitor's metrics.csv (or None)."""
+    path = run_dir / 'metrics.csv'
+    if not path.exists():
+        return None
+    with open(path, 'rb') as f:
+        f.seek(0, 2)
+        f.seek(max(0, f.tell() - 20000))
+        lines = f.read().decode(errors='replace').splitlines()[1:]
+    ticks = [int(line.split(',')[2]) for line in lines
+             if ',sim,' in line and line.count(',') >= 5 and line.split(',')[2].isdigit()]
+    return max(ticks) if ticks else None
+
+
+def bag_transitions(bag):
+    """Return the number of /transition messages in a bag folder."""
+    from rosbags.highlevel import AnyReader
+    from uav_common.bags import typestore
+    with AnyReader([bag], default_typestore=typestore()) as reader:
+        return sum(c.msgcount for c in reader.connections if c.topic == '/transition')
+
+
+def growth(samples, warmup):
+    """Return per node ``{start, end, max, growth}`` of RSS after the warm-up fraction."""
+    result = {}
+    for name, series in samples.items():
+        series = [(t, v) for t, v in series if v is not None]
+        if len(series) < 4:
+            continue
+        end_time = series[-1][0]
+        after = [v for t, v in series if t >= warmup * end_time] or [series[-1][1]]
+        start, end = after[0], after[-1]
+        result[name] = {'start_mib': start, 'end_mib': end, 'max_mib': max(after),
+                        'growth': (end - start) / start if start else None}
+    return result
+
+
+def main(argv=None):
+    """Soak, print the report, write the JSON; exit 1 if a check fails."""
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser.add_argument('--ticks', type=int, default=3000)
+    parser.add_argument('--worlds', type=int, default=16)
+    parser.add_argument('--buffer', type=int, default=20000,
+                        help='replay capacity in transitions (full after the warm-up)')
+    parser.add_argument('--warmup', type=float, default=0.25,
+                        help='fraction of the run before RSS growth is measured')
+    parser.add_argument('--updates-per-env-step', type=float, default=1 / 320,
+                        help='learner updates per env step: low, so that the learner keeps '
+                             'up with the ticks and the run ends with the mission')
+    parser.add_argument('--max-growth', type=float, default=0.10)
+    parser.add_argument('--run-dir', type=Path)
+    parser.add_argument('--json', type=Path)
+    args = parser.parse_args(argv)
+    run_dir = (args.run_dir or Path(tempfile.mkdtemp(prefix='soak-')) / 'run').resolve()
+    command = [sys.executable, '-m', 'uav_bringup.uav_swarm', 'train', '--record',
+               '--worlds', str(args.worlds), '--steps', str(args.ticks),
+               '--run-dir', str(run_dir), '--set', f'training.buffer_size={args.buffer}',
+               '--set', 'training.learning_starts=2000',
+               '--set', f'training.update_to_data_ratio={args.updates_per_env_step}']
+    log = run_dir.parent / f'{run_dir.name}.launcher.log'
+    run_dir.parent.mkdir(parents=True, exist_ok=True)
+    print(f'soak: {" ".join(command[2:])}; launcher output in {log}', flush=True)
+    samples, ticks = {}, []
+    begin = time.monotonic()
+    with open(log, 'wb') as out:
+        launcher = subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT)
+        next_print = 0.0
+        while launcher.poll() is None:
+            now = time.monotonic() - begin
+            for name, pid in node_processes(launcher.pid).items():
+                samples.setdefault(name, []).append((now, rss_mib(pid)))
+            tick = last_tick(run_dir)
+            if tick is not None:
+                ticks.append((now, tick))
+            if now >= next_print:
+                total = sum(s[-1][1] or 0 for s in samples.values() if s)
+                print(f'soak: {now:7.0f} s, tick {tick}/{args.ticks}, RSS of all nodes '
+                      f'{total:,.0f} MiB', flush=True)
+                next_print = now + 60
+            time.sleep(1.0)
+    wall = time.monotonic() - begin
+    report = {'ticks': args.ticks, 'worlds': args.worlds, 'buffer': args.buffer,
+              'wall_s': wall, 'launcher_status': launcher.returncode,
+              'run_dir': str(run_dir), 'rss': growth(samples, args.warmup)}
+    checks = {'launcher exited 0': launcher.returncode == 0}
+    if launcher.returncode == 0:
+        summary = json.loads((run_dir / 'summary.json').read_text())
+        trainer = json.loads((run_dir / 'trainer_summary.json').read_text())
+        recorded = bag_transitions(run_dir / 'bag')
+        report.update(fallbacks=summary['fallbacks'], tick_ms_p50=summary['tick_ms_p50'],
+                      tick_ms_p99=summary['tick_ms_p99'], tick_ms_max=summary['tick_ms_max'],
+                      ticks_per_s=summary['ticks_per_s'], trainer=trainer,
+                      recorded_transitions=recorded)
+        checks.update({
+            'no fallbacks': summary['fallbacks'] == 0,
+            'every tick learned from': (trainer['received_ticks'] == args.ticks
+                                        and trainer['lost_ticks'] == 0),
+            'every tick recorded': recorded == args.ticks,
+        })
+    checks[f'RSS growth <= {args.max_growth:.0%} after the warm-up'] = all(
+        r['growth'] is not None and r['growth'] <= args.max_growth
+        for r in report['rss'].values())
+    report['checks'] = checks
+    for name, r in sorted(report['rss'].items()):
+        print(f'soak: {name:10s} RSS {r["start_mib"]:8.1f} -> {r["end_mib"]:8.1f} MiB after the '
+              f'warm-up ({r["growth"]:+.1%}; max {r["max_mib"]:.1f})')
+    if 'tick_ms_max' in report:
+        print(f'soak: {args.ticks} ticks of {args.worlds} worlds in {wall:.0f} s, '
+              f'{report["ticks_per_s"]:.1f} ticks/s; tick p50 {report["tick_ms_p50"]:.1f} ms, '
+              f'p99 {report["tick_ms_p99"]:.1f} ms, worst {report["tick_ms_max"]:.1f} ms; '
+              f'{report["fallbacks"]} fallbacks; {report["recorded_transitions"]} transitions '
+              f'recorded; trainer received {report["trainer"]["received_ticks"]}, lost '
+              f'{report["trainer"]["lost_ticks"]}')
+    for check, passed in checks.items():
+        print(f'soak: {check}: {"ok" if passed else "FAILED"}')
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=2) + '\n')
+    return 0 if all(checks.values()) else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

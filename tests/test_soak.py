@@ -1,0 +1,25 @@
+"""The soak script, short: a train mission with recording, no leak, nothing lost."""
+
+import json
+import subprocess
+import sys
+
+from conftest import REPO_ROOT, ros_environment
+import pytest
+
+
+@pytest.mark.graph
+@pytest.mark.slow
+def test_a_short_soak_passes_its_checks(ros_domain, tmp_path):
+    """scripts/soak.py: every tick flown, learned from and recorded; RSS flat after warm-up."""
+    result = subprocess.run(
+        [sys.executable, 'scripts/soak.py', '--ticks', '1200', '--worlds', '4',
+         '--buffer', '2000', '--run-dir', str(tmp_path / 'run'),
+         '--json', str(tmp_path / 'soak.json')],
+        cwd=REPO_ROOT, env=ros_environment(ros_domain), capture_output=True, text=True,
+        timeout=600)
+    assert result.returncode == 0, result.stdout + result.stderr
+    report = json.loads((tmp_path / 'soak.json').read_text())
+    assert all(report['checks'].values()), report['checks']
+    assert report['recorded_transitions'] == 1200 and report['fallbacks'] == 0
+    assert {'sim', 'trainer', 'recorder', 'agent_0', 'agent_4'} <= set(report['rss'])
