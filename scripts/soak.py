@@ -7,7 +7,8 @@ Soak: a long train mission with recording, watched for leaks, stalls and lost da
 Runs ``uav_swarm train --record`` (the process behind ``run_swarm.sh``) and, once a second,
 samples every node process's resident memory (``/proc/<pid>/status``, VmRSS) and the
 simulator's tick. At the end it prints, per node, the RSS growth after the warm-up
-(``--warmup`` of the run: the replay fills, torch and DDS allocate what they keep), and it
+(``--warmup`` of the mission's ticks: the replay fills, learning starts, torch and DDS
+allocate what they keep), and it
 checks the mission's own accounting: no fallback actions, every tick learned from by the
 trainer (``trainer_summary.json``: received = ticks, none lost) and recorded in the bag
 (``/transition``), and the worst tick. The replay is ``--buffer`` transitions (small by
@@ -80,15 +81,14 @@ def bag_transitions(bag):
         return sum(c.msgcount for c in reader.connections if c.topic == '/transition')
 
 
-def growth(samples, warmup):
-    """Return per node ``{start, end, max, growth}`` of RSS after the warm-up fraction."""
+def growth(samples, since):
+    """Return per node ``{start, end, max, growth}`` of RSS sampled from time ``since`` on."""
     result = {}
     for name, series in samples.items():
         series = [(t, v) for t, v in series if v is not None]
         if len(series) < 4:
             continue
-        end_time = series[-1][0]
-        after = [v for t, v in series if t >= warmup * end_time] or [series[-1][1]]
+        after = [v for t, v in series if t >= since] or [series[-1][1]]
         start, end = after[0], after[-1]
         result[name] = {'start_mib': start, 'end_mib': end, 'max_mib': max(after),
                         'growth': (end - start) / start if start else None}
@@ -103,7 +103,7 @@ def main(argv=None):
     parser.add_argument('--buffer', type=int, default=20000,
                         help='replay capacity in transitions (full after the warm-up)')
     parser.add_argument('--warmup', type=float, default=0.25,
-                        help='fraction of the run before RSS growth is measured')
+                        help="fraction of the mission's ticks before RSS growth is measured")
     parser.add_argument('--updates-per-env-step', type=float, default=1 / 320,
                         help='learner updates per env step: low, so that the learner keeps '
                              'up with the ticks and the run ends with the mission')
@@ -141,7 +141,12 @@ def main(argv=None):
     wall = time.monotonic() - begin
     report = {'ticks': args.ticks, 'worlds': args.worlds, 'buffer': args.buffer,
               'wall_s': wall, 'launcher_status': launcher.returncode,
-              'run_dir': str(run_dir), 'rss': growth(samples, args.warmup)}
+              'run_dir': str(run_dir)}
+    # The warm-up ends at the sample where the simulator passed that fraction of its ticks
+    # (process start, imports and discovery come before tick 0).
+    since = next((t for t, tick in ticks if tick >= args.warmup * args.ticks), wall)
+    report['rss'] = growth(samples, since)
+    report['warmup_ends_s'] = since
     checks = {'launcher exited 0': launcher.returncode == 0}
     if launcher.returncode == 0:
         summary = json.loads((run_dir / 'summary.json').read_text())

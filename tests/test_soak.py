@@ -11,10 +11,14 @@ import pytest
 @pytest.mark.graph
 @pytest.mark.slow
 def test_a_short_soak_passes_its_checks(ros_domain, tmp_path):
-    """scripts/soak.py: every tick flown, learned from and recorded; RSS flat after warm-up."""
+    """
+    scripts/soak.py: every tick flown, learned from and recorded; RSS flat after warm-up.
+
+    The warm-up is half the ticks: learning starts (2000 env steps) at tick 500 of 1200.
+    """
     result = subprocess.run(
         [sys.executable, 'scripts/soak.py', '--ticks', '1200', '--worlds', '4',
-         '--buffer', '2000', '--run-dir', str(tmp_path / 'run'),
+         '--buffer', '2000', '--warmup', '0.5', '--run-dir', str(tmp_path / 'run'),
          '--json', str(tmp_path / 'soak.json')],
         cwd=REPO_ROOT, env=ros_environment(ros_domain), capture_output=True, text=True,
         timeout=600)
