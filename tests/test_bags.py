@@ -84,14 +84,58 @@ def test_recorded_counts_equal_published_and_ticks_are_contiguous(mission):
         for connection, _, raw in reader.messages():
             if connection.topic != '/metrics':
                 message = reader.deserialize(raw, connection.msgtype)
-                ticks.setdefault(connection.topic, []).append(message.tick)
-    expected = {'/transition', '/world_state'} | {
+                if connection.topic == '/viz/markers':  # stamped with the simulated time
+                    stamp = message.markers[0].header.stamp
+                    ticks.setdefault(connection.topic, []).append(
+                        round(stamp.sec + stamp.nanosec * 1e-9))
+                else:
+                    ticks.setdefault(connection.topic, []).append(message.tick)
+    expected = {'/transition', '/world_state', '/viz/markers'} | {
         f'/uav_{i}/{kind}' for i in range(5) for kind in ('observation', 'action')}
     assert set(ticks) == expected
     for topic, recorded in ticks.items():
         assert recorded == list(range(TICKS)), topic
     summary = json.loads((mission / 'summary.json').read_text())
     assert summary['ticks'] == TICKS
+
+
+def test_recorded_markers_decode_from_the_bag_alone_and_match_the_mission(mission):
+    """/viz/markers read with mcap + mcap-ros2-support only: world 0 where mission.npz has it."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    recorded = np.load(mission / 'mission.npz')
+    seen = 0
+    for path in sorted((mission / 'bag').glob('*.mcap')):
+        with open(path, 'rb') as stream:
+            for schema, _, _, decoded in make_reader(
+                    stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                    topics=['/viz/markers']):
+                assert schema.name == 'visualization_msgs/msg/MarkerArray'
+                markers = {(m.ns, m.id): m for m in decoded.markers}
+                stamp = markers[('uavs', 0)].header.stamp
+                tick = round(stamp.sec + stamp.nanosec * 1e-9)
+                assert all(m.header.frame_id == 'map' for m in decoded.markers)
+                assert len(markers[('uavs', 0)].points) == 5
+                assert len(markers[('jammers', 1)].points) == 0  # a sphere per jammer
+                centres = [[p.x, p.y, p.z] for p in markers[('jammer_centres', 0)].points]
+                np.testing.assert_allclose(centres, recorded['jammer_positions'])
+                if tick == 0:  # the start, before any step (mission.npz rows are after one)
+                    assert not markers[('relay_links', 0)].points
+                    continue
+                row = tick - 1
+                for ns, key in (('uavs', 'uav_positions'), ('sources', 'source_positions'),
+                                ('destinations', 'destination_positions')):
+                    points = [[p.x, p.y, p.z] for p in markers[(ns, 0)].points]
+                    np.testing.assert_allclose(points, recorded[key][row], rtol=0, atol=1e-4)
+                links = markers[('relay_links', 0)].points
+                served = np.flatnonzero(recorded['assignment'][row] >= 0)
+                assert len(links) == 4 * len(served)  # S -> UAV, UAV -> D per served pair
+                for k, n in enumerate(served):
+                    relay = recorded['uav_positions'][row][recorded['assignment'][row][n]]
+                    np.testing.assert_allclose([links[4 * k + 1].x, links[4 * k + 1].y,
+                                                links[4 * k + 1].z], relay, atol=1e-4)
+                seen += 1
+    assert seen == TICKS - 1
 
 
 def test_metadata_is_rosbag2_jazzy_version_9(mission):

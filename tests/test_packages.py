@@ -12,15 +12,18 @@ from workspace import python_modules, PYTHON_PACKAGES, SRC
 # rosdep key of every third-party module our Python packages may import. An import missing
 # here fails test_dependencies_are_true: add the module and its key when you add the import.
 ROSDEP_KEYS = {
+    'ament_index_python': 'ament_index_python',
     'builtin_interfaces': 'builtin_interfaces',
     'domain_coordinator': 'domain_coordinator',
     'geometry_msgs': 'geometry_msgs',
+    'visualization_msgs': 'visualization_msgs',
     'gymnasium': 'python3-gymnasium-pip',
     'matplotlib': 'python3-matplotlib',
     'mcap': 'python3-mcap-pip',
     'mcap_ros2': 'python3-mcap-ros2-support-pip',
     'numpy': 'python3-numpy',
     'pettingzoo': 'python3-pettingzoo-pip',
+    'PIL': 'python3-pil',
     'rclpy': 'rclpy',
     'rosbags': 'python3-rosbags-pip',
     'rosgraph_msgs': 'rosgraph_msgs',

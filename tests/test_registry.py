@@ -83,7 +83,7 @@ def test_recorded_topics_follow_the_table_and_the_mode():
     execute = graph.recorded_topics(2, 'execute')
     assert set(train) - set(execute) == {'/uav_0/policy', '/uav_1/policy'}
     assert train['/uav_1/observation'] == 'uav_msgs/msg/Observation'
-    assert len(execute) == 3 + 2 * 2
+    assert len(execute) == 4 + 2 * 2  # world_state, viz/markers, transition, metrics
     assert '/recorder/status' not in graph.recorded_topics(2)
 
 

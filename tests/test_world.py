@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 from uav_relay_sim.world import RelayWorld
-from world_helpers import action, config, rollout
+from world_helpers import action, check_invariants, config, rollout
 
 STAY, NORTH, SOUTH, EAST, WEST, UP, DOWN = range(7)
 
@@ -97,31 +97,7 @@ def test_invariants_under_scripted_policies(policy):
     """Rates >= 0, pair = min hop, inside the area and band, no collision, energy falls."""
     c = config(episode_length=40)
     results, world = rollout(c, policy, num_worlds=16, steps=120, seed=3)
-    previous = None
-    for result in results:
-        info = result.info
-        assert (info['uplink_rate_bps'] >= 0).all() and (info['downlink_rate_bps'] >= 0).all()
-        np.testing.assert_array_equal(
-            info['pair_rate_bps'],
-            np.minimum(info['uplink_rate_bps'], info['downlink_rate_bps']))
-        served = info['assignment'] >= 0
-        assert (info['pair_rate_bps'][~served] == 0).all()
-        pos = result.state[:, :3 * c.num_uavs].reshape(-1, c.num_uavs, 3)
-        assert (pos[..., :2] >= -1e-6).all() and (pos[..., :2] <= c.area_size_m + 1e-6).all()
-        assert (pos[..., 2] >= c.altitude_min_m - 1e-6).all()
-        assert (pos[..., 2] <= c.altitude_max_m + 1e-6).all()
-        gaps = np.linalg.norm(pos[:, :, None] - pos[:, None], axis=-1)
-        gaps[:, np.arange(c.num_uavs), np.arange(c.num_uavs)] = np.inf
-        assert gaps.min() >= c.collision_distance_m - 1e-6
-        assert not info['collision'].any()
-        assert np.isfinite(result.global_reward).all()
-        assert np.isfinite(result.individual_rewards).all()
-        if previous is not None:
-            continuing = ~(previous.terminated | previous.truncated)
-            assert (info['energy_j'][continuing]
-                    <= previous.info['energy_j'][continuing]).all()
-        previous = result
-    assert (results[-1].info['energy_j'] < c.battery_capacity_j).all()
+    check_invariants(c, results)
 
 
 def test_more_jammer_power_never_raises_a_rate():

@@ -4,14 +4,18 @@ uav_evaluate: fly a policy for E episodes and report the paper's metrics.
     uav_evaluate --policy safe_greedy --episodes 20 --seed 7 --json out.json
     uav_evaluate --policy all --episodes 20 --seed 7 --json all.json
     uav_evaluate --checkpoint models/ctde_default.pt --episodes 20 --seed 7 --json ctde.json
+    uav_evaluate --policy all --scenario crowded --episodes 20 --seed 7
+    uav_evaluate --policy safe_greedy --episodes 1 --animate safe_greedy.gif
 
 ``planner`` is the centralized model-based reference (global knowledge, the world as its
 model; ``uav_bringup.planner``), not a baseline: ``--policy all`` adds it last, labelled.
 Prints a table (mean +- 95 % CI half-width per metric); the JSON holds, per policy,
 ``{"policy", "episodes", "seed", "<metric>": {"mean": x, "ci95": y}, ...}`` (a list of
-those for ``--policy all``). Every policy flies the same episodes (same seed). A
-checkpoint (a policy file or a training checkpoint) is flown greedily in the world it was
-trained in, unless ``--config`` names another.
+those for ``--policy all``). Every policy flies the same episodes (same seed). The world is
+the defaults under ``--scenario NAME`` (``uav_common.scenarios``), then the ``--config``
+files; a checkpoint (a policy file or a training checkpoint) is flown greedily, with the
+world it was trained in as the layer under those. ``--animate OUT.gif`` draws the first
+episode of the (first) policy as an animation (``uav_bringup.mission_plots``).
 """
 
 import argparse
@@ -23,11 +27,10 @@ from tqdm import tqdm
 from uav_agent.baselines import BASELINES, make_baseline
 from uav_agent.policy_file import GreedyActorPolicy, load_actors
 from uav_bringup.planner import PLANNER_NAME, PlannerPolicy
-from uav_common.baseline_config import load_baseline_config
-from uav_common.params import ConfigError, load_params
-from uav_common.world_config import load_world_config, WorldConfig
+from uav_common.params import ConfigError
+from uav_common.registry import resolve_sections
 from uav_relay_sim.episode_metrics import METRIC_KEYS
-from uav_relay_sim.evaluation import evaluate
+from uav_relay_sim.evaluation import evaluate, MissionTrace
 
 POLICIES = (*BASELINES, PLANNER_NAME)
 TABLE_KEYS = ('throughput_mbps', 'collision_rate', 'collision_penalty', 'jammer_distance_m',
@@ -43,7 +46,12 @@ def parse_args(argv):
                         help='fly a trained policy (policy file or training checkpoint)')
     parser.add_argument('--episodes', type=int, default=20, help='episodes per policy')
     parser.add_argument('--seed', type=int, default=0, help='evaluation seed')
-    parser.add_argument('--config', type=Path, help='ROS 2 parameter YAML (world, baselines)')
+    parser.add_argument('--scenario', help='a named world (config/scenarios/NAME.yaml of '
+                        'uav_relay_sim), e.g. contested')
+    parser.add_argument('--config', type=Path, action='append', default=[],
+                        help='ROS 2 parameter YAML (world, baselines; repeatable, later win)')
+    parser.add_argument('--animate', type=Path, metavar='OUT.gif',
+                        help='draw the first episode of the first policy as a GIF')
     parser.add_argument('--worlds', type=int, default=32, help='episodes flown side by side')
     parser.add_argument('--json', type=Path, help='write the results here')
     args = parser.parse_args(argv)
@@ -78,20 +86,21 @@ def format_table(results):
 
 def resolve_policies(args):
     """Return the world config and ``[(name, policy)]`` to evaluate."""
-    params = load_params(args.config) if args.config else {}
-    baseline_config = load_baseline_config(params.get('baselines'))
     if args.checkpoint:
         actors, trained_world = load_actors(args.checkpoint)
-        world_config = (load_world_config(args.config) if args.config
-                        else load_world_config(overrides=trained_world))
+        sections = resolve_sections(args.config, scenario=args.scenario,
+                                    base={'world': trained_world})
+        world_config = sections['world']
         if (world_config.num_uavs, world_config.obs_dim, world_config.num_actions) != (
                 actors.num_agents, actors.obs_dim, actors.num_actions):
             raise ConfigError(f'{args.checkpoint}: actors for {actors.num_agents} UAVs with '
                               f'{actors.obs_dim} inputs do not fit this world')
         return world_config, [('ctde', GreedyActorPolicy(actors))]
-    world_config = load_world_config(args.config) if args.config else WorldConfig()
+    sections = resolve_sections(args.config, scenario=args.scenario)
+    world_config = sections['world']
     names = list(POLICIES) if args.policy == 'all' else [args.policy]
-    return world_config, [(name, make_policy(name, world_config, baseline_config, args.seed))
+    return world_config, [(name, make_policy(name, world_config, sections['baselines'],
+                                             args.seed))
                           for name in names]
 
 
@@ -119,8 +128,13 @@ def main(argv=None):
             def advance(total, done=done):
                 bar.update(total - done[0])
                 done[0] = total
+            trace = MissionTrace(world_config) if args.animate and not results else None
             _, summary = evaluate(policy, world_config, args.episodes, args.seed,
-                                  num_worlds=args.worlds, progress=advance)
+                                  num_worlds=args.worlds, progress=advance, observer=trace)
+            if trace is not None:
+                from uav_bringup.mission_plots import animate_mission
+                print(f'wrote {animate_mission(trace.arrays(), args.animate)} ({name}, '
+                      f'episode 0)', file=sys.stderr)
             results.append({'policy': name, 'episodes': args.episodes, 'seed': args.seed,
                             **{k: summary[k] for k in METRIC_KEYS}})
     print(format_table(results))

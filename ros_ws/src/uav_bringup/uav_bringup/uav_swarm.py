@@ -90,6 +90,8 @@ def parse_args(argv):
     parser.add_argument('--checkpoint', type=Path,
                         help=f'execute: the policy to fly (default {DEFAULT_POLICY}); '
                              'train: start from it')
+    parser.add_argument('--scenario', help='a named world (config/scenarios/NAME.yaml of '
+                        'uav_relay_sim, under --config and --set), e.g. contested')
     parser.add_argument('--config', type=Path, action='append', default=[],
                         help='ROS 2 parameter YAML (repeatable; later files win)')
     parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
@@ -101,6 +103,8 @@ def parse_args(argv):
     parser.add_argument('--run-dir', type=Path, help='run folder (default: runs/<time>-<mode>)')
     parser.add_argument('--record', action='store_true',
                         help='record a bag (rosbag2, MCAP) into RUN/bag')
+    parser.add_argument('--viz-world', type=int, default=0, metavar='B',
+                        help='which of the B worlds /viz/markers draws (default 0)')
     parser.add_argument('--respawn', type=int, metavar='N',
                         help=f'restart a dead agent or trainer up to N times each (default '
                              f'{RESPAWN_DEFAULT} in execute and train mode, 0 in baseline)')
@@ -123,6 +127,9 @@ def parse_args(argv):
     if unknown or not nodes:
         parser.error(f'--nodes: unknown {unknown} (known: {", ".join(NODES)})')
     args.nodes = nodes
+    worlds = args.worlds or (16 if args.mode is None else 1)  # as run() will fly
+    if not 0 <= args.viz_world < worlds:
+        parser.error(f'--viz-world {args.viz_world}: no such world (worlds 0 .. B - 1)')
     for name in ('uavs', 'worlds', 'steps'):
         if getattr(args, name) is not None and getattr(args, name) < 1:
             parser.error(f'--{name} must be >= 1')
@@ -156,22 +163,24 @@ def mission_sections(args, mode, checkpoint, key_file=None, mission_id=None):
     if key_file is not None:  # the path goes into config.yaml, the key never does
         overrides += [f'swarm.key_file={yaml_value(str(key_file))}',
                       f'swarm.mission_id={yaml_value(mission_id)}']
-    actors = None
+    actors, base = None, None
     if mode == 'execute' and checkpoint is not None:
         from uav_agent.policy_file import load_actors
         try:
             actors, trained_world = load_actors(checkpoint)
         except (OSError, ValueError, KeyError) as error:
             raise ConfigError(f'--checkpoint {checkpoint}: {error}') from None
-        if not args.config:  # fly it in the world it was trained in, as uav_evaluate does
-            overrides += [f'world.{k}={yaml_value(v)}' for k, v in trained_world.items()]
+        # Fly it in the world it was trained in, as uav_evaluate does: that world is the
+        # layer under the scenario, the files and the flags.
+        base = {'world': trained_world}
     for flag, key in (('uavs', 'world.num_uavs'), ('seed', 'training.seed')):
         if getattr(args, flag) is not None:
             overrides.append(f'{key}={getattr(args, flag)}')
     # A mission flies one world per tick unless told: the files' training.num_worlds is the
     # in-process trainer's batch, not the graph's.
     overrides.append(f'training.num_worlds={args.worlds or 1}')
-    sections = resolve_sections(args.config, overrides + args.set)
+    sections = resolve_sections(args.config, overrides + args.set, scenario=args.scenario,
+                                base=base)
     # One budget: a mission (and an online training run) is --steps ticks of B worlds.
     training = sections['training']
     sections['training'] = dataclasses.replace(
@@ -275,7 +284,8 @@ def node_arguments(config_path, run_dir, mode, sections, args, checkpoint, basel
     if 'sim' in args.nodes:
         chosen['sim'] = (MODULES['sim'], ['-r', '__node:=sim', *common, '-p', f'mode:={mode}',
                                           '-p', f'run_dir:={run_dir}',
-                                          '-p', f'record:={str(args.record).lower()}'])
+                                          '-p', f'record:={str(args.record).lower()}',
+                                          '-p', f'viz_world:={args.viz_world}'])
     if 'agents' in args.nodes:
         ids = range(wc.num_uavs) if not args.agents else [int(i) for i in args.agents.split(',')]
         for i in ids:

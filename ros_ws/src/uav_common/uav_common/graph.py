@@ -53,6 +53,8 @@ TOPICS = {topic.name: topic for topic in (
           flow='trainer → agent i: named float32 `Tensor`s, version, digest'),
     Topic('world_state', 'uav_msgs/msg/WorldState', False, 100, 10, False, True,
           flow='sim → recorder, heuristic agents: UAVs, ground users, jammers'),
+    Topic('viz/markers', 'visualization_msgs/msg/MarkerArray', False, 100, 10, False, True,
+          flow='sim → Foxglove/RViz, recorder: world `viz_world` drawn (only while read)'),
     # The writer's depth is swarm.transition_depth (ticks a slow trainer may lag).
     Topic('transition', 'uav_msgs/msg/Transition', False, 1000, 1000, False, True,
           flow="sim → trainer, recorder: (s, {o_i}, {a_i}, R terms, r_i terms, s', done)"),

@@ -49,14 +49,25 @@ def parse_override(item):
     return section, field, value
 
 
-def resolve_sections(config_paths, overrides=()):
+def resolve_sections(config_paths, overrides=(), scenario=None, base=None):
     """
     Merge parameter files (in order) and ``section.key=value`` overrides into configs.
 
+    Layers, later ones winning: the defaults, ``base``, the named scenario, the files, the
+    overrides.
+
+    :param scenario: a scenario name (``uav_common.scenarios``), or None.
+    :param base: ``{section: {key: value}}`` under everything else, e.g. the world a
+        policy was trained in.
     :return: ``{section: config}`` for every registered section.
-    :raises ConfigError: naming the file or key that is wrong.
+    :raises ConfigError: naming the file or key that is wrong (or the unknown scenario).
     """
     values = {name: {} for name in SECTIONS}
+    for section, content in (base or {}).items():
+        values[section].update(content)
+    if scenario is not None:
+        from uav_common.scenarios import scenario_path
+        config_paths = [scenario_path(scenario), *config_paths]
     for path in config_paths:
         for section, content in load_params(path).items():
             if section not in SECTIONS:

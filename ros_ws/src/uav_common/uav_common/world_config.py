@@ -58,6 +58,10 @@ class WorldConfig:
     """Simulated time of one step, in s (sets energy per step and /clock)."""
     user_speed_m_per_step: float = 1.0
     """GCV speed, in m per step, moving by random waypoint (uniform waypoints in the area)."""
+    user_mobility: str = 'independent'
+    """'independent' (each user its own random waypoint) or 'convoy' (D_n moves with S_n)."""
+    convoy_spacing_m: float = 30.0
+    """Convoy mobility: D_n keeps this distance from S_n, in m (a heading drawn per episode)."""
     episode_length: int = 100
     """Steps per episode; an episode that reaches it is truncated (bootstrapping is valid)."""
 
@@ -143,6 +147,10 @@ class WorldConfig:
         check(self.obs_mode in ('paper', 'extended'), 'obs_mode',
               f"must be 'paper' or 'extended', got {self.obs_mode!r}")
         check(self.obs_num_uavs >= 0, 'obs_num_uavs', f'must be >= 0, got {self.obs_num_uavs}')
+        check(self.user_mobility in ('independent', 'convoy'), 'user_mobility',
+              f"must be 'independent' or 'convoy', got {self.user_mobility!r}")
+        check(0 <= self.convoy_spacing_m <= self.area_size_m, 'convoy_spacing_m',
+              f'must be in [0, area_size_m], got {self.convoy_spacing_m}')
         check(self.credit in ('relay', 'marginal'), 'credit',
               f"must be 'relay' or 'marginal', got {self.credit!r}")
         check(self.risk_distance_m > self.collision_distance_m, 'risk_distance_m',

@@ -42,6 +42,10 @@
       step_duration_s: 1.0
       # GCV speed, in m per step, moving by random waypoint (uniform waypoints in the area).
       user_speed_m_per_step: 1.0
+      # 'independent' (each user its own random waypoint) or 'convoy' (D_n moves with S_n).
+      user_mobility: independent
+      # Convoy mobility: D_n keeps this distance from S_n, in m (a heading drawn per episode).
+      convoy_spacing_m: 30.0
       # Steps per episode; an episode that reaches it is truncated (bootstrapping is valid).
       episode_length: 100
       # UAV battery energy at reset, in J: enough for one episode of continuous climbing.

@@ -9,6 +9,7 @@ positions and the same ground-user trajectories (users do not react to UAVs).
 import numpy as np
 from uav_common.policy_interface import PolicyView
 from uav_relay_sim.episode_metrics import EpisodeAccumulator, summarize
+from uav_relay_sim.viz_markers import dominance_radius_m
 from uav_relay_sim.world import RelayWorld
 
 
@@ -54,3 +55,59 @@ def evaluate(policy, world_config, episodes, seed, num_worlds=32, progress=None,
         if progress is not None:
             progress(len(records))
     return records, summarize(records)
+
+
+class MissionTrace:
+    """
+    An ``evaluate`` observer that keeps one episode as ``mission.npz`` holds a mission.
+
+    After the evaluation, ``arrays()`` returns the keys the simulator writes (world 0 of a
+    mission there, episode ``episode`` here): positions, transmit power, relay links, pair
+    rates and throughput per step, the jammers and the area, so that
+    ``uav_bringup.mission_plots`` draws either the same way.
+    """
+
+    def __init__(self, world_config, episode=0):
+        """Trace episode ``episode`` of the evaluation in a world of ``world_config``."""
+        self.config, self.episode = world_config, episode
+        self.rows, self.done = [], False
+
+    def reset(self, ids, reset):
+        """Note where the traced episode is in this batch (if it is)."""
+        hits = np.flatnonzero(ids == self.episode)
+        self.index = int(hits[0]) if len(hits) else None
+
+    def step(self, ids, step):
+        """Keep the traced episode's step, until it ends."""
+        if self.index is None or self.done:
+            return
+        b, c, n = self.index, self.config, self.config.num_uavs
+        state = step.state[b]
+        users = state[5 * n:].reshape(-1, 3)
+        levels = np.asarray(c.power_levels_w)
+        alive = step.info['energy_j'][b] > 0
+        self.rows.append({
+            'uav_positions': state[:3 * n].reshape(n, 3),
+            'source_positions': users[:c.num_pairs],
+            'destination_positions': users[c.num_pairs:],
+            'uav_tx_power': np.where(alive, levels[step.info['applied_actions'][b]
+                                                   % len(levels)], 0.0),
+            'assignment': step.info['assignment'][b],
+            'pair_rate_mbps': step.info['pair_rate_bps'][b] / 1e6,
+            'throughput_mbps': step.info['throughput_mbps'][b:b + 1],
+        })
+        self.done = bool(step.terminated[b] or step.truncated[b])
+
+    def arrays(self):
+        """Return the traced episode as the arrays of ``mission.npz``."""
+        if not self.rows:
+            raise ValueError(f'episode {self.episode} was not flown')
+        arrays = {key: np.stack([row[key] for row in self.rows]) for key in self.rows[0]}
+        ends = np.zeros(len(self.rows), dtype=bool)
+        ends[-1] = self.done
+        return {**arrays, 'episode_ends': ends,
+                'jammer_positions': np.asarray(self.config.jammer_positions_m).reshape(-1, 3),
+                'area_size_m': self.config.area_size_m,
+                'step_duration_s': self.config.step_duration_s,
+                'power_levels_w': np.asarray(self.config.power_levels_w),
+                'jammer_radius_m': dominance_radius_m(self.config)}

@@ -3,6 +3,7 @@ PettingZoo adapter: one relay world (B = 1) as a ``pettingzoo.ParallelEnv``.
 
     from uav_relay_sim.pettingzoo_env import parallel_env
     env = parallel_env(num_uavs=3)           # any WorldConfig field as a keyword
+    env = parallel_env(scenario='crowded')   # a named scenario (uav_common.scenarios)
     observations, infos = env.reset(seed=0)  # infos[agent]['action_mask']
 
 Agents are ``uav_0 .. uav_{N-1}``; each one's reward is its individual reward r_i (the
@@ -15,13 +16,14 @@ import functools
 from gymnasium import spaces
 import numpy as np
 from pettingzoo import ParallelEnv
+from uav_common.scenarios import scenario_path
 from uav_common.world_config import load_world_config
 from uav_relay_sim.world import RelayWorld
 
 
-def parallel_env(**config):
-    """Return a RelayParallelEnv; keywords are WorldConfig fields (unknown: an error)."""
-    return RelayParallelEnv(**config)
+def parallel_env(scenario=None, **config):
+    """Return a RelayParallelEnv: a scenario's world (or the defaults) with ``config`` over it."""
+    return RelayParallelEnv(scenario=scenario, **config)
 
 
 class RelayParallelEnv(ParallelEnv):
@@ -29,12 +31,13 @@ class RelayParallelEnv(ParallelEnv):
 
     metadata = {'name': 'uav_relay_v0', 'render_modes': []}
 
-    def __init__(self, render_mode=None, **config):
-        """Build the world config from keywords (ConfigError for unknown or bad ones)."""
+    def __init__(self, render_mode=None, scenario=None, **config):
+        """Build the world config: the scenario, then keywords (ConfigError if bad)."""
         if render_mode is not None:
             raise ValueError(f'render_mode {render_mode!r} is not supported')
         self.render_mode = None
-        self.config = load_world_config(overrides=config)
+        path = scenario_path(scenario) if scenario is not None else None
+        self.config = load_world_config(path, overrides=config)
         self.world = RelayWorld(self.config, num_worlds=1)
         self.possible_agents = [f'uav_{i}' for i in range(self.config.num_uavs)]
         self.agents = []

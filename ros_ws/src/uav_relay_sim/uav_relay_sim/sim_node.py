@@ -6,16 +6,19 @@ sim_node: the world and the clock of a mission, stepped in lock step with the ag
 Each tick t it publishes every agent's own observation (``uav_<i>/observation``, all B
 worlds in one message) and the global state (``world_state``), waits for every agent's
 action of tick t, steps the world, and publishes the transition (``transition``),
-``/clock`` and, every ``swarm.metrics_period_s``, its metrics. An agent whose action of
-tick t has not come within ``swarm.action_timeout_s`` hovers (Stay at the power level it
-used last; counted in ``sim/fallbacks``) and the mission goes on. Actions must carry the
-mission's tag (``uav_common.auth``, under ``swarm.key_file``); the first valid action of an
-agent for the current tick is the one flown, and a forged, replayed or duplicate action is
-dropped, counted per topic (``dropped_messages`` in summary.json) and changes nothing.
+``/clock`` and, every ``swarm.metrics_period_s``, its metrics. While anyone subscribes to
+``/viz/markers`` it publishes world ``viz_world`` as a MarkerArray (``viz_markers``). An
+agent whose action of tick t has not come within ``swarm.action_timeout_s`` hovers (Stay
+at the power level it used last; counted in ``sim/fallbacks``) and the mission goes on.
+Actions must carry the mission's tag (``uav_common.auth``, under ``swarm.key_file``); the
+first valid action of an agent for the current tick is the one flown, and a forged,
+replayed or duplicate action is dropped, counted per topic (``dropped_messages`` in
+summary.json) and changes nothing.
 Transitions go out tagged with the same key. Transitions carry the
 unweighted reward terms; the trainer's curriculum weights them. At the end it writes
-``summary.json`` (the keys of ``uav_evaluate --json``) and ``mission.npz`` (trajectories
-of world 0 and the throughput per tick) into ``run_dir``.
+``summary.json`` (the keys of ``uav_evaluate --json``) and ``mission.npz`` (world 0's
+trajectories, power, relay links and pair rates per tick, every world's throughput) into
+``run_dir``.
 
 Topics are relative to the node's namespace (the launcher starts every node at the root,
 agents under ``/uav_<i>``), except ``/clock``.
@@ -44,7 +47,9 @@ from uav_common.swarm_messages import (MessageError, metrics_message, observatio
                                        world_state_message)
 from uav_msgs.msg import Action, Metrics, Observation, Transition, WorldState
 from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS, summarize
+from uav_relay_sim.viz_markers import dominance_radius_m, markers_message
 from uav_relay_sim.world import RelayWorld
+from visualization_msgs.msg import MarkerArray
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,11 +62,14 @@ class SimNodeParameters:
     """A recorder runs: wait until it holds every recorded topic before tick 0."""
     run_dir: str = ''
     """Where summary.json and mission.npz go ('' for nowhere)."""
+    viz_world: int = 0
+    """Which of the B worlds ``/viz/markers`` draws."""
 
     def __post_init__(self):
         """Check the mode; a bad value is a ConfigError naming the field."""
         check(self.mode in graph.MODES, 'mode',
               f'must be one of {graph.MODES}, got {self.mode!r}')
+        check(self.viz_world >= 0, 'viz_world', f'must be >= 0, got {self.viz_world}')
 
 
 class GraphIncompatible(RuntimeError):
@@ -90,6 +98,10 @@ class SimNode(Node):
         wc, sc, budget = self.world_config, self.swarm, sections['training']
         self.num_uavs, self.num_worlds = wc.num_uavs, budget.num_worlds
         self.mission_ticks, self.seed = budget.mission_ticks, budget.seed
+        check(own.viz_world < self.num_worlds, 'viz_world',
+              f'world {own.viz_world} of {self.num_worlds} (training.num_worlds) does not exist')
+        self.viz_world = own.viz_world
+        self.last_info = None  # the info of the step that led to the current tick
         self.world = RelayWorld(wc, self.num_worlds)
         self.current = self.world.reset(self.seed, world_ids=np.arange(self.num_worlds))
         self.episode_start = np.ones(self.num_worlds, dtype=bool)
@@ -116,6 +128,8 @@ class SimNode(Node):
             for i in range(wc.num_uavs)]  # raw: the tag is checked on the bytes received
         self.state_pub = self.create_publisher(WorldState, 'world_state',
                                                graph.qos_profile('world_state', 'writer'))
+        self.viz_pub = self.create_publisher(MarkerArray, 'viz/markers',
+                                             graph.qos_profile('viz/markers', 'writer'))
         self.transition_pub = self.create_publisher(
             Transition, 'transition',
             graph.qos_profile('transition', 'writer', depth=sc.transition_depth),
@@ -151,7 +165,11 @@ class SimNode(Node):
         self.trajectory = {'uav_positions': full((ticks, wc.num_uavs, 3), 0.0, np.float32),
                            'source_positions': full((ticks, wc.num_pairs, 3), 0.0, np.float32),
                            'destination_positions': full((ticks, wc.num_pairs, 3), 0.0,
-                                                         np.float32)}
+                                                         np.float32),
+                           'uav_tx_power': full((ticks, wc.num_uavs), 0.0, np.float32)}
+        # World 0's relay links (the UAV of each pair, -1 unserved) and pair rates, per tick.
+        self.links = {'assignment': full((ticks, wc.num_pairs), -1, np.int16),
+                      'pair_rate_mbps': full((ticks, wc.num_pairs), 0.0, np.float32)}
         self.tick_ms = full(ticks, 0.0)
         self.episode_ends = full(ticks, False, bool)  # world 0: its episode ended there
         self.version_first_seen = {}  # weight version -> wall time (s) of its first action
@@ -221,6 +239,7 @@ class SimNode(Node):
         if matched < expected:
             return [f'recorder ({int(matched)}/{expected} topics matched)']
         readers = [(self.state_pub, 1 + (self.num_uavs if self.mode == 'baseline' else 0)),
+                   (self.viz_pub, 1),
                    (self.transition_pub, 1 + (self.mode == 'train'))]
         readers += [(publisher, 2) for publisher in self.obs_pubs]
         return [f'{p.topic_name} recorder' for p, count in readers
@@ -262,9 +281,15 @@ class SimNode(Node):
             publish(self, publisher, observation_message(
                 self.tick, i, current.observations[:, i], current.action_mask[:, i],
                 self.episode_start, now))
+        snapshot = None
         if self.state_pub.get_subscription_count():
+            snapshot = self.world.snapshot()
             publish(self, self.state_pub, world_state_message(
-                self.tick, self.world.snapshot(), self.world_config.jammer_power_w, now))
+                self.tick, snapshot, self.world_config.jammer_power_w, now))
+        if self.viz_pub.get_subscription_count():  # nothing is built for nobody
+            snapshot = self.world.snapshot() if snapshot is None else snapshot
+            publish(self, self.viz_pub, markers_message(
+                snapshot, self.viz_world, self.world_config, now, self.last_info))
 
     def collect_actions(self, executor, timeout_s):
         """Spin until every agent's action of this tick is in or ``timeout_s`` passed."""
@@ -302,6 +327,8 @@ class SimNode(Node):
         self.current = self.world.reset_worlds(done) if done.any() else step
         self.episode_start = done
         self.tick += 1
+        # The links of this step belong to where it ended; a world just reset has none yet.
+        self.last_info = None if done[self.viz_world] else step.info
         if self.tick < self.mission_ticks:
             self.publish_tick()
         applied = step.info['applied_actions']
@@ -328,6 +355,8 @@ class SimNode(Node):
         self.throughput[row] = step.info['throughput_mbps']
         for key, values in self.trajectory.items():
             values[row] = snapshot[key][0]
+        self.links['assignment'][row] = step.info['assignment'][0]
+        self.links['pair_rate_mbps'][row] = step.info['pair_rate_bps'][0] / 1e6
         self.episode_ends[row] = done[0]
         if self.clock_pub.get_subscription_count():
             clock = Clock()
@@ -421,8 +450,10 @@ class SimNode(Node):
             self.run_dir / 'mission.npz', throughput_mbps=self.throughput[:done],
             jammer_positions=self.world.jammers, area_size_m=self.world_config.area_size_m,
             step_duration_s=self.world_config.step_duration_s,
+            power_levels_w=np.asarray(self.world_config.power_levels_w),
+            jammer_radius_m=dominance_radius_m(self.world_config),
             episode_ends=self.episode_ends[:done],
-            **{k: v[:done] for k, v in self.trajectory.items()})
+            **{k: v[:done] for k, v in {**self.trajectory, **self.links}.items()})
 
 
 def main(args=None):

@@ -18,6 +18,9 @@ Choices the paper leaves open, all set in ``WorldConfig``:
   so at a UAV the interferers are the sources of pairs relayed by other UAVs, and at D_n
   the other relaying UAVs; each is heard at full power (a conservative bound: the overlap
   of unequal sub-bands is not modelled). A UAV relaying no pair does not transmit.
+* Mobility: ground users move by random waypoint at ``user_speed_m_per_step``; with
+  ``user_mobility: convoy`` each destination D_n instead rides at ``convoy_spacing_m`` from
+  its source S_n (a heading drawn per episode), clipped to the area, as a vehicle pair.
 * Energy: each step costs hover power, plus move or climb power, times the step; a UAV whose
   battery is empty stays where it is, relays nothing and draws nothing. The episode
   terminates when every battery is empty and is truncated at ``episode_length``.
@@ -154,6 +157,7 @@ class RelayWorld:
         self._jammer_origins = np.repeat(self.jammers.T[:, :, None], num_worlds, axis=2)
         self._jammer_power = np.broadcast_to(np.asarray(c.jammer_power_w, dtype=float),
                                              (len(self.jammers),))[:, None, None].copy()
+        self._convoy = c.user_mobility == 'convoy'
         self._init_indices(num_worlds)
         self._seed = None
 
@@ -224,6 +228,7 @@ class RelayWorld:
         self._users = np.zeros((3, users, b))
         self._waypoints = np.zeros((2, users, b))
         self._tx_power = np.zeros((n, b))
+        self._convoy_offset = np.zeros((2, self.num_pairs, b))  # D_n - S_n (convoy mobility)
         self.step_count = np.zeros(b, dtype=np.int64)
         self._start_episodes(np.ones(b, dtype=bool))
         return self.current()
@@ -266,6 +271,11 @@ class RelayWorld:
             self._users[1][:, idx] = rest[1]
             self._users[2][:, idx] = c.user_height_m
             self._waypoints[:, :, idx] = rest[2:]
+            if self._convoy:  # a heading per pair from D_n's own draw (its x slot)
+                heading = 2 * math.pi * rest[0, self.num_pairs:] / c.area_size_m
+                self._convoy_offset[:, :, idx] = c.convoy_spacing_m * np.stack(
+                    (np.cos(heading), np.sin(heading)))
+                self._follow_sources()
             self._energy[:, idx] = c.battery_capacity_j
             self._tau_stay[:, idx] = 0.0
             self._tx_power[:, idx] = 0.0
@@ -438,6 +448,14 @@ class RelayWorld:
             fresh = uniform_at(self._keys[world], _WAYPOINT_STREAM + self.step_count[world],
                                slots)
             self._waypoints[:, user, world] = fresh * self.config.area_size_m
+        if self._convoy:
+            self._follow_sources()
+
+    def _follow_sources(self):
+        """Convoy mobility: put each D_n at its offset from S_n, clipped to the area."""
+        p = self.num_pairs
+        np.clip(self._users[:2, :p] + self._convoy_offset, 0.0, self.config.area_size_m,
+                out=self._users[:2, p:])
 
     def _radio(self, alive, any_alive):
         """Associate pairs with UAVs and compute every hop's rate (batch-last arrays)."""
@@ -634,7 +652,7 @@ class RelayWorld:
         return self.current()
 
     _STATE_ARRAYS = ('world_ids', 'episode', '_keys', '_uav', '_users', '_waypoints',
-                     '_tx_power', 'step_count')
+                     '_tx_power', 'step_count', '_convoy_offset')
 
     def state_dict(self):
         """Return everything that determines the worlds' future, as arrays and plain values."""
@@ -654,6 +672,8 @@ class RelayWorld:
         for name in self._STATE_ARRAYS:
             key = name.lstrip('_')
             current = getattr(self, name)
+            if key == 'convoy_offset' and key not in state and not self._convoy:
+                continue  # a state saved before convoy mobility existed: all zero then
             value = np.asarray(state[key]) if key in state else None
             if value is None or value.shape != current.shape:
                 raise ValueError(f'world state {key}: expected shape {current.shape}, got '

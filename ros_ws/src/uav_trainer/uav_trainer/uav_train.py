@@ -3,6 +3,7 @@ uav_train: train the CTDE actors and critic in-process over the batched world.
 
     uav_train --config ros_ws/src/uav_trainer/config/train.yaml --run-dir runs/ctde
     uav_train --set training.total_env_steps=20000 --set learner.batch_size=64
+    uav_train --scenario contested --config ros_ws/src/uav_trainer/config/ctde_release.yaml
     uav_train --resume runs/ctde/checkpoints/latest.pt --set training.total_env_steps=2e6
     uav_train --from-bag runs/mission/bag [runs/other/bag ...] --run-dir runs/offline
 
@@ -50,6 +51,8 @@ def evaluate_baselines(sections, path):
 def parse_args(argv):
     """Parse the command line."""
     parser = argparse.ArgumentParser(prog='uav_train', description=__doc__.splitlines()[1])
+    parser.add_argument('--scenario', help='a named world (config/scenarios/NAME.yaml of '
+                        'uav_relay_sim, under --config and --set), e.g. contested')
     parser.add_argument('--config', type=Path, action='append', default=[],
                         help='ROS 2 parameter YAML (repeatable; later files win)')
     parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
@@ -61,6 +64,8 @@ def parse_args(argv):
     args = parser.parse_args(argv)
     if args.resume and args.from_bag:
         parser.error('--resume and --from-bag cannot be combined')
+    if args.scenario and args.resume:
+        parser.error('--scenario and --resume cannot be combined (the run keeps its world)')
     return args
 
 
@@ -81,11 +86,12 @@ def main(argv=None):
             stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
             run_dir = args.run_dir or Path('runs') / f'{stamp}-train'
             config_paths = args.config
-        sections = resolve_sections(config_paths, args.set)
+        sections = resolve_sections(config_paths, args.set, scenario=args.scenario)
         if args.from_bag:  # every bag checked, and the budget it holds, before any output
             total = check_bags(args.from_bag, sections['world'])
             sections = resolve_sections(config_paths,
-                                        args.set + [f'training.total_env_steps={total}'])
+                                        args.set + [f'training.total_env_steps={total}'],
+                                        scenario=args.scenario)
     except (ConfigError, BagError) as error:
         print(f'uav_train: error: {error}', file=sys.stderr)
         return 2
