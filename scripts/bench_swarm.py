@@ -39,9 +39,17 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    (the checkpoint's architecture) and to check them, and to tag and check one Action and
    one Transition at B = 1. ``--only auth`` runs this part alone.
 
+6. The cost of ``/viz/markers``: B = 1 execute missions with nobody subscribed to it and
+   with a subscriber (a separate process taking the serialized markers, as a
+   Foxglove/RViz bridge forwards them), alternated ``--viz-pairs`` times on one reserved
+   domain, their median ticks/s side by side; and, in this process, what a tick costs the
+   simulator either way: building one MarkerArray, and the subscription-count check that
+   is all a tick does when nobody subscribes. ``--only viz`` runs this part alone.
+
 The targets (B = 1: >= 250 ticks/s and p99 <= 10 ms; B = 64: >= 10,000 env-steps/s; online
 training <= 1.5x in-process; authentication <= 5 % of the B = 1 tick rate and <= 2 ms per
-weight push) are checked and written with the numbers.
+weight push; markers: <= 10 % of the B = 1 tick rate with a subscriber) are checked and
+written with the numbers.
 """
 
 import argparse
@@ -275,6 +283,135 @@ def auth_cost(root, checkpoint, actors, world_config, pairs, quick):
             'steps': steps, 'pairs': pairs}
 
 
+VIZ_SUBSCRIBER = """
+import sys, time
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from visualization_msgs.msg import MarkerArray
+from uav_common import graph
+rclpy.init()
+node = rclpy.create_node('viz_viewer')
+count = [0, 0]
+def take(data):
+    count[0] += 1
+    count[1] += len(data)
+node.create_subscription(MarkerArray, '/viz/markers', take,
+                         graph.qos_profile('viz/markers', 'reader'), raw=True)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
+print(count[0], count[1], flush=True)
+"""
+
+
+def viz_cost(root, checkpoint, world_config, pairs, quick):
+    """Measure B = 1 missions with and without a /viz/markers subscriber, side by side."""
+    import domain_coordinator
+    import os
+    import signal
+    from uav_relay_sim.viz_markers import markers_message
+    steps = steps_for(1, quick)
+    runs, received = {'with': [], 'without': []}, []
+    with domain_coordinator.domain_id() as domain:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+        for pair in range(pairs):
+            for label in ('without', 'with'):
+                viewer = None
+                if label == 'with':
+                    viewer = subprocess.Popen([sys.executable, '-c', VIZ_SUBSCRIBER], env=env,
+                                              stdout=subprocess.PIPE, text=True)
+                    time.sleep(3.0)  # its imports and discovery, before the mission starts
+                try:
+                    mission = graph_mission(root, checkpoint, 1, steps,
+                                            ('--domain-id', str(domain)),
+                                            name=f'viz_{label}_{pair}')
+                finally:
+                    if viewer is not None:
+                        viewer.send_signal(signal.SIGINT)
+                        out, _ = viewer.communicate(timeout=30)
+                        received.append([int(v) for v in out.split()[:2]] or [0, 0])
+                runs[label].append(mission['ticks_per_s'])
+                print(f'viz: B=1 {label} a subscriber, run {pair + 1}/{pairs}: '
+                      f'{mission["ticks_per_s"]:,.0f} ticks/s', flush=True)
+    world = RelayWorld(world_config, 1)
+    world.reset(0)
+    step = world.step(np.zeros((1, world_config.num_uavs), dtype=np.int64))
+    snapshot = world.snapshot()
+    build_ms = per_call_ms(lambda: markers_message(snapshot, 0, world_config, 1.0, step.info),
+                           300)
+    from rclpy.serialization import deserialize_message, serialize_message
+    from visualization_msgs.msg import MarkerArray
+    message = deserialize_message(markers_message(snapshot, 0, world_config, 1.0, step.info),
+                                  MarkerArray)
+    rclpy_ms = per_call_ms(lambda: serialize_message(message), 100)
+    count_us = subscription_count_us()
+    with_sub, without = statistics.median(runs['with']), statistics.median(runs['without'])
+    return {'b1_ticks_per_s_with_subscriber': runs['with'],
+            'b1_ticks_per_s_without_subscriber': runs['without'],
+            'b1_tick_rate_ratio': with_sub / without,
+            'messages_received': [r[0] for r in received],
+            'bytes_per_message': (received[0][1] / max(received[0][0], 1)) if received else None,
+            'build_ms': build_ms, 'rclpy_serialize_ms': rclpy_ms,
+            'idle_check_us': count_us, 'idle_check_share_of_tick':
+                count_us * 1e-6 * without, 'steps': steps, 'pairs': pairs}
+
+
+def subscription_count_us(repeats=2000):
+    """Return the cost of one ``Publisher.get_subscription_count`` (the idle check), in us."""
+    import rclpy
+    from visualization_msgs.msg import MarkerArray
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=0)
+    try:
+        node = rclpy.create_node('viz_idle_check', context=context)
+        publisher = node.create_publisher(MarkerArray, '/bench/viz_idle_check', 10)
+        start = time.perf_counter()
+        for _ in range(repeats):
+            publisher.get_subscription_count()
+        seconds = time.perf_counter() - start
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+    return seconds / repeats * 1e6
+
+
+def viz_targets(viz):
+    """Return the markers target: <= 10 % of the B = 1 tick rate with a subscriber."""
+    ratio = viz['b1_tick_rate_ratio']
+    return {'viz_b1_tick_rate': {'target': 'B=1 tick rate with a /viz/markers subscriber '
+                                           '>= 0.90x without', 'value': ratio,
+                                 'met': ratio >= 0.90}}
+
+
+def viz_lines(viz):
+    """Return the printed lines of the markers measurement."""
+    return [f'viz: B=1 ticks/s with a /viz/markers subscriber '
+            f'{[round(v) for v in viz["b1_ticks_per_s_with_subscriber"]]}, without '
+            f'{[round(v) for v in viz["b1_ticks_per_s_without_subscriber"]]}: median ratio '
+            f'{viz["b1_tick_rate_ratio"]:.3f} (messages received per mission: '
+            f'{viz["messages_received"]})',
+            f'viz: one MarkerArray {viz["build_ms"]:.3f} ms to build as CDR here '
+            f'(rclpy would take {viz["rclpy_serialize_ms"]:.3f} ms only to serialize it); '
+            f'nobody subscribed: {viz["idle_check_us"]:.1f} us a tick '
+            f'({100 * viz["idle_check_share_of_tick"]:.2f} % of a B = 1 tick)']
+
+
+def report_viz(args, viz):
+    """Print and write the markers part alone (``--only viz``)."""
+    targets = viz_targets(viz)
+    lines = viz_lines(viz)
+    for item in targets.values():
+        lines.append(f'target {item["target"]}: {item["value"]:,.3f} -> '
+                     f'{"met" if item["met"] else "MISSED"}')
+    print('\n'.join(lines))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({'viz': viz, 'targets': targets}, indent=2) + '\n')
+    return 0
+
+
 def graph_training(root, size, steps, settings):
     """Train through the graph; return (numbers) with the ticks-to-last-update wall."""
     run_dir = root / 'train_graph'
@@ -422,7 +559,9 @@ def main(argv=None):
                              'folder, removed at the end)')
     parser.add_argument('--auth-pairs', type=int, default=3,
                         help='B = 1 missions with and without the key, alternated')
-    parser.add_argument('--only', choices=('auth',), help='run one part alone')
+    parser.add_argument('--viz-pairs', type=int, default=3,
+                        help='B = 1 missions with and without a markers subscriber, alternated')
+    parser.add_argument('--only', choices=('auth', 'viz'), help='run one part alone')
     parser.add_argument('--json', type=Path)
     args = parser.parse_args(argv)
     if not args.checkpoint.is_file():
@@ -450,6 +589,9 @@ def measure(args, root):
                                     'wall_s', 'startup_s', 'launcher_s', 'fallbacks',
                                     'steady_ticks_per_s')}
     print(f'bench_swarm: runs in {root}', flush=True)
+    if args.only == 'viz':
+        return report_viz(args, viz_cost(root, args.checkpoint, world_config, args.viz_pairs,
+                                         args.quick))
     if args.only == 'auth':
         return report_auth(args, auth_cost(root, args.checkpoint, actors, world_config,
                                            args.auth_pairs, args.quick))

@@ -16,6 +16,7 @@ episode (``uav_relay_sim.evaluation.MissionTrace``).
 import argparse
 from pathlib import Path
 import sys
+import time
 
 import matplotlib
 matplotlib.use('Agg')  # files only: no display needed
@@ -192,8 +193,10 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('run_dir', type=Path)
     args = parser.parse_args(argv)
+    start = time.perf_counter()
     for path in plot_mission(args.run_dir):
-        print(f'wrote {path}')
+        print(f'wrote {path} ({path.stat().st_size / 1e3:,.0f} kB)')
+    print(f'mission_plots: {time.perf_counter() - start:.1f} s (imports excluded)')
     return 0
 
 
