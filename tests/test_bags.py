@@ -99,6 +99,7 @@ def test_recorded_counts_equal_published_and_ticks_are_contiguous(mission):
     assert summary['ticks'] == TICKS
 
 
+@pytest.mark.graph  # the module-scoped mission fixture flies one
 def test_recorded_markers_decode_from_the_bag_alone_and_match_the_mission(mission):
     """/viz/markers read with mcap + mcap-ros2-support only: world 0 where mission.npz has it."""
     from mcap.reader import make_reader

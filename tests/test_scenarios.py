@@ -65,11 +65,15 @@ def test_unknown_scenario_names_the_known_ones():
         parallel_env(scenario='nope')
 
 
-def test_files_and_overrides_win_over_the_scenario(tmp_path):
-    """Layers: defaults < scenario < --config files < --set."""
+def test_the_scenario_goes_over_the_files_and_under_set(tmp_path):
+    """Layers: defaults < --config files < scenario < --set; a full world.yaml undoes nothing."""
     overlay = tmp_path / 'more.yaml'
-    overlay.write_text('/**:\n  ros__parameters:\n    world:\n      num_pairs: 6\n')
-    assert resolve_sections([overlay], scenario='crowded')['world'].num_pairs == 6
+    overlay.write_text('/**:\n  ros__parameters:\n    world:\n      num_pairs: 6\n'
+                       '      num_uavs: 4\n')
+    world = resolve_sections([overlay], scenario='crowded')['world']
+    assert (world.num_pairs, world.num_uavs) == (8, 4)
+    full = REPO_ROOT / 'ros_ws' / 'src' / 'uav_relay_sim' / 'config' / 'world.yaml'
+    assert resolve_sections([full], scenario='crowded')['world'].num_pairs == 8
     assert resolve_sections([overlay], ['world.num_pairs=7'],
                             scenario='crowded')['world'].num_pairs == 7
     base = {'world': {'num_uavs': 4, 'num_pairs': 3}}

@@ -78,6 +78,40 @@ def test_baseline_mission_equals_in_process_evaluation(ros_domain, tmp_path):
         assert (tmp_path / 'run' / name).is_file(), name
 
 
+def test_a_scenario_flies_through_the_graph_as_in_process(ros_domain, tmp_path):
+    """`--scenario crowded`: its world in every node, the in-process metrics, a GIF of it."""
+    from PIL import Image
+    from uav_common.registry import resolve_sections
+    result = swarm('baseline', 'safe_greedy', '--scenario', 'crowded', '--worlds', 2,
+                   '--steps', 100, '--seed', 4, domain_id=ros_domain, run_dir=tmp_path / 'run')
+    assert result.returncode == 0, result.stderr + node_logs(tmp_path / 'run')
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    sections = resolve_sections([], scenario='crowded')
+    world = sections['world']
+    _, reference = evaluate(make_baseline('safe_greedy', world, sections['baselines'], seed=4),
+                            world, 2, 4, num_worlds=2)
+    assert_same_metrics(summary, reference)
+    mission = np.load(tmp_path / 'run' / 'mission.npz')
+    assert mission['source_positions'].shape == (100, 8, 3)
+    with Image.open(tmp_path / 'run' / 'mission.gif') as image:
+        assert image.n_frames == 100
+
+
+def test_a_checkpoint_flies_a_scenario_in_its_own_observation():
+    """The trained world is the layer under the scenario: its o_i stays, the world changes."""
+    from uav_bringup.uav_swarm import mission_sections, parse_args
+    args = parse_args(['execute', '--scenario', 'one_pair_per_uav', '--checkpoint',
+                       str(POLICY)])
+    world = mission_sections(args, 'execute', POLICY)['world']
+    _, trained = load_actors(POLICY)
+    assert world.max_pairs_per_uav == 1
+    assert (world.obs_mode, world.obs_num_users) == (trained['obs_mode'],
+                                                       trained['obs_num_users'])
+    args = parse_args(['execute', '--scenario', 'large', '--checkpoint', str(POLICY)])
+    with pytest.raises(ValueError, match='do not fit a world of 10 UAVs'):
+        mission_sections(args, 'execute', POLICY)
+
+
 def test_execute_from_checkpoint_equals_uav_evaluate(ros_domain, tmp_path):
     """`execute --checkpoint` = `uav_evaluate --checkpoint` on the same seeds, exactly."""
     result = swarm('execute', '--checkpoint', POLICY, '--worlds', 4, '--steps', 100,

@@ -21,16 +21,17 @@ import time
 import matplotlib
 matplotlib.use('Agg')  # files only: no display needed
 from matplotlib.collections import LineCollection  # noqa: E402,I100
+from matplotlib.colors import ListedColormap  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
+from uav_relay_sim.viz_markers import power_color, RATE_FULL_MBPS, rate_color  # noqa: E402
+
 MAX_FRAMES = 200
 """The animation draws at most this many ticks (a long mission: its first ones)."""
-POWER_COLORS = ('#33cc33', '#ffd91a', '#e6261a')
-"""UAV colour per power level, lowest first (as the markers on /viz/markers)."""
-RATE_FULL_MBPS = 1.0
-"""A relay link's colour saturates at this pair rate, in Mbit/s (as the markers)."""
+# The colours of /viz/markers: UAVs by power level, relay links by the pair's rate.
+RATE_COLORMAP = ListedColormap([rate_color(r) for r in np.linspace(0, RATE_FULL_MBPS, 64)])
 
 
 def plot_mission(run_dir):
@@ -106,7 +107,7 @@ def animate_mission(data, path, max_frames=MAX_FRAMES, fps=8, dpi=72):
         ax.add_patch(plt.Circle((x, y), radius, color='red', alpha=0.12, lw=0))
     ax.plot(jammers[:, 0], jammers[:, 1], 'x', color='darkred', ms=9, mew=2)
     pair_lines = LineCollection([], colors='0.7', lw=0.6, linestyles=':')
-    link_lines = LineCollection([], cmap='viridis', lw=1.6)
+    link_lines = LineCollection([], cmap=RATE_COLORMAP, lw=1.6)
     link_lines.set_clim(0.0, RATE_FULL_MBPS)
     ax.add_collection(pair_lines)
     ax.add_collection(link_lines)
@@ -129,9 +130,8 @@ def animate_mission(data, path, max_frames=MAX_FRAMES, fps=8, dpi=72):
     if levels is not None:
         fig.text(0.62, 0.2, 'UAV colour, by transmit power:', fontsize=8)
         for k, watts in enumerate(levels):
-            colour = POWER_COLORS[min(k * len(POWER_COLORS) // len(levels),
-                                      len(POWER_COLORS) - 1)]
-            fig.text(0.62 + 0.11 * k, 0.14, f'\u25cf {watts:g} W', color=colour, fontsize=9)
+            fig.text(0.62 + 0.11 * k, 0.14, f'\u25cf {watts:g} W',
+                     color=power_color(k, len(levels)), fontsize=9)
 
     def draw(t):
         u, s_t, d_t = uavs[t], sources[t], destinations[t]
@@ -142,9 +142,8 @@ def animate_mission(data, path, max_frames=MAX_FRAMES, fps=8, dpi=72):
         if levels is not None:
             power = np.asarray(data['uav_tx_power'][t])
             level = np.abs(levels[None] - power[:, None]).argmin(axis=1)
-            palette = [POWER_COLORS[min(k * len(POWER_COLORS) // len(levels),
-                                        len(POWER_COLORS) - 1)] for k in level]
-            uav_dots.set_facecolors([c if p > 0 else '0.6' for c, p in zip(palette, power)])
+            uav_dots.set_facecolors([power_color(k, len(levels)) if p > 0 else '0.6'
+                                     for k, p in zip(level, power)])
         for i, label in enumerate(labels):
             label.set_position((u[i, 0] + 2.0, u[i, 1] + 2.0))
         if has_links:

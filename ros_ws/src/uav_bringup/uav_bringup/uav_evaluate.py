@@ -12,8 +12,8 @@ model; ``uav_bringup.planner``), not a baseline: ``--policy all`` adds it last, 
 Prints a table (mean +- 95 % CI half-width per metric); the JSON holds, per policy,
 ``{"policy", "episodes", "seed", "<metric>": {"mean": x, "ci95": y}, ...}`` (a list of
 those for ``--policy all``). Every policy flies the same episodes (same seed). The world is
-the defaults under ``--scenario NAME`` (``uav_common.scenarios``), then the ``--config``
-files; a checkpoint (a policy file or a training checkpoint) is flown greedily, with the
+the defaults, then the ``--config`` files, then ``--scenario NAME`` (``uav_common.scenarios``);
+a checkpoint (a policy file or a training checkpoint) is flown greedily, with the
 world it was trained in as the layer under those. ``--animate OUT.gif`` draws the first
 episode of the (first) policy as an animation (``uav_bringup.mission_plots``).
 """

@@ -91,7 +91,7 @@ def parse_args(argv):
                         help=f'execute: the policy to fly (default {DEFAULT_POLICY}); '
                              'train: start from it')
     parser.add_argument('--scenario', help='a named world (config/scenarios/NAME.yaml of '
-                        'uav_relay_sim, under --config and --set), e.g. contested')
+                        'uav_relay_sim; over --config files, under --set), e.g. contested')
     parser.add_argument('--config', type=Path, action='append', default=[],
                         help='ROS 2 parameter YAML (repeatable; later files win)')
     parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
@@ -171,7 +171,7 @@ def mission_sections(args, mode, checkpoint, key_file=None, mission_id=None):
         except (OSError, ValueError, KeyError) as error:
             raise ConfigError(f'--checkpoint {checkpoint}: {error}') from None
         # Fly it in the world it was trained in, as uav_evaluate does: that world is the
-        # layer under the scenario, the files and the flags.
+        # layer under the files, the scenario and the flags.
         base = {'world': trained_world}
     for flag, key in (('uavs', 'world.num_uavs'), ('seed', 'training.seed')):
         if getattr(args, flag) is not None:

@@ -53,7 +53,7 @@ def resolve_sections(config_paths, overrides=(), scenario=None, base=None):
     """
     Merge parameter files (in order) and ``section.key=value`` overrides into configs.
 
-    Layers, later ones winning: the defaults, ``base``, the named scenario, the files, the
+    Layers, later ones winning: the defaults, ``base``, the files, the named scenario, the
     overrides.
 
     :param scenario: a scenario name (``uav_common.scenarios``), or None.
@@ -65,9 +65,9 @@ def resolve_sections(config_paths, overrides=(), scenario=None, base=None):
     values = {name: {} for name in SECTIONS}
     for section, content in (base or {}).items():
         values[section].update(content)
-    if scenario is not None:
+    if scenario is not None:  # named on the command line: over the files, under --set
         from uav_common.scenarios import scenario_path
-        config_paths = [scenario_path(scenario), *config_paths]
+        config_paths = [*config_paths, scenario_path(scenario)]
     for path in config_paths:
         for section, content in load_params(path).items():
             if section not in SECTIONS:

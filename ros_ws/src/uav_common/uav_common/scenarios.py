@@ -4,8 +4,8 @@ Named scenarios: small overlays on world.yaml, selected by name (``--scenario NA
 Each scenario is ``uav_relay_sim/config/scenarios/<name>.yaml`` (installed into the
 package's share directory), a ROS 2 parameter file that sets a few values over the
 defaults, its first comment lines saying what it tests. ``resolve_sections(...,
-scenario=NAME)`` puts it first, under every ``--config`` file and ``--set`` override, so
-every tool that makes a world (run_swarm.sh, uav_train, uav_evaluate, parallel_env,
+scenario=NAME)`` lays it over every ``--config`` file (so a full world.yaml given too does
+not undo it) and under the ``--set`` overrides, so every tool that makes a world (run_swarm.sh, uav_train, uav_evaluate, parallel_env,
 scripts/scenario_table.py) selects it the same way.
 """
 

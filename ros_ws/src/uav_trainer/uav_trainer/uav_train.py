@@ -52,7 +52,7 @@ def parse_args(argv):
     """Parse the command line."""
     parser = argparse.ArgumentParser(prog='uav_train', description=__doc__.splitlines()[1])
     parser.add_argument('--scenario', help='a named world (config/scenarios/NAME.yaml of '
-                        'uav_relay_sim, under --config and --set), e.g. contested')
+                        'uav_relay_sim; over --config files, under --set), e.g. contested')
     parser.add_argument('--config', type=Path, action='append', default=[],
                         help='ROS 2 parameter YAML (repeatable; later files win)')
     parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
