@@ -82,7 +82,7 @@ def markdown(results, episodes, seed):
     """Return the Markdown tables (throughput, collision penalty) of every scenario."""
     names = policy_names(results)
     lines = [f'Held-out episodes: {episodes} per scenario, seed {seed}; mean ± 95 % CI over '
-             f'the episodes; (x) = throughput over {REFERENCE}\'s.', '']
+             f"the episodes; (x) = throughput over {REFERENCE}'s.", '']
     for key, title in (('throughput_mbps', 'Throughput (Mbit/s)'),
                        ('collision_penalty', 'Collision-risk penalty P_col')):
         lines += [f'**{title}**', '', '| scenario | ' + ' | '.join(names) + ' |',

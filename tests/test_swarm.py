@@ -105,8 +105,8 @@ def test_a_checkpoint_flies_a_scenario_in_its_own_observation():
     world = mission_sections(args, 'execute', POLICY)['world']
     _, trained = load_actors(POLICY)
     assert world.max_pairs_per_uav == 1
-    assert (world.obs_mode, world.obs_num_users) == (trained['obs_mode'],
-                                                       trained['obs_num_users'])
+    assert world.obs_mode == trained['obs_mode']
+    assert world.obs_num_users == trained['obs_num_users']
     args = parse_args(['execute', '--scenario', 'large', '--checkpoint', str(POLICY)])
     with pytest.raises(ValueError, match='do not fit a world of 10 UAVs'):
         mission_sections(args, 'execute', POLICY)

@@ -26,7 +26,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
-from uav_relay_sim.viz_markers import power_color, RATE_FULL_MBPS, rate_color  # noqa: E402
+from uav_relay_sim.viz_markers import power_color, rate_color, RATE_FULL_MBPS  # noqa: E402
 
 MAX_FRAMES = 200
 """The animation draws at most this many ticks (a long mission: its first ones)."""

@@ -5,8 +5,9 @@ Each scenario is ``uav_relay_sim/config/scenarios/<name>.yaml`` (installed into 
 package's share directory), a ROS 2 parameter file that sets a few values over the
 defaults, its first comment lines saying what it tests. ``resolve_sections(...,
 scenario=NAME)`` lays it over every ``--config`` file (so a full world.yaml given too does
-not undo it) and under the ``--set`` overrides, so every tool that makes a world (run_swarm.sh, uav_train, uav_evaluate, parallel_env,
-scripts/scenario_table.py) selects it the same way.
+not undo it) and under the ``--set`` overrides, so every tool that makes a world
+(run_swarm.sh, uav_train, uav_evaluate, parallel_env, scripts/scenario_table.py) selects
+it the same way.
 """
 
 from pathlib import Path
