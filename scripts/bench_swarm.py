@@ -34,17 +34,19 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
 
 5. The cost of the authenticated control plane (``uav_common.auth``): B = 1 execute
    missions with and without the mission key (``--set swarm.key_file=''``), alternated
-   ``--auth-pairs`` times, their median ticks/s side by side; the weight-push latency of
-   3. with and without the key; and, in this process, the time to tag one agent's weights
-   (the checkpoint's architecture) and to check them, and to tag and check one Action and
-   one Transition at B = 1. ``--only auth`` runs this part alone.
+   ``--auth-pairs`` times (the order flipping every pair), their median ticks/s side by
+   side; the weight-push latency of 3. with and without the key; and, in this process, the
+   time to tag one agent's weights (the checkpoint's architecture) and to check them, and
+   to tag and check one Action and one Transition at B = 1. ``--only auth`` runs this part
+   alone.
 
 6. The cost of ``/viz/markers``: B = 1 execute missions with nobody subscribed to it and
-   with a subscriber (a separate process taking the serialized markers, as a
-   Foxglove/RViz bridge forwards them), alternated ``--viz-pairs`` times on one reserved
-   domain, their median ticks/s side by side; and, in this process, what a tick costs the
-   simulator either way: building one MarkerArray, and the subscription-count check that
-   is all a tick does when nobody subscribes. ``--only viz`` runs this part alone.
+   with a subscriber (a separate process taking the serialized markers, as a Foxglove/RViz
+   bridge forwards them), alternated ``--viz-pairs`` times (the order flipping every pair)
+   on one reserved domain, their median ticks/s side by side; and, in this process, what a
+   tick costs the simulator either way: building one MarkerArray, and the subscription-
+   count check that is all a tick does when nobody subscribes. ``--only viz`` runs this
+   part alone.
 
 The targets (B = 1: >= 250 ticks/s and p99 <= 10 ms; B = 64: >= 10,000 env-steps/s; online
 training <= 1.5x in-process; authentication <= 5 % of the B = 1 tick rate and <= 2 ms per
@@ -264,7 +266,9 @@ def auth_cost(root, checkpoint, actors, world_config, pairs, quick):
     steps = steps_for(1, quick)
     runs = {'with': [], 'without': []}
     for pair in range(pairs):
-        for label, extra in (('with', ()), ('without', NO_KEY)):
+        # ABBA: the order flips every pair, so that neither side always runs first.
+        order = (('with', ()), ('without', NO_KEY))
+        for label, extra in (order if pair % 2 == 0 else order[::-1]):
             mission = graph_mission(root, checkpoint, 1, steps, extra,
                                     name=f'auth_{label}_{pair}')
             runs[label].append(mission['ticks_per_s'])
@@ -317,7 +321,7 @@ def viz_cost(root, checkpoint, world_config, pairs, quick):
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain),
                    ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
         for pair in range(pairs):
-            for label in ('without', 'with'):
+            for label in (('without', 'with') if pair % 2 == 0 else ('with', 'without')):
                 viewer = None
                 if label == 'with':
                     viewer = subprocess.Popen([sys.executable, '-c', VIZ_SUBSCRIBER], env=env,
