@@ -33,6 +33,8 @@ unset _uav_bin
 export UAV_RELAY_MARL_ROOT="$_uav_root"
 # The only middleware installed; say so, rather than leave rclpy to guess.
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
+# Fast DDS writer defaults (a 100 ms heartbeat; why: the file's comment), unless set already.
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_uav_root/ros_ws/src/uav_bringup/config/fastdds.xml}"
 # Single-machine default: no DDS traffic leaves this host unless the user set otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 unset _uav_root _uav_nounset

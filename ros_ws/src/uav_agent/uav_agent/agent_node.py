@@ -22,6 +22,10 @@ under ``swarm.key_file``), then ``uav_agent.policy_weights`` (shapes, finite val
 observation or world state) is counted (carried in every Action as ``dropped_messages``),
 the first few are logged with their topic, and the agent keeps flying what it had. Its
 actions are tagged with the same key.
+
+torch is imported only by an agent that flies a learned actor: a baseline agent starts
+without it (several seconds less on 2 cores) and exits without torch's native teardown
+(about 2.5 s there).
 """
 
 import dataclasses
@@ -30,11 +34,8 @@ import sys
 import numpy as np
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-import torch
 from uav_agent.baselines import BASELINES, make_baseline
-from uav_agent.policy_file import greedy_actions, load_actors
 from uav_agent.policy_weights import check_weights, read_weights_message, WeightsRejected
-from uav_agent.q_network import agent_actor, architecture_name, epsilon_greedy, QNetwork
 from uav_agent.schedules import linear_schedule
 from uav_common import graph
 from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
@@ -87,13 +88,13 @@ class AgentNode(Node):
             raise ConfigError(f'agent_id {self.agent_id} is outside [0, {wc.num_uavs})')
         self.epsilon_schedule = (training.epsilon_start, training.epsilon_end,
                                  training.epsilon_fraction * training.total_env_steps)
-        self.generator = torch.Generator().manual_seed(
-            training.seed * 1009 + 17 + self.agent_id)
+        self.generator = None  # the exploration draws (a torch.Generator), with the actor
         self.version = 0
         self.epoch = 0  # (epoch, version) of the weights flown; (0, 0) for none from a trainer
         self.key = mission_key(self.swarm.key_file, self.swarm.mission_id)
         self.drops = DropCounter(self.get_logger().warning)
         self.actor = None
+        self.architecture = ''
         self.baseline = None
         self.policy_name = policy
         if self.mode == 'baseline':
@@ -102,12 +103,20 @@ class AgentNode(Node):
             self.baseline = make_baseline(policy, wc, sections['baselines'],
                                           seed=training.seed)
         else:
+            import torch
+            from uav_agent.policy_file import greedy_actions
+            from uav_agent.q_network import architecture_name, QNetwork
+            # One small forward per tick: a thread pool per agent only fights the other
+            # processes for the cores (5 agents x 2 OpenMP threads on 2 cores: 4x slower).
+            torch.set_num_threads(1)
+            self.generator = torch.Generator().manual_seed(
+                training.seed * 1009 + 17 + self.agent_id)
             self.policy_name = 'ctde'
             self.actor = QNetwork(wc.obs_dim, wc.num_actions, sections['learner'].actor_hidden)
             if checkpoint:
                 self._load_checkpoint(checkpoint)
-        self.architecture = architecture_name(self.actor.hidden) if self.actor else ''
-        if self.actor is not None:  # pay torch's first-call cost now, not on tick 0
+            self.architecture = architecture_name(self.actor.hidden)
+            # Pay torch's first-call cost now, not on tick 0.
             greedy_actions(self.actor, np.zeros((1, wc.obs_dim), np.float32),
                            np.ones((1, wc.num_actions), bool))
         self.pending_obs = None
@@ -143,6 +152,8 @@ class AgentNode(Node):
                                + (f' from {checkpoint}' if checkpoint else ''))
 
     def _load_checkpoint(self, path):
+        from uav_agent.policy_file import load_actors
+        from uav_agent.q_network import agent_actor
         actors, trained_world = load_actors(path)
         trained = load_world_config(overrides=trained_world)
         wc = self.world_config
@@ -171,6 +182,7 @@ class AgentNode(Node):
             decoded = read_weights_message(message)
             check_weights(decoded, self.agent_id, (self.epoch, self.version),
                           self.actor.expected_shapes())
+            from uav_agent.q_network import QNetwork
             candidate = QNetwork(self.actor.obs_dim, self.actor.num_actions, self.actor.hidden)
             candidate.load_tensors(decoded['tensors'])
         except (WeightsRejected, ValueError) as error:
@@ -230,6 +242,9 @@ class AgentNode(Node):
             if self.mode == 'train' and self.version == 0:
                 return  # acts when the trainer's first weights arrive
             epsilon = self.epsilon(message.tick, message.num_worlds)
+            import torch
+            from uav_agent.policy_file import greedy_actions
+            from uav_agent.q_network import epsilon_greedy
             if epsilon > 0:
                 with torch.no_grad():
                     q_values = self.actor(torch.from_numpy(observations))
@@ -257,9 +272,6 @@ class AgentNode(Node):
 
 def main(args=None):
     """Spin the agent until shut down; exit 2 on a bad config or checkpoint."""
-    # One small forward per tick: a thread pool per agent only fights the other processes
-    # for the cores (5 agents x 2 OpenMP threads on 2 cores made ticks 4x slower).
-    torch.set_num_threads(1)
     node = start_node(AgentNode, 'agent_node', args=args)
     if node is None:
         return 2

@@ -45,6 +45,7 @@ import datetime
 import json
 import os
 from pathlib import Path
+import re
 import secrets
 import signal
 import subprocess
@@ -53,6 +54,7 @@ import time
 
 from uav_agent.baselines import BASELINES
 from uav_common.auth import create_key_file, read_key_file
+from uav_common.node_lifecycle import READY_TEXT
 from uav_common.params import ConfigError, dump_params
 from uav_common.registry import resolve_sections
 from uav_relay_sim.episode_metrics import METRIC_KEYS
@@ -395,19 +397,25 @@ def fly(args, mode, run_dir, env, checkpoint=None, baseline=None):
     print(f'run_swarm: {mode} {baseline or ""} on ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}, '
           f'mission {mission_id} (key {key_file}): starting {", ".join(nodes)}; logs in '
           f'{run_dir / "logs"}', flush=True)
+    launched = time.time()
     try:
         for name, (module, ros_args) in nodes.items():
             swarm.start(name, module, ros_args, show_output=(name == 'monitor'))
+        started = time.time()
         respawn = args.respawn
         if respawn is None:
             respawn = RESPAWN_DEFAULT if mode in ('execute', 'train') else 0
         restarts = watch(swarm, nodes, respawn)
     finally:
         swarm.stop()
+    exited = time.time()
     if 'sim' not in nodes:
         return None
     summary = json.loads((run_dir / 'summary.json').read_text())
     summary['restarts'] = restarts
+    summary['phases_s'] = mission_phases(run_dir / 'logs', launched, started,
+                                         summary.get('phases', {}), exited)
+    print(format_phases(summary['phases_s']), flush=True)
     (run_dir / 'summary.json.tmp').write_text(json.dumps(summary, indent=2) + '\n')
     (run_dir / 'summary.json.tmp').replace(run_dir / 'summary.json')
     try:
@@ -416,6 +424,46 @@ def fly(args, mode, run_dir, env, checkpoint=None, baseline=None):
     except (OSError, ValueError, KeyError) as error:
         print(f'run_swarm: no plots: {error}', file=sys.stderr)
     return summary
+
+
+READY_LINE = re.compile(r'^\[\w+\] \[(\d+(?:\.\d+)?)\] \[[^\]]*\]: '
+                        + re.escape(READY_TEXT) + '$', re.MULTILINE)
+
+
+def mission_phases(log_dir, launched, started, sim_phases, exited):
+    """
+    Return the phases of a mission, in s since launch (wall clock), and the spans between.
+
+    Processes started; every node ready (the last one's "node ready" log line, first start
+    only); graph connected, first tick (tick 0's observations out), last tick (its step
+    done), from the simulator; every process exited.
+    """
+    ready = []
+    for log in Path(log_dir).glob('*.log'):
+        match = READY_LINE.search(log.read_text(errors='replace'))
+        if match:
+            ready.append(float(match.group(1)))
+    at = {'processes_started': started, 'nodes_ready': max(ready) if ready else None,
+          **{k: sim_phases.get(k) for k in ('graph_connected', 'first_tick', 'last_tick')},
+          'all_exited': exited}
+    phases = {f'{k}_s': (round(v - launched, 3) if v is not None else None)
+              for k, v in at.items()}
+    if at['first_tick'] is not None and at['last_tick'] is not None:
+        phases['launch_to_first_tick_s'] = phases['first_tick_s']
+        phases['ticks_s'] = round(at['last_tick'] - at['first_tick'], 3)
+        phases['last_tick_to_exit_s'] = round(exited - at['last_tick'], 3)
+    return phases
+
+
+def format_phases(phases):
+    """Return the launcher's one line about where a mission's wall time went."""
+    def show(key):
+        value = phases.get(key)
+        return '-' if value is None else f'{value:.1f} s'
+    return (f'run_swarm: launch -> processes started {show("processes_started_s")} -> nodes '
+            f'ready {show("nodes_ready_s")} -> graph connected {show("graph_connected_s")} '
+            f'-> first tick {show("first_tick_s")}; ticks {show("ticks_s")}; last tick -> '
+            f'all exited {show("last_tick_to_exit_s")}')
 
 
 def format_results(summaries):

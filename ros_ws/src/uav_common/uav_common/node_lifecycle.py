@@ -12,6 +12,10 @@ import sys
 from uav_common.params import ConfigError
 
 
+READY_TEXT = 'node ready'
+"""What every node logs once it is built (imports done, topics made)."""
+
+
 def start_node(node_class, executable, errors=(ConfigError, ValueError, OSError), args=None,
                **init_options):
     """
@@ -24,11 +28,14 @@ def start_node(node_class, executable, errors=(ConfigError, ValueError, OSError)
     import rclpy
     rclpy.init(args=args, **init_options)
     try:
-        return node_class()
+        node = node_class()
     except errors as error:
         print(f'{executable}: error: {error}', file=sys.stderr)
         rclpy.try_shutdown()
         return None
+    # The launcher reads this line's time as the node's "ready" phase (READY_TEXT).
+    node.get_logger().info(READY_TEXT)
+    return node
 
 
 def stop_node(node, executor=None):
@@ -78,7 +85,8 @@ def spin_until_stopped(node, executor):
     import rclpy
     try:
         while rclpy.ok(context=node.context):
-            executor.spin_once(timeout_sec=1.0)
+            # A stop does not wake spin_once: its timeout is how long a stopped node lingers.
+            executor.spin_once(timeout_sec=0.1)
     except BaseException as error:  # noqa: B902  (KeyboardInterrupt included)
         if not stopped(error, node):
             raise

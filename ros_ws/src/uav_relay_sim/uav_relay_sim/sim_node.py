@@ -173,6 +173,7 @@ class SimNode(Node):
         self.tick_ms = full(ticks, 0.0)
         self.episode_ends = full(ticks, False, bool)  # world 0: its episode ended there
         self.version_first_seen = {}  # weight version -> wall time (s) of its first action
+        self.phases = {}  # wall time (s since the epoch) of each phase of the mission
 
     # ------------------------------------------------------------------- graph
     def _on_action(self, agent, serialized):
@@ -265,6 +266,7 @@ class SimNode(Node):
                                    f' missing: {", ".join(missing)}')
             executor.spin_once(timeout_sec=0.05)
             missing = self.graph_ready()
+        self.phases['graph_connected'] = time.time()
         self.get_logger().info(f'graph connected: {self.num_uavs} agents'
                                + (', trainer' if self.mode == 'train' else ''))
 
@@ -389,6 +391,7 @@ class SimNode(Node):
         self.wait_for_graph(executor)
         window = {'ticks': 0, 'throughput': 0.0, 'collisions': 0, 'start': time.monotonic()}
         start = time.monotonic()
+        self.phases['first_tick'] = time.time()  # tick 0's observations go out
         self.publish_tick()
         began = time.monotonic()
         for _ in range(self.mission_ticks):
@@ -405,6 +408,7 @@ class SimNode(Node):
                 self.publish_metrics(window)
                 window = {'ticks': 0, 'throughput': 0.0, 'collisions': 0,
                           'start': time.monotonic()}
+        self.phases['last_tick'] = time.time()  # the last step done
         self.publish_metrics(window)
         wall = time.monotonic() - start
         # Reliable readers (trainer, recorder) get everything before this process exits.
@@ -442,6 +446,7 @@ class SimNode(Node):
                    'authenticated': self.key is not None,
                    'version_first_seen': {str(k): v for k, v in
                                           sorted(self.version_first_seen.items())},
+                   'phases': self.phases,
                    **self.counts}
         tmp = self.run_dir / 'summary.json.tmp'
         tmp.write_text(json.dumps(payload, indent=2) + '\n')
