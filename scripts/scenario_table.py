@@ -126,7 +126,7 @@ def bar_chart(results, path):
                hatch=hatch, edgecolor='0.3', linewidth=0.4)
     ax.set_xticks(x, scenarios)
     ax.set(ylabel='throughput (Mbit/s)',
-           title='Every heuristic and the planner reference (hatched) on every scenario')
+           title='Every policy on every scenario, same held-out episodes (planner: hatched)')
     ax.grid(axis='y', alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
