@@ -85,8 +85,10 @@ def spin_until_stopped(node, executor):
     import rclpy
     try:
         while rclpy.ok(context=node.context):
-            # A stop does not wake spin_once: its timeout is how long a stopped node lingers.
-            executor.spin_once(timeout_sec=0.1)
+            # A stop does not wake spin_once, so a stopped node lingers up to this timeout; a
+            # shorter one (0.1 s) starved the callbacks under a flood of messages (rclpy
+            # 7.1.6's EventsExecutor): tests/test_faults.py's garbage test then stalled.
+            executor.spin_once(timeout_sec=1.0)
     except BaseException as error:  # noqa: B902  (KeyboardInterrupt included)
         if not stopped(error, node):
             raise
