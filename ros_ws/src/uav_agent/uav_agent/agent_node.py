@@ -15,13 +15,14 @@ the tick, tagged with the policy version it flew. Modes:
 * ``baseline``: flies the heuristic ``policy`` (``uav_agent.baselines``); heuristics
   read global positions by definition, so this mode alone subscribes to ``world_state``.
 
-Weights on ``policy`` (reliable + transient_local, depth 1: a late or restarted agent gets
-the current ones at once) are checked before use: their mission tag (``uav_common.auth``,
-under ``swarm.key_file``), then ``uav_agent.policy_weights`` (shapes, finite values, digest,
-(epoch, version) newer than the current ones). A rejected message (or a malformed
-observation or world state) is counted (carried in every Action as ``dropped_messages``),
-the first few are logged with their topic, and the agent keeps flying what it had. Its
-actions are tagged with the same key.
+Weights on ``policy`` (reliable + transient_local, the trainer keeps the last one: a late
+or restarted agent gets the current ones at once; this reader keeps 10) are checked before
+use: their mission tag (``uav_common.auth``, under ``swarm.key_file``), then
+``uav_agent.policy_weights`` (shapes, finite values, digest, (epoch, version) newer than
+the current ones). A rejected message (or a malformed observation or world state) is
+counted (carried in every Action as ``dropped_messages``), the first few are logged with
+their topic, and the agent keeps flying what it had. Its actions are tagged with the same
+key.
 
 torch is imported only by an agent that flies a learned actor: a baseline agent starts
 without it (several seconds less on 2 cores) and exits without torch's native teardown

@@ -49,7 +49,10 @@ TOPICS = {topic.name: topic for topic in (
     # sent before it does would be lost to a volatile reader. Late ones are dropped.
     Topic('action', 'uav_msgs/msg/Action', True, 100, 10, True, True,
           flow='agent i → sim: tick, action per world, policy version'),
-    Topic('policy', 'uav_msgs/msg/PolicyWeights', True, 1, 1, True, True, ('train',),
+    # Readers keep 10: with 1, a burst of forged weights from a stranger on the domain (each
+    # dropped for its tag) evicted the trainer's weights before the agent took them, and an
+    # agent in train mode waited for its first weights (tests/test_faults.py's garbage test).
+    Topic('policy', 'uav_msgs/msg/PolicyWeights', True, 1, 10, True, True, ('train',),
           flow='trainer → agent i: named float32 `Tensor`s, version, digest'),
     Topic('world_state', 'uav_msgs/msg/WorldState', False, 100, 10, False, True,
           flow='sim → recorder, heuristic agents: UAVs, ground users, jammers'),
