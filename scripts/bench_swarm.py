@@ -404,16 +404,7 @@ def viz_lines(viz):
 
 def report_viz(args, viz):
     """Print and write the markers part alone (``--only viz``)."""
-    targets = viz_targets(viz)
-    lines = viz_lines(viz)
-    for item in targets.values():
-        lines.append(f'target {item["target"]}: {item["value"]:,.3f} -> '
-                     f'{"met" if item["met"] else "MISSED"}')
-    print('\n'.join(lines))
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({'viz': viz, 'targets': targets}, indent=2) + '\n')
-    return 0
+    return report_part(args, 'viz', viz, viz_targets(viz), viz_lines(viz))
 
 
 def graph_training(root, size, steps, settings):
@@ -498,15 +489,18 @@ def auth_lines(auth):
 
 def report_auth(args, auth):
     """Print and write the authentication part alone (``--only auth``)."""
-    targets = auth_targets(auth)
-    lines = auth_lines(auth)
+    return report_part(args, 'auth', auth, auth_targets(auth), auth_lines(auth))
+
+
+def report_part(args, name, result, targets, lines):
+    """Print one part's lines and target verdicts; write ``{name: result, targets}``."""
     for item in targets.values():
         lines.append(f'target {item["target"]}: {item["value"]:,.3f} -> '
                      f'{"met" if item["met"] else "MISSED"}')
     print('\n'.join(lines))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({'auth': auth, 'targets': targets}, indent=2) + '\n')
+        args.json.write_text(json.dumps({name: result, 'targets': targets}, indent=2) + '\n')
     return 0
 
 
