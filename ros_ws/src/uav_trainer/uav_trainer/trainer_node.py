@@ -35,7 +35,7 @@ import time
 
 import numpy as np
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 import torch
 from uav_agent.checkpoint_io import load_checkpoint, save_atomic
@@ -44,7 +44,7 @@ from uav_agent.policy_weights import weights_message
 from uav_agent.q_network import architecture_name
 from uav_common import graph
 from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
-from uav_common.node_lifecycle import publish, start_node, stop_node
+from uav_common.node_lifecycle import publish, start_node, stop_node, stopped
 from uav_common.params import config_to_params
 from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import MessageError, metrics_message, read_transition
@@ -363,12 +363,18 @@ class TrainerNode(Node):
             self.publish_metrics()
 
 
-def spin(executor):
-    """Receive (transitions, timers) until the context is shut down."""
+def spin(executor, node):
+    """
+    Receive (transitions, timers) until the context is shut down.
+
+    A SIGINT shuts the context down from rclpy's signal handler while this thread may be
+    between two waits: the next wait set then fails with an RCLError, which is the stop.
+    """
     try:
         executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+    except BaseException as error:  # noqa: B902  (KeyboardInterrupt included)
+        if not stopped(error, node):
+            raise
 
 
 def main(args=None):
@@ -378,7 +384,7 @@ def main(args=None):
         return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    receiver = threading.Thread(target=spin, args=(executor,), name='receiver', daemon=True)
+    receiver = threading.Thread(target=spin, args=(executor, node), name='receiver', daemon=True)
     receiver.start()
     status = 0
     try:
