@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 import torch
-from uav_agent.q_network import QNetwork, StackedQNetwork
+from uav_agent.q_network import layer_sizes, StackedQNetwork
 from uav_common.registry import resolve_sections
 from uav_trainer.learner import CTDELearner
 from uav_trainer.replay import PrioritizedReplay
@@ -41,11 +41,21 @@ def best_rate(function, count, repeats):
     return best
 
 
+def separate_mlp(obs_dim, actions, hidden):
+    """One agent's MLP as a plain torch.nn stack (the unstacked reference)."""
+    layers = []
+    for index, (fan_in, fan_out) in enumerate(layer_sizes(obs_dim, hidden, actions)):
+        if index:
+            layers.append(torch.nn.ReLU())
+        layers.append(torch.nn.Linear(fan_in, fan_out))
+    return torch.nn.Sequential(*layers)
+
+
 def actor_benchmarks(agents, obs_dim, actions, hidden, batch, count, repeats):
     """Return (stacked updates/s, separate updates/s)."""
     stacked = StackedQNetwork(agents, obs_dim, actions, hidden)
     stacked_opt = torch.optim.Adam(stacked.parameters(), lr=4e-4)
-    separate = [QNetwork(obs_dim, actions, hidden) for _ in range(agents)]
+    separate = [separate_mlp(obs_dim, actions, hidden) for _ in range(agents)]
     separate_opt = [torch.optim.Adam(n.parameters(), lr=4e-4) for n in separate]
     obs = torch.randn(agents, batch, obs_dim)
     act = torch.randint(0, actions, (agents, batch, 1))

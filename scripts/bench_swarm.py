@@ -222,7 +222,7 @@ def tagging_ms(actors, world_config):
     import secrets
     from rclpy.serialization import serialize_message
     from uav_agent.policy_weights import weights_message
-    from uav_agent.q_network import architecture_name
+    from uav_agent.actor import architecture_name
     from uav_common.auth import MissionKey
     from uav_common.swarm_messages import action_message, transition_message
     from uav_msgs.msg import Action, PolicyWeights, Transition

@@ -27,8 +27,9 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 import torch
+from uav_agent.actor import architecture_name
 from uav_agent.policy_weights import weights_message
-from uav_agent.q_network import architecture_name, StackedQNetwork
+from uav_agent.q_network import StackedQNetwork
 from uav_common import graph
 from uav_common.auth import MissionKey
 from uav_common.registry import resolve_sections

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import torch
-from uav_agent.q_network import epsilon_greedy, masked_argmax, QNetwork, StackedQNetwork
+from uav_agent.q_network import epsilon_greedy, masked_argmax
 from uav_common.learner_config import LearnerConfig
 from uav_trainer.learner import CTDELearner, polyak
 
@@ -146,32 +146,6 @@ def test_non_finite_batch_is_skipped():
     for k, v in learner.critic.state_dict().items():
         assert torch.equal(v, critic_before[k])
     assert not learner.update(batch(), np.ones(B))['skipped']
-
-
-def test_agent_slice_equals_stacked_forward():
-    """One agent's exported tensors, loaded alone, give that agent's stacked Q-values."""
-    stacked = StackedQNetwork(3, 6, 21, (16, 8), generator=torch.Generator().manual_seed(1))
-    stacked.obs_norm.update(torch.randn(50, 3, 6) * 4 + 2)
-    obs = torch.randn(3, 10, 6) * 3
-    q = stacked(obs)
-    for agent in range(3):
-        single = QNetwork(6, 21, (16, 8))
-        single.load_tensors(stacked.agent_tensors(agent))
-        torch.testing.assert_close(single(obs[agent]), q[agent], rtol=1e-5, atol=1e-5)
-
-
-def test_agent_slice_rejects_bad_tensors():
-    """Wrong shape, missing tensor, NaN: a ValueError, and the network keeps its weights."""
-    single = QNetwork(6, 21, (16,))
-    good = StackedQNetwork(1, 6, 21, (16,)).agent_tensors(0)
-    before = {k: v.clone() for k, v in single.state_dict().items()}
-    for broken, message in (({**good, 'net.0.weight': torch.zeros(16, 7)}, 'shape'),
-                            ({k: v for k, v in good.items() if k != 'net.2.bias'}, 'missing'),
-                            ({**good, 'net.2.bias': torch.full((21,), np.nan)}, 'non-finite')):
-        with pytest.raises(ValueError, match=message):
-            single.load_tensors(broken)
-        for k, v in single.state_dict().items():
-            assert torch.equal(v, before[k])
 
 
 @pytest.mark.parametrize('epsilon', [0.0, 0.5, 1.0])

@@ -2,8 +2,9 @@
 
 import numpy as np
 import pytest
+from uav_agent.actor import Actor, architecture_name
 from uav_agent.policy_weights import check_weights, weights_digest, WeightsRejected
-from uav_agent.q_network import architecture_name, QNetwork, StackedQNetwork
+from uav_agent.q_network import StackedQNetwork
 
 
 def message(version=3, agent=1, epoch=0, **changes):
@@ -18,14 +19,14 @@ def message(version=3, agent=1, epoch=0, **changes):
     return msg
 
 
-SHAPES = QNetwork(6, 21, (8,)).expected_shapes()
+SHAPES = Actor(6, 21, (8,)).expected_shapes()
 
 
 def test_a_good_message_passes_and_loads():
     """A correct message passes every check and loads into the agent's network."""
     msg = message()
     check_weights(msg, expected_agent=1, current_version=(0, 2), expected_shapes=SHAPES)
-    QNetwork(6, 21, (8,)).load_tensors(msg['tensors'])
+    Actor(6, 21, (8,)).load_tensors(msg['tensors'])
 
 
 def test_digest_covers_every_part():

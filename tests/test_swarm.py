@@ -353,9 +353,8 @@ def test_rejected_weights_leave_the_agent_flying_its_previous_ones(processes, ro
                                                                    ros_node):
     """Wrong shape, NaN, a bad digest or an old version: logged, and v1 keeps flying."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from uav_agent.policy_file import greedy_actions
+    from uav_agent.policy_file import agent_actor
     from uav_agent.policy_weights import weights_digest, weights_message
-    from uav_agent.q_network import agent_actor
     from uav_msgs.msg import Action, Observation, PolicyWeights
     from uav_common import graph
     from uav_common.swarm_messages import observation_message
@@ -417,5 +416,5 @@ def test_rejected_weights_leave_the_agent_flying_its_previous_ones(processes, ro
     assert received, processes.logs()
     action = received[-1]
     assert (action.tick, action.policy_version, action.policy_name) == (7, 1, 'ctde')
-    expected = greedy_actions(agent_actor(actors, 0), obs, mask)
+    expected = agent_actor(actors, 0).greedy(obs, mask)
     assert list(action.actions) == expected.tolist()

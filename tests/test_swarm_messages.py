@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
-import torch
-from uav_agent.policy_file import load_actors
+from uav_agent.actor import Actor
+from uav_agent.policy_file import agent_actor, load_actors
 from uav_agent.policy_weights import check_weights, read_weights_message, weights_message
 from uav_agent.policy_weights import WeightsRejected
-from uav_agent.q_network import agent_actor, QNetwork
 from uav_common.params import ConfigError, sections_from_parameters
 from uav_common.swarm_config import SwarmConfig
 from uav_common.swarm_messages import (action_message, MessageError, observation_message,
@@ -111,12 +110,12 @@ def test_weights_over_the_wire_give_the_same_actor():
     architecture = 'mlp:' + '-'.join(str(w) for w in actors.hidden)
     message = weights_message(3, 9, architecture, obs_dim, 21, tensors)
     decoded = read_weights_message(message)
-    actor = QNetwork(obs_dim, 21, actors.hidden)
+    actor = Actor(obs_dim, 21, actors.hidden)
     check_weights(decoded, 3, (0, 8), actor.expected_shapes())
     actor.load_tensors(decoded['tensors'])
-    observations = torch.randn(64, obs_dim) * 30
-    with torch.no_grad():
-        assert torch.equal(actor(observations), agent_actor(actors, 3)(observations))
+    observations = np.random.default_rng(0).normal(size=(64, obs_dim)) * 30
+    assert np.array_equal(actor.q_values(observations),
+                          agent_actor(actors, 3).q_values(observations))
     message.tensors[0].data = message.tensors[0].data[:-1]
     with pytest.raises(WeightsRejected, match='values for shape'):
         read_weights_message(message)

@@ -24,8 +24,9 @@ counted (carried in every Action as ``dropped_messages``), the first few are log
 their topic, and the agent keeps flying what it had. Its actions are tagged with the same
 key.
 
-torch is imported only by an agent that flies a learned actor: a baseline agent starts
-without it (several seconds less on 2 cores) and exits without torch's native teardown
+No agent imports torch: a learned actor is a numpy MLP (``uav_agent.actor``) read from its
+file without torch (``uav_agent.actor_file``), the very code an in-process evaluation flies.
+That saves several seconds of start-up on 2 cores, and torch's native teardown at exit
 (about 2.5 s there).
 """
 
@@ -35,6 +36,8 @@ import sys
 import numpy as np
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from uav_agent.actor import Actor
+from uav_agent.actor_file import load_agent_actor
 from uav_agent.baselines import BASELINES, make_baseline
 from uav_agent.policy_weights import check_weights, read_weights_message, WeightsRejected
 from uav_agent.schedules import linear_schedule
@@ -89,7 +92,7 @@ class AgentNode(Node):
             raise ConfigError(f'agent_id {self.agent_id} is outside [0, {wc.num_uavs})')
         self.epsilon_schedule = (training.epsilon_start, training.epsilon_end,
                                  training.epsilon_fraction * training.total_env_steps)
-        self.generator = None  # the exploration draws (a torch.Generator), with the actor
+        self.rng = None  # the exploration draws (a numpy Generator), with the actor
         self.version = 0
         self.epoch = 0  # (epoch, version) of the weights flown; (0, 0) for none from a trainer
         self.key = mission_key(self.swarm.key_file, self.swarm.mission_id)
@@ -104,22 +107,12 @@ class AgentNode(Node):
             self.baseline = make_baseline(policy, wc, sections['baselines'],
                                           seed=training.seed)
         else:
-            import torch
-            from uav_agent.policy_file import greedy_actions
-            from uav_agent.q_network import architecture_name, QNetwork
-            # One small forward per tick: a thread pool per agent only fights the other
-            # processes for the cores (5 agents x 2 OpenMP threads on 2 cores: 4x slower).
-            torch.set_num_threads(1)
-            self.generator = torch.Generator().manual_seed(
-                training.seed * 1009 + 17 + self.agent_id)
+            self.rng = np.random.default_rng(training.seed * 1009 + 17 + self.agent_id)
             self.policy_name = 'ctde'
-            self.actor = QNetwork(wc.obs_dim, wc.num_actions, sections['learner'].actor_hidden)
+            self.actor = Actor(wc.obs_dim, wc.num_actions, sections['learner'].actor_hidden)
             if checkpoint:
                 self._load_checkpoint(checkpoint)
-            self.architecture = architecture_name(self.actor.hidden)
-            # Pay torch's first-call cost now, not on tick 0.
-            greedy_actions(self.actor, np.zeros((1, wc.obs_dim), np.float32),
-                           np.ones((1, wc.num_actions), bool))
+            self.architecture = self.actor.architecture
         self.pending_obs = None
         self.world_states = {}
         # The lock-step topics skip rclpy's default QoS-event handlers (one entity less in
@@ -153,16 +146,14 @@ class AgentNode(Node):
                                + (f' from {checkpoint}' if checkpoint else ''))
 
     def _load_checkpoint(self, path):
-        from uav_agent.policy_file import load_actors
-        from uav_agent.q_network import agent_actor
-        actors, trained_world = load_actors(path)
+        actor, meta, trained_world = load_agent_actor(path, self.agent_id)
         trained = load_world_config(overrides=trained_world)
         wc = self.world_config
-        if (actors.num_agents, actors.obs_dim, actors.num_actions) != (
+        if (meta['num_agents'], meta['obs_dim'], meta['num_actions']) != (
                 wc.num_uavs, wc.obs_dim, wc.num_actions) or trained.num_uavs != wc.num_uavs:
-            raise ConfigError(f'{path}: actors for {actors.num_agents} UAVs with '
-                              f'{actors.obs_dim} inputs do not fit this world')
-        self.actor = agent_actor(actors, self.agent_id)  # this agent's slice only
+            raise ConfigError(f'{path}: actors for {meta["num_agents"]} UAVs with '
+                              f'{meta["obs_dim"]} inputs do not fit this world')
+        self.actor = actor  # this agent's slice only
 
     # ------------------------------------------------------------------ weights
     def _on_weights(self, serialized):
@@ -183,14 +174,13 @@ class AgentNode(Node):
             decoded = read_weights_message(message)
             check_weights(decoded, self.agent_id, (self.epoch, self.version),
                           self.actor.expected_shapes())
-            from uav_agent.q_network import QNetwork
-            candidate = QNetwork(self.actor.obs_dim, self.actor.num_actions, self.actor.hidden)
+            candidate = Actor(self.actor.obs_dim, self.actor.num_actions, self.actor.hidden)
             candidate.load_tensors(decoded['tensors'])
         except (WeightsRejected, ValueError) as error:
             self.drops.drop(topic, 'invalid', f'rejected weights v{message.version}: {error}; '
                                               f'still flying v{self.version}')
             return
-        self.actor = candidate.eval()
+        self.actor = candidate
         self.epoch, self.version = decoded['epoch'], decoded['version']
         self.get_logger().info(f'flying weights v{self.version}')
         if self.pending_obs is not None:
@@ -243,16 +233,7 @@ class AgentNode(Node):
             if self.mode == 'train' and self.version == 0:
                 return  # acts when the trainer's first weights arrive
             epsilon = self.epsilon(message.tick, message.num_worlds)
-            import torch
-            from uav_agent.policy_file import greedy_actions
-            from uav_agent.q_network import epsilon_greedy
-            if epsilon > 0:
-                with torch.no_grad():
-                    q_values = self.actor(torch.from_numpy(observations))
-                actions = epsilon_greedy(q_values, torch.from_numpy(mask), epsilon,
-                                         self.generator).numpy()
-            else:
-                actions = greedy_actions(self.actor, observations, mask)
+            actions = self.actor.explore(observations, mask, epsilon, self.rng)
         self.pending_obs = None
         publish(self, self.action_pub, sign_message(self.key, action_message(
             message.tick, self.agent_id, actions, self.version, epsilon, self.policy_name,

@@ -3,16 +3,17 @@ Trained policies on disk, and the greedy policy that flies them.
 
 A policy file (``models/ctde_default.pt``) holds only what execution needs: the stacked
 actors' tensors, their sizes, and the world config they were trained in. A full training
-checkpoint holds the same actors (plus critic, replay, ...); both load here.
+checkpoint holds the same actors (plus critic, replay, ...); both load here as a
+StackedQNetwork (torch), and both load one agent at a time without torch in
+``uav_agent.actor_file`` (what an agent node does).
 """
 
 import numpy as np
 import torch
+from uav_agent.actor import Actor
+from uav_agent.actor_file import CHECKPOINT_FORMAT, POLICY_FORMAT
 from uav_agent.checkpoint_io import load_checkpoint, save_atomic
-from uav_agent.q_network import agent_actor, masked_argmax, StackedQNetwork
-
-POLICY_FORMAT = 'uav-relay-marl/ctde-policy'
-CHECKPOINT_FORMAT = 'uav-relay-marl/ctde-checkpoint-v2'  # v2: reward terms in the replay
+from uav_agent.q_network import StackedQNetwork
 
 
 def save_policy(path, actors, world_params, extra=None):
@@ -60,24 +61,18 @@ def load_actors(path):
     return actors, world
 
 
-def greedy_actions(actor, observations, action_mask):
-    """
-    Return one agent's ``(B,)`` greedy allowed actions; the agent node calls exactly this.
-
-    :param actor: the agent's QNetwork.
-    :param observations: ``(B, obs_dim)`` float32 array of its own observations.
-    :param action_mask: ``(B, num_actions)`` bool array.
-    """
-    with torch.no_grad():
-        q_values = actor(torch.from_numpy(np.ascontiguousarray(observations)))
-        return masked_argmax(q_values, torch.from_numpy(np.asarray(action_mask))).numpy()
+def agent_actor(actors, agent):
+    """Return agent ``agent``'s actor alone, as the Actor its agent node holds."""
+    actor = Actor(actors.obs_dim, actors.num_actions, actors.hidden)
+    actor.load_tensors({k: v.numpy() for k, v in actors.agent_tensors(agent).items()})
+    return actor
 
 
 class GreedyActorPolicy:
     """
     Fly stacked actors greedily (epsilon = 0) on local observations only.
 
-    Each agent flies its own exported slice (``agent_actor``) through ``greedy_actions``,
+    Each agent flies its own exported slice (``agent_actor``) through ``Actor.greedy``,
     the very computation of an agent node, so an in-process evaluation and a mission
     through the ROS graph choose the same actions bit for bit.
     """
@@ -90,5 +85,5 @@ class GreedyActorPolicy:
 
     def __call__(self, view):
         """Return ``(B, N)`` greedy allowed actions from ``view.observations`` and the mask."""
-        return np.stack([greedy_actions(actor, view.observations[:, i], view.action_mask[:, i])
+        return np.stack([actor.greedy(view.observations[:, i], view.action_mask[:, i])
                          for i, actor in enumerate(self.agents)], axis=1)

@@ -1,30 +1,19 @@
 """
-The decentralized actors: one MLP Q-network per UAV over its local observation.
+The decentralized actors as the trainer learns them: one MLP Q-network per UAV.
 
 The N actors keep separate parameters theta_i but store them stacked, ``(N, in, out)`` per
 layer, so all actors' forward and backward run as one batched matmul in the trainer
 (``StackedQNetwork``). Each agent's slice exports alone as plain named float32 tensors in
-``torch.nn.Linear`` layout (``QNetwork`` loads it), which is all an agent node holds. Each
-actor normalises its observations with its own running statistics, stored with it.
+``torch.nn.Linear`` layout; ``uav_agent.actor.Actor`` (numpy, no torch) loads and flies it,
+which is all an agent node holds. Each actor normalises its observations with its own
+running statistics, stored with it.
 """
 
 import math
 
 import torch
 from torch import nn
-
-OBS_CLIP = 10.0
-
-
-def layer_sizes(in_dim, hidden, out_dim):
-    """Return the (in, out) sizes of the MLP's layers."""
-    dims = [in_dim, *hidden, out_dim]
-    return list(zip(dims[:-1], dims[1:]))
-
-
-def architecture_name(hidden):
-    """Return the architecture tag of an MLP, e.g. ``'mlp:128-128'`` (in PolicyWeights)."""
-    return 'mlp:' + '-'.join(str(h) for h in hidden)
+from uav_agent.actor import layer_sizes, OBS_CLIP
 
 
 class RunningNorm(nn.Module):
@@ -121,72 +110,6 @@ class StackedQNetwork(nn.Module):
         tensors['obs_norm.mean'] = self.obs_norm.mean[agent].float().clone()
         tensors['obs_norm.var'] = self.obs_norm.var[agent].float().clone()
         return tensors
-
-
-class QNetwork(nn.Module):
-    """One agent's actor, as an agent node or an evaluation holds it."""
-
-    def __init__(self, obs_dim, num_actions, hidden=(128, 128)):
-        """Create the MLP ``obs -> Q(obs, .)`` with its observation statistics."""
-        super().__init__()
-        self.obs_dim, self.num_actions, self.hidden = obs_dim, num_actions, tuple(hidden)
-        layers = []
-        for index, (fan_in, fan_out) in enumerate(layer_sizes(obs_dim, hidden, num_actions)):
-            if index:
-                layers.append(nn.ReLU())
-            layers.append(nn.Linear(fan_in, fan_out))
-        self.net = nn.Sequential(*layers)
-        self.register_buffer('obs_mean', torch.zeros(obs_dim))
-        self.register_buffer('obs_var', torch.ones(obs_dim))
-
-    def expected_shapes(self):
-        """Return ``{name: shape}`` of the tensors ``load_tensors`` accepts."""
-        shapes = {name: tuple(p.shape) for name, p in self.net.named_parameters(prefix='net')}
-        shapes['obs_norm.mean'] = (self.obs_dim,)
-        shapes['obs_norm.var'] = (self.obs_dim,)
-        return shapes
-
-    @torch.no_grad()
-    def load_tensors(self, tensors):
-        """
-        Load an exported slice (``StackedQNetwork.agent_tensors``).
-
-        :raises ValueError: if a name is missing or extra, a shape differs, or a value is
-            not finite; nothing is loaded then.
-        """
-        expected = self.expected_shapes()
-        if set(tensors) != set(expected):
-            missing = sorted(set(expected) - set(tensors))
-            extra = sorted(set(tensors) - set(expected))
-            raise ValueError(f'actor tensors do not match: missing {missing}, extra {extra}')
-        for name, shape in expected.items():
-            value = torch.as_tensor(tensors[name])
-            if tuple(value.shape) != shape:
-                raise ValueError(f'tensor {name} has shape {tuple(value.shape)}, '
-                                 f'expected {shape}')
-            if not torch.isfinite(value).all():
-                raise ValueError(f'tensor {name} has non-finite values')
-        params = dict(self.net.named_parameters(prefix='net'))
-        for name, value in tensors.items():
-            value = torch.as_tensor(value, dtype=torch.float32)
-            if name == 'obs_norm.mean':
-                self.obs_mean.copy_(value)
-            elif name == 'obs_norm.var':
-                self.obs_var.copy_(value)
-            else:
-                params[name].copy_(value)
-
-    def forward(self, observations):
-        """Q-values ``(batch, num_actions)`` for raw observations ``(batch, obs_dim)``."""
-        x = (observations.float() - self.obs_mean) / torch.sqrt(self.obs_var + 1e-8)
-        return self.net(x.clamp(-OBS_CLIP, OBS_CLIP))
-
-
-def agent_actor(actors, agent):
-    """Return agent ``agent``'s actor alone, as a QNetwork (what its agent node holds)."""
-    actor = QNetwork(actors.obs_dim, actors.num_actions, actors.hidden)
-    actor.load_tensors(actors.agent_tensors(agent))
-    return actor.eval()
 
 
 def masked_argmax(q_values, mask):
