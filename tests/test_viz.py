@@ -13,6 +13,7 @@ from uav_bringup.mission_plots import animate_mission, MAX_FRAMES
 from uav_common.registry import resolve_sections
 from uav_relay_sim.evaluation import evaluate, MissionTrace
 from uav_relay_sim.viz_markers import dominance_radius_m, markers_message, NAMESPACES
+from uav_relay_sim.viz_markers import power_color
 from uav_relay_sim.world import RelayWorld
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -142,6 +143,30 @@ def test_animation_has_a_frame_per_tick_and_is_small(tmp_path):
         assert image.n_frames == 2
     assert MAX_FRAMES >= 100
     assert not list(tmp_path.glob('*.tmp*'))
+
+
+def test_animation_draws_the_uavs_where_they_are(tmp_path):
+    """A UAV flown from the lower left to the upper right moves so in the frames."""
+    arrays, c = trace_episode()
+    arrays = {k: np.asarray(v)[:2] if np.ndim(v) and len(v) == c.episode_length else v
+              for k, v in arrays.items()}
+    path_xy = np.array([[15.0, 15.0], [105.0, 105.0]])
+    arrays['uav_positions'] = arrays['uav_positions'].copy()
+    arrays['uav_positions'][:, :, :2] = path_xy[:, None]  # every UAV on the same spot
+    arrays['uav_tx_power'] = np.full_like(arrays['uav_tx_power'], arrays['power_levels_w'][-1])
+    top = 255 * np.asarray(power_color(len(arrays['power_levels_w']) - 1,
+                                       len(arrays['power_levels_w'])))
+    centres = []
+    with Image.open(animate_mission(arrays, tmp_path / 'two.gif')) as image:
+        for t in range(2):
+            image.seek(t)
+            rgb = np.asarray(image.convert('RGB'), float)
+            left = rgb[:, :rgb.shape[1] // 2]  # the map; the power legend is on the right
+            ys, xs = np.nonzero(np.abs(left - top).sum(axis=2) < 60)
+            assert len(xs) > 20, t
+            centres.append((xs.mean(), ys.mean()))
+    (x0, y0), (x1, y1) = centres
+    assert x1 > x0 + 50 and y1 < y0 - 50  # right and up (image rows grow downwards)
 
 
 def test_uav_evaluate_animate_writes_the_first_policys_episode(tmp_path):

@@ -20,17 +20,19 @@ import time
 
 import matplotlib
 matplotlib.use('Agg')  # files only: no display needed
-from matplotlib.collections import LineCollection  # noqa: E402,I100
-from matplotlib.colors import ListedColormap  # noqa: E402
+from matplotlib import font_manager  # noqa: E402,I100
+from matplotlib.collections import LineCollection  # noqa: E402
+from matplotlib.colors import ListedColormap, to_rgb  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from PIL import Image  # noqa: E402
+from PIL import Image, ImageDraw, ImageFont  # noqa: E402
 
 from uav_relay_sim.viz_markers import power_color, rate_color, RATE_FULL_MBPS  # noqa: E402
 
 MAX_FRAMES = 200
 """The animation draws at most this many ticks (a long mission: its first ones)."""
 # The colours of /viz/markers: UAVs by power level, relay links by the pair's rate.
+SOURCE_COLOR, DESTINATION_COLOR = '#2666f2', '#ff8c1a'
 RATE_COLORMAP = ListedColormap([rate_color(r) for r in np.linspace(0, RATE_FULL_MBPS, 64)])
 
 
@@ -79,9 +81,24 @@ def plot_mission(run_dir):
     return paths + [animate_mission(np.load(run_dir / 'mission.npz'), run_dir / 'mission.gif')]
 
 
+def _rgb(color):
+    """Return a colour (matplotlib's name, hex or (r, g, b) in [0, 1]) as 0-255 ints."""
+    return tuple(int(round(255 * c)) for c in to_rgb(color))
+
+
+def _font(size):
+    """Return matplotlib's default sans-serif font at ``size`` pixels, for PIL."""
+    return ImageFont.truetype(font_manager.findfont('DejaVu Sans'), size)
+
+
 def animate_mission(data, path, max_frames=MAX_FRAMES, fps=8, dpi=72):
     """
     Write world 0 of a mission (the arrays of ``mission.npz``) as an animated GIF.
+
+    matplotlib draws what stays (axes, jammers, legends, colour bar, the throughput trace)
+    once; each frame is that image with the moving parts drawn on it by PIL at the pixels
+    matplotlib's transforms give (drawing them with matplotlib, even blitted, was ~0.2 s
+    a frame on a 2-core machine, mostly text).
 
     :param data: a mapping with the keys ``mission.npz`` has (``MissionTrace.arrays()``).
     :param path: the GIF to write (written beside, then moved into place).
@@ -98,7 +115,7 @@ def animate_mission(data, path, max_frames=MAX_FRAMES, fps=8, dpi=72):
     dt = float(data['step_duration_s'])
     levels = np.asarray(data['power_levels_w']) if 'power_levels_w' in data else None
     has_links = 'assignment' in data
-    fig = plt.figure(figsize=(8.4, 4.6))
+    fig = plt.figure(figsize=(8.4, 4.6), dpi=dpi)
     ax = fig.add_axes((0.06, 0.1, 0.48, 0.82))
     trace = fig.add_axes((0.62, 0.56, 0.36, 0.34))
     ax.set(xlim=(0, size), ylim=(0, size), aspect='equal', xlabel='x (m)', ylabel='y (m)')
@@ -106,77 +123,82 @@ def animate_mission(data, path, max_frames=MAX_FRAMES, fps=8, dpi=72):
     for x, y, _ in jammers:
         ax.add_patch(plt.Circle((x, y), radius, color='red', alpha=0.12, lw=0))
     ax.plot(jammers[:, 0], jammers[:, 1], 'x', color='darkred', ms=9, mew=2)
-    pair_lines = LineCollection([], colors='0.7', lw=0.6, linestyles=':')
-    link_lines = LineCollection([], cmap=RATE_COLORMAP, lw=1.6)
-    link_lines.set_clim(0.0, RATE_FULL_MBPS)
-    ax.add_collection(pair_lines)
-    ax.add_collection(link_lines)
-    source_dots = ax.scatter([], [], marker='s', s=22, color='#2666f2', label='source', zorder=3)
-    dest_dots = ax.scatter([], [], marker='D', s=20, color='#ff8c1a', label='destination',
-                           zorder=3)
-    uav_dots = ax.scatter([], [], marker='o', s=60, color='0.6', edgecolors='k',
-                          linewidths=0.6, label='UAV', zorder=4)
-    labels = [ax.text(0, 0, str(i), fontsize=7, zorder=5) for i in range(uavs.shape[1])]
+    link_scale = LineCollection([], cmap=RATE_COLORMAP)  # the colour bar's scale only
+    link_scale.set_clim(0.0, RATE_FULL_MBPS)
+    # Empty artists in the frames' styles: they only fill the legend.
+    ax.scatter([], [], marker='s', s=22, color=SOURCE_COLOR, label='source')
+    ax.scatter([], [], marker='D', s=20, color=DESTINATION_COLOR, label='destination')
+    ax.scatter([], [], marker='o', s=60, color='0.6', edgecolors='k', linewidths=0.6,
+               label='UAV')
     ax.legend(loc='upper right', fontsize=7, framealpha=0.7)
-    title = ax.set_title('', fontsize=9)
+    ax.set_title(' ', fontsize=9)  # room for the frame's title
     time_s = np.arange(1, len(throughput) + 1) * dt
     trace.plot(time_s[:frames], throughput[:frames], lw=1.0, color='0.4')
-    cursor, = trace.plot([], [], 'o', color='C3', ms=4)
     trace.set(xlabel='simulated time (s)', ylabel='Mbit/s', title='sum throughput')
     trace.title.set_fontsize(9)
     trace.grid(alpha=0.3)
-    fig.colorbar(link_lines, ax=trace, orientation='horizontal', pad=0.45, fraction=0.12,
+    fig.colorbar(link_scale, ax=trace, orientation='horizontal', pad=0.45, fraction=0.12,
                  label='relay link: pair rate (Mbit/s)')
     if levels is not None:
         fig.text(0.62, 0.2, 'UAV colour, by transmit power:', fontsize=8)
         for k, watts in enumerate(levels):
             fig.text(0.62 + 0.11 * k, 0.14, f'\u25cf {watts:g} W',
                      color=power_color(k, len(levels)), fontsize=9)
+    fig.canvas.draw()  # fixes the layout (aspect, colour bar) the transforms below use
+    background = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+    height = background.height
 
-    def draw(t):
-        u, s_t, d_t = uavs[t], sources[t], destinations[t]
-        source_dots.set_offsets(s_t[:, :2])
-        dest_dots.set_offsets(d_t[:, :2])
-        pair_lines.set_segments(np.stack((s_t[:, :2], d_t[:, :2]), axis=1))
-        uav_dots.set_offsets(u[:, :2])
+    def pixels(axes, xy):
+        """Return data coordinates ``(..., 2)`` as PIL pixel tuples (origin top left)."""
+        p = axes.transData.transform(np.asarray(xy, float).reshape(-1, 2))
+        return [(float(x), float(height - y)) for x, y in p]
+
+    box = ax.get_window_extent()
+    title_at = ((box.x0 + box.x1) / 2, height - box.y1 - 4)
+    plt.close(fig)
+    label_font, title_font = _font(max(8, dpi * 9 // 72)), _font(max(9, dpi * 11 // 72))
+    scale = dpi / 72
+    uav_r, user_r, cursor_r = 5 * scale, 3 * scale, 3 * scale
+    grey, pair_grey = _rgb('0.6'), _rgb('0.75')
+    source_rgb, destination_rgb = _rgb(SOURCE_COLOR), _rgb(DESTINATION_COLOR)
+    cursor_rgb = _rgb('C3')
+    power_rgb = ([_rgb(power_color(k, len(levels))) for k in range(len(levels))]
+                 if levels is not None else [])
+    images = []
+    for t in range(frames):
+        frame = background.copy()
+        pen = ImageDraw.Draw(frame)
+        s_px, d_px = pixels(ax, sources[t][:, :2]), pixels(ax, destinations[t][:, :2])
+        u_px = pixels(ax, uavs[t][:, :2])
+        for s_xy, d_xy in zip(s_px, d_px):
+            pen.line([s_xy, d_xy], fill=pair_grey, width=1)
+        if has_links:
+            assignment = np.asarray(data['assignment'][t])
+            rates = np.asarray(data['pair_rate_mbps'][t])
+            for n in np.flatnonzero(assignment >= 0):
+                pen.line([s_px[n], u_px[assignment[n]], d_px[n]],
+                         fill=_rgb(rate_color(float(rates[n]))), width=max(2, int(2 * scale)))
+        for x, y in s_px:
+            pen.rectangle([x - user_r, y - user_r, x + user_r, y + user_r], fill=source_rgb)
+        for x, y in d_px:
+            pen.polygon([(x, y - user_r - 1), (x + user_r + 1, y), (x, y + user_r + 1),
+                         (x - user_r - 1, y)], fill=destination_rgb)
+        colors = [grey] * len(u_px)
         if levels is not None:
             power = np.asarray(data['uav_tx_power'][t])
             level = np.abs(levels[None] - power[:, None]).argmin(axis=1)
-            uav_dots.set_facecolors([power_color(k, len(levels)) if p > 0 else '0.6'
-                                     for k, p in zip(level, power)])
-        for i, label in enumerate(labels):
-            label.set_position((u[i, 0] + 2.0, u[i, 1] + 2.0))
-        if has_links:
-            assignment = np.asarray(data['assignment'][t])
-            served = np.flatnonzero(assignment >= 0)
-            relay = u[assignment[served], :2]
-            segments = np.concatenate((np.stack((s_t[served, :2], relay), 1),
-                                       np.stack((relay, d_t[served, :2]), 1)))
-            link_lines.set_segments(segments)
-            link_lines.set_array(np.tile(np.asarray(data['pair_rate_mbps'][t])[served], 2))
-        title.set_text(f'world 0, t = {time_s[t]:.0f} s: {throughput[t]:.2f} Mbit/s')
-        cursor.set_data([time_s[t]], [throughput[t]])
-
-    # Blitting: the axes, ticks, legend and colour bar are drawn once; each frame restores
-    # that background and draws only the artists that move (a full redraw per frame costs
-    # ~0.5 s on a 2-core machine, mostly tick labels).
-    moving = [pair_lines, link_lines, source_dots, dest_dots, uav_dots, *labels, title,
-              cursor]
-    for artist in moving:
-        artist.set_animated(True)
-    fig.set_dpi(dpi)
-    canvas = fig.canvas
-    canvas.draw()
-    background = canvas.copy_from_bbox(fig.bbox)
-    images = []
-    for t in range(frames):
-        draw(t)
-        canvas.restore_region(background)
-        for artist in moving:
-            artist.axes.draw_artist(artist)
-        canvas.blit(fig.bbox)
-        images.append(Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3]))
-    plt.close(fig)
+            colors = [power_rgb[k] if p > 0 else grey for k, p in zip(level, power)]
+        for i, ((x, y), color) in enumerate(zip(u_px, colors)):
+            pen.ellipse([x - uav_r, y - uav_r, x + uav_r, y + uav_r], fill=color,
+                        outline=(0, 0, 0))
+            pen.text((x + uav_r + 1, y - uav_r - 1), str(i), fill=(0, 0, 0), font=label_font,
+                     anchor='lb')
+        pen.text(title_at, f'world 0, t = {time_s[t]:.0f} s: {throughput[t]:.2f} Mbit/s',
+                 fill=(0, 0, 0), font=title_font, anchor='md')
+        (cx, cy), = pixels(trace, [(time_s[t], throughput[t])])
+        pen.ellipse([cx - cursor_r, cy - cursor_r, cx + cursor_r, cy + cursor_r],
+                    fill=cursor_rgb)
+        images.append(frame)
     # One palette for every frame (from the first), no dithering: small, stable colours.
     palette = images[0].quantize(colors=96, method=Image.Quantize.MEDIANCUT)
     frames_p = [image.quantize(palette=palette, dither=Image.Dither.NONE) for image in images]

@@ -167,9 +167,9 @@ def mission_sections(args, mode, checkpoint, key_file=None, mission_id=None):
                       f'swarm.mission_id={yaml_value(mission_id)}']
     actors, base = None, None
     if mode == 'execute' and checkpoint is not None:
-        from uav_agent.policy_file import load_actors
+        from uav_agent.actor_file import read_actors  # no torch in the launcher
         try:
-            actors, trained_world = load_actors(checkpoint)
+            actors, _, trained_world = read_actors(checkpoint)
         except (OSError, ValueError, KeyError) as error:
             raise ConfigError(f'--checkpoint {checkpoint}: {error}') from None
         # Fly it in the world it was trained in, as uav_evaluate does: that world is the
@@ -188,10 +188,11 @@ def mission_sections(args, mode, checkpoint, key_file=None, mission_id=None):
     sections['training'] = dataclasses.replace(
         training, total_env_steps=args.steps * training.num_worlds)
     wc = sections['world']
-    if actors is not None and (actors.num_agents, actors.obs_dim) != (wc.num_uavs, wc.obs_dim):
-        raise ConfigError(f'--checkpoint {checkpoint}: actors for {actors.num_agents} UAVs with '
-                          f'{actors.obs_dim} inputs do not fit a world of {wc.num_uavs} UAVs '
-                          f'with {wc.obs_dim}')
+    if actors is not None and (actors['num_agents'], actors['obs_dim']) != (
+            wc.num_uavs, wc.obs_dim):
+        raise ConfigError(f'--checkpoint {checkpoint}: actors for {actors["num_agents"]} UAVs '
+                          f'with {actors["obs_dim"]} inputs do not fit a world of '
+                          f'{wc.num_uavs} UAVs with {wc.obs_dim}')
     return sections
 
 
