@@ -2,6 +2,7 @@
 
 import collections
 import datetime
+import os
 import subprocess
 import sys
 
@@ -172,3 +173,20 @@ def test_an_agent_node_does_not_import_torch():
     code = ('import sys, uav_agent.agent_node, uav_agent.actor_file\n'
             'assert "torch" not in sys.modules, sorted(m for m in sys.modules if "torch" in m)')
     subprocess.run([sys.executable, '-c', code], check=True, timeout=120)
+
+
+def test_q_values_do_not_depend_on_the_blas_thread_count():
+    """An agent runs one OpenBLAS thread, an evaluation the default: the same bits."""
+    code = ('import hashlib, numpy as np\n'
+            'from uav_agent.actor_file import load_agent_actor\n'
+            f'actor = load_agent_actor({str(MODEL)!r}, 2)[0]\n'
+            'rng, digest = np.random.default_rng(0), hashlib.sha256()\n'
+            'for b in (1, 3, 64, 256, 1024):\n'
+            '    x = (rng.normal(size=(b, actor.obs_dim)) * 30).astype(np.float32)\n'
+            '    digest.update(actor.q_values(x).tobytes())\n'
+            'print(digest.hexdigest())\n')
+    digests = {subprocess.run([sys.executable, '-c', code], check=True, timeout=120, text=True,
+                              capture_output=True, env={**os.environ,
+                                                        'OPENBLAS_NUM_THREADS': threads}
+                              ).stdout for threads in ('1', '2')}
+    assert len(digests) == 1

@@ -33,7 +33,8 @@ That saves several seconds of start-up on 2 cores, and torch's native teardown a
 import dataclasses
 import sys
 
-import numpy as np
+import uav_agent.one_blas_thread  # noqa: F401,I100  (first: numpy reads it on import)
+import numpy as np  # noqa: I100
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from uav_agent.actor import Actor
