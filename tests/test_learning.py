@@ -125,10 +125,11 @@ def test_world_rewards_are_the_weighted_terms():
                                    step.info['throughput_mbps'])
 
 
-def test_marginal_credit_is_the_team_loss_without_the_uav():
+@pytest.mark.parametrize('capacity', [WorldConfig().max_pairs_per_uav, 1])
+def test_marginal_credit_is_the_team_loss_without_the_uav(capacity):
     """credit: marginal = team throughput minus the team's throughput with that UAV gone."""
     from uav_relay_sim.world import RelayWorld
-    config = WorldConfig(credit='marginal')
+    config = WorldConfig(credit='marginal', max_pairs_per_uav=capacity)
     world = RelayWorld(config, 4)
     world.reset(5)
     step = world.step(np.full((4, 5), 20))

@@ -400,14 +400,19 @@ class RelayWorld:
         return global_terms, individual_terms
 
     def _marginal_throughput(self, alive, throughput):
-        """Each UAV's marginal contribution: team throughput minus it without that UAV."""
-        marginal = np.empty((self.num_uavs, self.num_worlds))
-        for i in range(self.num_uavs):
-            without = alive.copy()
-            without[i] = False
-            rest = self._radio(without, without.any(axis=0))['throughput_mbps']
-            marginal[i] = throughput - rest
-        return marginal
+        """
+        Each UAV's marginal contribution: team throughput minus it without that UAV.
+
+        The N counterfactual worlds ("UAV i silent") are one ``_radio`` call over N copies
+        of the batch side by side (column ``i * B + b``): every operation there works per
+        column, so each column is computed exactly as a call of its own would.
+        """
+        n, b = self.num_uavs, self.num_worlds
+        without = np.repeat(alive[:, None, :], n, axis=1)  # (N_U, copy i, B)
+        without[np.arange(n), np.arange(n)] = False
+        without = without.reshape(n, n * b)
+        rest = self._radio(without, without.any(axis=0), copies=n)['throughput_mbps']
+        return throughput - rest.reshape(n, b)
 
     def _check_actions(self, actions):
         actions = np.asarray(actions)
@@ -457,17 +462,28 @@ class RelayWorld:
         np.clip(self._users[:2, :p] + self._convoy_offset, 0.0, self.config.area_size_m,
                 out=self._users[:2, p:])
 
-    def _radio(self, alive, any_alive):
-        """Associate pairs with UAVs and compute every hop's rate (batch-last arrays)."""
+    def _radio(self, alive, any_alive, copies=1):
+        """
+        Associate pairs with UAVs and compute every hop's rate (batch-last arrays).
+
+        :param alive: ``(N_U, copies * B)``: who may relay, per column.
+        :param copies: how many copies of the batch's geometry lie side by side in the
+            columns (``_marginal_throughput``'s counterfactuals); 1 for the world itself.
+        """
         c = self.config
         n_pairs = self.num_pairs
         n = self.num_uavs
-        g_su, g_ud = self._gain[:n, :n_pairs], self._gain[:n, n_pairs:2 * n_pairs]  # (N_U, N_C, B)
+        gain, tx_power = self._gain[:n, :2 * n_pairs], self._tx_power
+        jam_uav, jam_dst = self._jam_uav, self._jam_dst
+        if copies > 1:
+            gain, tx_power = np.tile(gain, (1, 1, copies)), np.tile(tx_power, (1, copies))
+            jam_uav, jam_dst = np.tile(jam_uav, (1, copies)), np.tile(jam_dst, (1, copies))
+        g_su, g_ud = gain[:, :n_pairs], gain[:, n_pairs:]  # (N_U, N_C, columns)
         # Uplink and downlink side by side, (2, N_U, N_C, B): one call per rate step for both.
         signal = np.empty((2,) + g_su.shape)
         ul_signal, dl_signal = signal
         np.multiply(c.user_tx_power_w, g_su, out=ul_signal)
-        np.multiply(self._tx_power[:, None, :], g_ud, out=dl_signal)
+        np.multiply(tx_power[:, None, :], g_ud, out=dl_signal)
         score = np.where(alive[:, None, :], np.minimum(ul_signal, dl_signal), -np.inf)
         if c.max_pairs_per_uav >= n_pairs:
             assignment = np.where(any_alive, score.argmax(axis=0), -1)  # (N_C, B)
@@ -482,12 +498,12 @@ class RelayWorld:
         # the UAV; its own pairs' sources are on their own sub-bands (FDMA), so not.
         own_group = (ul_signal * relays).sum(axis=1, keepdims=True)
         np.subtract(ul_signal.sum(axis=1, keepdims=True), own_group, out=interference[0])
-        interference[0] += self._jam_uav[:, None, :]
+        interference[0] += jam_uav[:, None, :]
         # Downlink: every other relaying UAV is a co-channel interferer at D_n (a UAV that
         # relays nothing is silent: its signal times False is 0).
         heard = dl_signal * relaying[:, None, :]
         np.subtract(heard.sum(axis=0, keepdims=True), dl_signal * relays, out=interference[1])
-        interference[1] += self._jam_dst
+        interference[1] += jam_dst
         share = c.bandwidth_hz / np.maximum(load, 1)[:, None, :]
         rate = channel.shannon_rate(
             share, channel.sinr(signal, np.maximum(interference, 0.0), c.noise_power_w))
@@ -500,9 +516,9 @@ class RelayWorld:
 
     def _assign_with_capacity(self, score):
         """Pairs in index order each take their best UAV that still has capacity."""
-        cols = np.arange(self.num_worlds)
-        assignment = np.full((self.num_pairs, self.num_worlds), -1)
-        load = np.zeros((self.num_uavs, self.num_worlds), dtype=np.int64)
+        cols = np.arange(score.shape[-1])
+        assignment = np.full((self.num_pairs, len(cols)), -1)
+        load = np.zeros((self.num_uavs, len(cols)), dtype=np.int64)
         for n in range(self.num_pairs):
             open_score = np.where(load < self.config.max_pairs_per_uav, score[:, n], -np.inf)
             best = open_score.argmax(axis=0)
