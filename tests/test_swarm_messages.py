@@ -1,5 +1,7 @@
 """The swarm's messages: numpy in, message out, the same numpy back, and bad ones named."""
 
+import types
+
 import numpy as np
 import pytest
 from uav_agent.actor import Actor
@@ -9,7 +11,7 @@ from uav_agent.policy_weights import WeightsRejected
 from uav_common.params import ConfigError, sections_from_parameters
 from uav_common.swarm_config import SwarmConfig
 from uav_common.swarm_messages import (action_message, MessageError, observation_message,
-                                       read_action, read_observation, read_transition,
+                                       read, read_action, read_observation, read_transition,
                                        read_world_state, transition_message,
                                        world_state_message)
 from uav_common.world_config import load_world_config, WorldConfig
@@ -67,6 +69,21 @@ def test_bad_observations_and_actions_are_named(stepped):
         read_action(action_message(0, 0, np.array([0, 21, 1]), 0, 0.0, '', 0.0), 3, 21)
     with pytest.raises(MessageError, match='2 values, expected 3'):
         read_action(action_message(0, 0, np.array([0, 1]), 0, 0.0, '', 0.0), 3, 21)
+
+
+def test_flags_travel_as_bytes_and_a_bad_flag_is_named(stepped):
+    """Masks are uint8 0/1 on the wire; a 2 is refused; a bool list (bool[]) still reads."""
+    _, first, _ = stepped
+    obs, mask = first.observations[:, 1], first.action_mask[:, 1]
+    message = observation_message(0, 1, obs, mask, np.ones(3, bool), 0.0)
+    assert bytes(message.action_mask) == mask.astype(np.uint8).tobytes()
+    garbled = bytearray(message.action_mask)
+    garbled[5] = 2
+    message.action_mask = bytes(garbled)
+    with pytest.raises(MessageError, match='Observation.action_mask: a flag of 2'):
+        read_observation(message, 1, OBS_DIM, 21)
+    old = types.SimpleNamespace(action_mask=mask.ravel().tolist())  # a bool[] field, as
+    assert np.array_equal(read(old, 'action_mask', bool, mask.shape), mask)  # before
 
 
 def test_world_state_round_trip_is_exact(stepped):

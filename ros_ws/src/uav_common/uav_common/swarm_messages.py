@@ -2,10 +2,11 @@
 The swarm's messages as numpy arrays: building them and checking them on receipt.
 
 Every batched array travels flat, row-major, with its dimensions in the message (see the
-``.msg`` files of ``uav_msgs``). Builders copy arrays in one ``array.array`` conversion (no
-per-element Python loop); readers check lengths, ranges and finiteness and raise
-``MessageError`` naming the message and the field, so a node can log it and drop the
-message instead of acting on garbage. Pure: numpy and the generated message classes.
+``.msg`` files of ``uav_msgs``); flags travel as uint8 0/1. Builders copy arrays in one
+``array.array`` conversion (no per-element Python loop); readers check lengths, ranges,
+flags and finiteness and raise ``MessageError`` naming the message and the field, so a
+node can log it and drop the message instead of acting on garbage. Pure: numpy and the
+generated message classes.
 """
 
 import array
@@ -30,8 +31,8 @@ def flat(values, dtype):
 
 
 def bools(values):
-    """Return ``values`` flattened into a list of bool (bool[] fields are Python lists)."""
-    return np.asarray(values, dtype=bool).ravel().tolist()
+    """Return booleans flattened into 0/1 bytes (the uint8[] flag fields)."""
+    return flat(np.asarray(values, dtype=bool), np.uint8)
 
 
 def read(message, field, dtype, shape):
@@ -42,8 +43,13 @@ def read(message, field, dtype, shape):
         non-finite values.
     """
     raw = getattr(message, field)
-    if dtype is bool:
-        values = np.array(raw, dtype=bool)
+    if dtype is bool:  # flags: uint8 0/1 on the wire (a list of bools from an older bag)
+        values = (np.frombuffer(raw, dtype=np.uint8) if len(raw) else np.zeros(0, np.uint8)
+                  ) if not isinstance(raw, list) else np.array(raw, dtype=np.uint8)
+        if values.size and values.max() > 1:
+            raise MessageError(f'{type(message).__name__}.{field}: a flag of {values.max()}, '
+                               f'expected 0 or 1')
+        values = values.view(bool)
     else:
         values = np.frombuffer(raw, dtype=dtype) if len(raw) else np.zeros(0, dtype)
     expected = int(np.prod(shape))

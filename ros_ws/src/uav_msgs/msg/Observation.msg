@@ -1,6 +1,7 @@
 # What one UAV sees at one tick, for every world of the batch: sim -> /uav_<i>/observation.
 # Only agent i subscribes to this topic; it is the agent's whole view of the world (CTDE).
 # Arrays are flattened row-major; their lengths must equal the products stated below.
+# Flags are uint8 0/1, not bool: a bool[] crosses rclpy as a Python list, element by element.
 
 # stamp: simulated time of the tick (the sim node's /clock); frame_id: frame of positions.
 std_msgs/Header header
@@ -17,7 +18,7 @@ uint32 num_actions
 # Local observations o_i, shape (num_worlds, obs_dim), float32, units as documented by the
 # world model (positions in m, energy in J, tau_stay in steps, channel gains linear).
 float32[] observation
-# Safety mask, shape (num_worlds, num_actions): true where the action is allowed.
-bool[] action_mask
-# Per world, true when this is the first tick of a new episode (the world was just reset).
-bool[] episode_start
+# Safety mask, shape (num_worlds, num_actions): 1 where the action is allowed, else 0.
+uint8[] action_mask
+# Per world, 1 when this is the first tick of a new episode (the world was just reset).
+uint8[] episode_start

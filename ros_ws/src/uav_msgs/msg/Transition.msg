@@ -1,6 +1,7 @@
 # One environment step of every world, everything the centralized learner needs:
 # (s, {o_i}, {a_i}, R, {r_i}, s', {o'_i}, terminated, truncated). sim -> /transition.
 # Arrays are flattened row-major; their lengths must equal the products stated below.
+# Flags (masks, terminated, truncated) are uint8 0/1, not bool (see Observation.msg).
 
 # HMAC-SHA256 tag under the mission key (see PolicyWeights.auth_tag). Always first.
 uint8[32] auth_tag
@@ -37,11 +38,11 @@ float32[] individual_terms
 float32[] next_state
 # Next local observations o_{i,t+1}, shape (num_worlds, num_agents, obs_dim), same rule.
 float32[] next_observations
-# Safety mask at s_{t+1}, shape (num_worlds, num_agents, num_actions): true where allowed.
-bool[] next_action_mask
-# Per world: the episode ended in a terminal state (no bootstrapping from s_{t+1}).
-bool[] terminated
-# Per world: the episode was cut by the time limit (bootstrapping from s_{t+1} is valid).
-bool[] truncated
+# Safety mask at s_{t+1}, shape (num_worlds, num_agents, num_actions): 1 where allowed.
+uint8[] next_action_mask
+# Per world, 1 if the episode ended in a terminal state (no bootstrapping from s_{t+1}).
+uint8[] terminated
+# Per world, 1 if the episode was cut by the time limit (bootstrapping from s_{t+1} is valid).
+uint8[] truncated
 # Policy version each agent used for its actions, shape (num_agents,).
 uint64[] policy_versions
