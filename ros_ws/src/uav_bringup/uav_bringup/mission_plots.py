@@ -33,6 +33,8 @@ MAX_FRAMES = 200
 """The animation draws at most this many ticks (a long mission: its first ones)."""
 # The colours of /viz/markers: UAVs by power level, relay links by the pair's rate.
 SOURCE_COLOR, DESTINATION_COLOR = '#2666f2', '#ff8c1a'
+RATE_BINS = 32
+"""The animation's relay links take one of this many colours of their pair rate."""
 RATE_COLORMAP = ListedColormap([rate_color(r) for r in np.linspace(0, RATE_FULL_MBPS, 64)])
 
 
@@ -159,52 +161,67 @@ def animate_mission(data, path, max_frames=MAX_FRAMES, fps=8, dpi=72):
     label_font, title_font = _font(max(8, dpi * 9 // 72)), _font(max(9, dpi * 11 // 72))
     scale = dpi / 72
     uav_r, user_r, cursor_r = 5 * scale, 3 * scale, 3 * scale
-    grey, pair_grey = _rgb('0.6'), _rgb('0.75')
-    source_rgb, destination_rgb = _rgb(SOURCE_COLOR), _rgb(DESTINATION_COLOR)
-    cursor_rgb = _rgb('C3')
+    # Every frame shares one palette: the background's colours, then those the moving parts
+    # are drawn in (relay links in RATE_BINS steps of their rate). The frames are drawn in
+    # palette indices straight away, so no frame is quantized or converted.
+    fixed = {'grey': _rgb('0.6'), 'pair': _rgb('0.75'), 'black': (0, 0, 0),
+             'source': _rgb(SOURCE_COLOR), 'destination': _rgb(DESTINATION_COLOR),
+             'cursor': _rgb('C3')}
     power_rgb = ([_rgb(power_color(k, len(levels))) for k in range(len(levels))]
                  if levels is not None else [])
-    images = []
+    rate_rgb = [_rgb(rate_color(r)) for r in np.linspace(0, RATE_FULL_MBPS, RATE_BINS)]
+    extra = [*fixed.values(), *power_rgb, *rate_rgb]
+    base = background.quantize(colors=256 - len(extra), method=Image.Quantize.MEDIANCUT,
+                               dither=Image.Dither.NONE)
+    palette = base.getpalette()
+    first = len(palette) // 3
+    base.putpalette(palette + [c for rgb in extra for c in rgb])
+    index = {name: first + k for k, name in enumerate(fixed)}
+    power_index = [first + len(fixed) + k for k in range(len(power_rgb))]
+    rate_first = first + len(fixed) + len(power_rgb)
+    link_width = max(2, int(2 * scale))
+    frames_p = []
     for t in range(frames):
-        frame = background.copy()
+        frame = base.copy()
         pen = ImageDraw.Draw(frame)
         s_px, d_px = pixels(ax, sources[t][:, :2]), pixels(ax, destinations[t][:, :2])
         u_px = pixels(ax, uavs[t][:, :2])
         for s_xy, d_xy in zip(s_px, d_px):
-            pen.line([s_xy, d_xy], fill=pair_grey, width=1)
+            pen.line([s_xy, d_xy], fill=index['pair'], width=1)
         if has_links:
             assignment = np.asarray(data['assignment'][t])
             rates = np.asarray(data['pair_rate_mbps'][t])
+            bins = np.clip(np.rint(rates / RATE_FULL_MBPS * (RATE_BINS - 1)), 0, RATE_BINS - 1)
             for n in np.flatnonzero(assignment >= 0):
                 pen.line([s_px[n], u_px[assignment[n]], d_px[n]],
-                         fill=_rgb(rate_color(float(rates[n]))), width=max(2, int(2 * scale)))
+                         fill=rate_first + int(bins[n]), width=link_width)
         for x, y in s_px:
-            pen.rectangle([x - user_r, y - user_r, x + user_r, y + user_r], fill=source_rgb)
+            pen.rectangle([x - user_r, y - user_r, x + user_r, y + user_r],
+                          fill=index['source'])
         for x, y in d_px:
             pen.polygon([(x, y - user_r - 1), (x + user_r + 1, y), (x, y + user_r + 1),
-                         (x - user_r - 1, y)], fill=destination_rgb)
-        colors = [grey] * len(u_px)
+                         (x - user_r - 1, y)], fill=index['destination'])
+        colors = [index['grey']] * len(u_px)
         if levels is not None:
             power = np.asarray(data['uav_tx_power'][t])
             level = np.abs(levels[None] - power[:, None]).argmin(axis=1)
-            colors = [power_rgb[k] if p > 0 else grey for k, p in zip(level, power)]
+            colors = [power_index[k] if p > 0 else index['grey'] for k, p in zip(level, power)]
         for i, ((x, y), color) in enumerate(zip(u_px, colors)):
             pen.ellipse([x - uav_r, y - uav_r, x + uav_r, y + uav_r], fill=color,
-                        outline=(0, 0, 0))
-            pen.text((x + uav_r + 1, y - uav_r - 1), str(i), fill=(0, 0, 0), font=label_font,
-                     anchor='lb')
+                        outline=index['black'])
+            pen.text((x + uav_r + 1, y - uav_r - 1), str(i), fill=index['black'],
+                     font=label_font, anchor='lb')
         pen.text(title_at, f'world 0, t = {time_s[t]:.0f} s: {throughput[t]:.2f} Mbit/s',
-                 fill=(0, 0, 0), font=title_font, anchor='md')
+                 fill=index['black'], font=title_font, anchor='md')
         (cx, cy), = pixels(trace, [(time_s[t], throughput[t])])
         pen.ellipse([cx - cursor_r, cy - cursor_r, cx + cursor_r, cy + cursor_r],
-                    fill=cursor_rgb)
-        images.append(frame)
-    # One palette for every frame (from the first), no dithering: small, stable colours.
-    palette = images[0].quantize(colors=96, method=Image.Quantize.MEDIANCUT)
-    frames_p = [image.quantize(palette=palette, dither=Image.Dither.NONE) for image in images]
+                    fill=index['cursor'])
+        frames_p.append(frame)
     tmp = path.with_name(path.stem + '.tmp' + path.suffix)
+    # Whole frames, not PIL's per-frame difference search (optimize): ~2x the bytes (under
+    # 1 MB for 100 ticks), a sixth of the time.
     frames_p[0].save(tmp, format='GIF', save_all=True, append_images=frames_p[1:],
-                     duration=int(1000 / fps), loop=0)
+                     duration=int(1000 / fps), loop=0, optimize=False)
     tmp.replace(path)
     return path
 

@@ -67,6 +67,7 @@ MODULES = {'sim': 'uav_relay_sim.sim_node', 'recorder': 'uav_relay_sim.recorder_
 REPO_ROOT = Path(os.environ.get('UAV_RELAY_MARL_ROOT', '.')).resolve()
 DEFAULT_POLICY = REPO_ROOT / 'models' / 'ctde_default.pt'
 STOP_TIMEOUT_S = 30.0  # a trainer saving a big replay on its way out needs time
+WATCH_PERIOD_S = 0.05  # how often the launcher looks for exited nodes (a finished sim)
 RESPAWN_DEFAULT = 3
 BACKOFF_S = (0.5, 8.0)  # first wait before a restart, and the longest
 
@@ -373,7 +374,7 @@ def watch(swarm, nodes, respawn):
         done = [n for n in finishing if swarm.processes[n].poll() == 0]
         if finishing and len(done) == len(finishing) and not due:
             return restarts
-        time.sleep(0.2)
+        time.sleep(WATCH_PERIOD_S)
 
 
 def fly(args, mode, run_dir, env, checkpoint=None, baseline=None):
