@@ -23,6 +23,7 @@ import sys
 import tempfile
 import time
 
+from uav_bringup.uav_swarm import node_pids
 from uav_common.bags import read_metadata
 from uav_common.world_config import WorldConfig
 from uav_trainer.bag_training import bag_transitions
@@ -36,21 +37,6 @@ def launcher(mode_args, run_dir, log):
     command = [sys.executable, '-m', 'uav_bringup.uav_swarm', *mode_args, '--run-dir',
                str(run_dir)]
     return subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, cwd=REPO)
-
-
-def children(pid):
-    """Return ``{pid: command line}`` of the processes whose parent is ``pid``."""
-    found = {}
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            fields = (entry / 'stat').read_text().rsplit(')', 1)[1].split()
-            if int(fields[1]) == pid:
-                found[int(entry.name)] = (entry / 'cmdline').read_text().replace('\0', ' ')
-        except OSError:
-            continue
-    return found
 
 
 def cpu_seconds(pid):
@@ -79,7 +65,8 @@ def fly(root, name, steps, worlds, record):
                  f'{name}: graph')
         result = {}
         if record:
-            recorder = next(p for p, c in children(process.pid).items() if 'recorder_node' in c)
+            wait_for(lambda: 'recorder' in node_pids(run_dir), 60, f'{name}: recorder')
+            recorder = node_pids(run_dir)['recorder']
             start_cpu, start = cpu_seconds(recorder), time.monotonic()
             wait_for(lambda: (run_dir / 'summary.json').exists(), 600, f'{name}: mission')
             result['recorder_core_fraction'] = ((cpu_seconds(recorder) - start_cpu)

@@ -17,7 +17,7 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    first metrics window (0.5 s) and is reported beside, for information only.
 2. Beside each graph run, the in-process world of the same B and S: ``RelayWorld`` stepped
    with the same greedy actors (``GreedyActorPolicy``, each agent's own slice, as the agent
-   nodes fly them; torch single-threaded like an agent node), env-steps/s.
+   nodes fly them: numpy, no torch), env-steps/s.
 3. Weight-push latency: one short ``uav_swarm train`` run; for each weight version >= 2,
    the time from the trainer's publish (``weights.csv``) to the first action flown with it
    (``summary.json``: ``version_first_seen``). That is the first of the N agents to fly it;
@@ -48,6 +48,14 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    count check that is all a tick does when nobody subscribes. ``--only viz`` runs this
    part alone.
 
+7. Start-up and shut-down of the default mission (``scripts/run_swarm.sh``'s job: the
+   learned policy, then safe_greedy, 100 ticks of 16 worlds each, with their plots): the
+   script's wall time, and per mission launch -> first tick and last tick -> every
+   process exited (``summary.json``'s ``phases_s``), with the nodes forked from the
+   launcher (``--spawn fork``, the default) and started as fresh interpreters (``--spawn
+   exec``, the previous way), alternated ``--startup-pairs`` times (the order flipping
+   every pair). ``--only startup`` runs this part alone.
+
 The targets (B = 1: >= 250 ticks/s and p99 <= 10 ms; B = 64: >= 10,000 env-steps/s; online
 training <= 1.5x in-process; authentication <= 5 % of the B = 1 tick rate and <= 2 ms per
 weight push; markers: <= 10 % of the B = 1 tick rate with a subscriber) are checked and
@@ -74,6 +82,7 @@ from uav_common.world_config import load_world_config
 from uav_relay_sim.world import RelayWorld
 
 SIZES = (1, 16, 64, 256)
+SPAWNS = ('fork', 'exec')  # uav_swarm --spawn: the default first
 STEPS = {1: 1000, 16: 600, 64: 500, 256: 250}  # 2-5 s of ticks each on 2 cores
 QUICK_STEPS = {1: 300, 16: 150, 64: 120, 256: 60}
 RUN_TIMEOUT_S = 300
@@ -81,6 +90,7 @@ RUN_TIMEOUT_S = 300
 UPDATES_PER_ENV_STEP = 1 / 16
 TRAIN_ENV_STEPS = 16_000
 LOG_TIME = r'\[(\d+(?:\.\d+)?)\] \[{node}\]: {text}'
+REPO = Path(__file__).resolve().parent.parent
 
 
 class BenchError(RuntimeError):
@@ -407,6 +417,65 @@ def report_viz(args, viz):
     return report_part(args, 'viz', viz, viz_targets(viz), viz_lines(viz))
 
 
+def startup_cost(root, pairs):
+    """Run the default mission with forked and with exec'ed nodes, alternated (ABBA)."""
+    runs = {spawn: [] for spawn in SPAWNS}
+    for pair in range(pairs):
+        for spawn in (SPAWNS if pair % 2 == 0 else SPAWNS[::-1]):
+            run_dir = root / f'startup_{spawn}_{pair}'
+            command = [str(REPO / 'scripts' / 'run_swarm.sh'), '--spawn', spawn,
+                       '--run-dir', str(run_dir)]
+            _, seconds = run_logged(command, root / f'startup_{spawn}_{pair}.log')
+            phases = [json.loads((run_dir / mission / 'summary.json').read_text())['phases_s']
+                      for mission in ('ctde', 'safe_greedy')]
+            runs[spawn].append({
+                'wall_s': seconds,
+                'launch_to_first_tick_s': [p['launch_to_first_tick_s'] for p in phases],
+                'last_tick_to_exit_s': [p['last_tick_to_exit_s'] for p in phases]})
+            print(f'startup: --spawn {spawn}, run {pair + 1}/{pairs}: {seconds:.1f} s wall, '
+                  f'first tick {runs[spawn][-1]["launch_to_first_tick_s"]} s, exit '
+                  f'{runs[spawn][-1]["last_tick_to_exit_s"]} s', flush=True)
+    medians = {spawn: {key: statistics.median(
+        value for run in runs[spawn] for value in np.atleast_1d(run[key]))
+        for key in ('wall_s', 'launch_to_first_tick_s', 'last_tick_to_exit_s')}
+        for spawn in SPAWNS}
+    return {'runs': runs, 'median': medians, 'pairs': pairs,
+            'wall_ratio_fork_to_exec': medians['fork']['wall_s'] / medians['exec']['wall_s']}
+
+
+def startup_targets(startup):
+    """Return the start-up targets of the default (forked) launch."""
+    fork = startup['median']['fork']
+    return {
+        'startup_wall_s': {'target': 'run_swarm.sh (both missions) <= 12 s',
+                           'value': fork['wall_s'], 'met': bool(fork['wall_s'] <= 12)},
+        'startup_first_tick_s': {'target': 'launch -> first tick <= 3 s',
+                                 'value': fork['launch_to_first_tick_s'],
+                                 'met': bool(fork['launch_to_first_tick_s'] <= 3)},
+        'startup_exit_s': {'target': 'last tick -> all exited <= 1 s',
+                           'value': fork['last_tick_to_exit_s'],
+                           'met': bool(fork['last_tick_to_exit_s'] <= 1)},
+    }
+
+
+def startup_lines(startup):
+    """Return the printed lines of the start-up measurement."""
+    lines = []
+    for spawn in SPAWNS:
+        m = startup['median'][spawn]
+        lines.append(f'startup: --spawn {spawn}: median run_swarm.sh {m["wall_s"]:.2f} s, '
+                     f'launch -> first tick {m["launch_to_first_tick_s"]:.2f} s, last tick -> '
+                     f'all exited {m["last_tick_to_exit_s"]:.2f} s ({startup["pairs"]} runs)')
+    lines.append(f'startup: wall fork / exec {startup["wall_ratio_fork_to_exec"]:.3f}')
+    return lines
+
+
+def report_startup(args, startup):
+    """Print and write the start-up part alone (``--only startup``)."""
+    return report_part(args, 'startup', startup, startup_targets(startup),
+                       startup_lines(startup))
+
+
 def graph_training(root, size, steps, settings):
     """Train through the graph; return (numbers) with the ticks-to-last-update wall."""
     run_dir = root / 'train_graph'
@@ -454,6 +523,7 @@ def check_targets(result):
         'training_ratio': target('online training wall <= 1.5x in-process',
                                  result['training']['ratio'], lambda v: v <= 1.5),
         **auth_targets(result['auth']),
+        **startup_targets(result['startup']),
     }
 
 
@@ -535,6 +605,7 @@ def table(result):
                  'updates): ratio '
                  + (f'{training["ratio"]:.2f}x' if training['ratio'] else '?'))
     lines += auth_lines(result['auth'])
+    lines += startup_lines(result['startup'])
     for item in result['targets'].values():
         verdict = {True: 'met', False: 'MISSED', None: 'not measured'}[item['met']]
         value = item['value']
@@ -559,7 +630,10 @@ def main(argv=None):
                         help='B = 1 missions with and without the key, alternated')
     parser.add_argument('--viz-pairs', type=int, default=3,
                         help='B = 1 missions with and without a markers subscriber, alternated')
-    parser.add_argument('--only', choices=('auth', 'viz'), help='run one part alone')
+    parser.add_argument('--startup-pairs', type=int, default=3,
+                        help="default missions with forked and exec'ed nodes, alternated")
+    parser.add_argument('--only', choices=('auth', 'viz', 'startup'),
+                        help='run one part alone')
     parser.add_argument('--json', type=Path)
     args = parser.parse_args(argv)
     if not args.checkpoint.is_file():
@@ -590,17 +664,15 @@ def measure(args, root):
     if args.only == 'viz':
         return report_viz(args, viz_cost(root, args.checkpoint, world_config, args.viz_pairs,
                                          args.quick))
+    if args.only == 'startup':
+        return report_startup(args, startup_cost(root, args.startup_pairs))
     if args.only == 'auth':
         return report_auth(args, auth_cost(root, args.checkpoint, actors, world_config,
                                            args.auth_pairs, args.quick))
     for size in args.sizes:
         steps = steps_for(size, args.quick)
         graph = graph_mission(root, args.checkpoint, size, steps)
-        torch.set_num_threads(1)  # as every agent node runs its actor
-        try:
-            inproc = inprocess_world(policy, world_config, size, steps)
-        finally:
-            torch.set_num_threads(threads)
+        inproc = inprocess_world(policy, world_config, size, steps)
         key = str(size)
         for name in ('ticks_per_s', 'env_steps_per_s', 'tick_ms_p50', 'tick_ms_p99', 'wall_s',
                      'startup_s', 'launcher_s', 'fallbacks', 'steady_ticks_per_s'):
@@ -653,9 +725,10 @@ def measure(args, root):
     }
     result['auth'] = auth_cost(root, args.checkpoint, actors, world_config, args.auth_pairs,
                                args.quick)
+    result['startup'] = startup_cost(root, args.startup_pairs)
     result['targets'] = check_targets(result)
     result['settings'] = {'quick': args.quick, 'checkpoint': str(args.checkpoint),
-                          'inprocess_torch_threads': 1, 'training_torch_threads': threads}
+                          'training_torch_threads': threads}
     print(table(result))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

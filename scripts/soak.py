@@ -27,25 +27,7 @@ import sys
 import tempfile
 import time
 
-
-def node_processes(launcher_pid):
-    """Return ``{node name: pid}`` of the launcher's children, named from their command."""
-    found = {}
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            parent = int((entry / 'stat').read_text().rsplit(')', 1)[1].split()[1])
-            command = (entry / 'cmdline').read_text().split('\0')
-        except (OSError, IndexError, ValueError):
-            continue
-        if parent != launcher_pid or len(command) < 3:
-            continue
-        module = command[2] if command[1] == '-m' else command[1]
-        name = module.rsplit('.', 1)[-1].removesuffix('_node')
-        agent = [a for a in command if a.startswith('agent_id:=')]
-        found[f'agent_{agent[0].split("=")[1]}' if agent else name] = int(entry.name)
-    return found
+from uav_bringup.uav_swarm import node_pids
 
 
 def rss_mib(pid):
@@ -127,7 +109,7 @@ def main(argv=None):
         next_print = 0.0
         while launcher.poll() is None:
             now = time.monotonic() - begin
-            for name, pid in node_processes(launcher.pid).items():
+            for name, pid in node_pids(run_dir).items():
                 samples.setdefault(name, []).append((now, rss_mib(pid)))
             tick = last_tick(run_dir)
             if tick is not None:

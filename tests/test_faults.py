@@ -17,7 +17,7 @@ import time
 
 from conftest import REPO_ROOT, ros_environment
 import pytest
-from test_swarm import alive, children_of, node_logs, wait_for_line
+from test_swarm import alive, children_of, node_logs, node_pid, wait_for_line
 
 TRAIN = ['--set', 'training.learning_starts=400', '--set', 'learner.batch_size=32',
          '--set', 'swarm.weights_every_updates=25', '--set', 'swarm.action_timeout_s=0.2']
@@ -29,17 +29,6 @@ def start(mode_args, run_dir, domain_id):
                '--domain-id', str(domain_id), '--run-dir', str(run_dir)]
     return subprocess.Popen(command, env=ros_environment(domain_id), cwd=REPO_ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-
-
-def node_pid(launcher, needle):
-    """Return the pid of the launcher's child whose command line holds ``needle``."""
-    for pid in children_of(launcher.pid):
-        try:
-            if needle in Path(f'/proc/{pid}/cmdline').read_text().replace('\0', ' '):
-                return pid
-        except OSError:
-            continue
-    raise AssertionError(f'no child with {needle!r}')
 
 
 def assert_clean_logs(run_dir):
@@ -67,7 +56,7 @@ def test_a_killed_agent_is_respawned_and_flies_the_current_weights(ros_domain, t
     try:
         agent_log = run_dir / 'logs' / 'agent_2.log'
         assert wait_for_line(agent_log, 'flying weights v2', 120), node_logs(run_dir)
-        os.kill(node_pid(launcher, 'agent_id:=2'), signal.SIGKILL)
+        os.kill(node_pid(run_dir, 'agent_2'), signal.SIGKILL)
     finally:
         output = finish(launcher)
     assert launcher.returncode == 0, output + node_logs(run_dir)
@@ -104,7 +93,7 @@ def test_a_killed_trainer_resumes_from_its_checkpoint(ros_domain, tmp_path):
             node_logs(run_dir)
         time.sleep(1.0)
         pushed_before = int((run_dir / 'weights.csv').read_text().split()[-1].split(',')[0])
-        os.kill(node_pid(launcher, 'uav_trainer.trainer_node'), signal.SIGKILL)
+        os.kill(node_pid(run_dir, 'trainer'), signal.SIGKILL)
     finally:
         output = finish(launcher)
     assert launcher.returncode == 0, output + node_logs(run_dir)
@@ -136,7 +125,7 @@ def test_no_respawn_fails_the_run_loudly(ros_domain, tmp_path):
                      run_dir, ros_domain)
     try:
         assert wait_for_line(run_dir / 'logs' / 'sim.log', 'graph connected', 120)
-        os.kill(node_pid(launcher, 'agent_id:=1'), signal.SIGKILL)
+        os.kill(node_pid(run_dir, 'agent_1'), signal.SIGKILL)
     finally:
         output = finish(launcher, timeout=120)
     assert launcher.returncode == 1, output
@@ -163,7 +152,7 @@ def test_a_stop_at_any_moment_is_clean(ros_domain, tmp_path, moment):
                 node_logs(run_dir)
             time.sleep(1.0)
         if moment == 'after_a_death':
-            os.kill(node_pid(launcher, 'agent_id:=3'), signal.SIGKILL)
+            os.kill(node_pid(run_dir, 'agent_3'), signal.SIGKILL)
             time.sleep(0.3)
         children = children_of(launcher.pid)
         launcher.send_signal(signal.SIGTERM)

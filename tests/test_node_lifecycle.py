@@ -1,4 +1,7 @@
 """A stop (the context shut down by a signal) seen from a node's spinning threads."""
+import os
+import subprocess
+import sys
 import threading
 
 import pytest
@@ -73,3 +76,37 @@ def test_receiver_thread_raises_errors_that_are_not_a_stop(node_and_executor):
 
     raised = run_in_thread(trainer_node.spin, Broken(), node)
     assert [str(error) for error in raised] == ['a callback failed']
+
+
+STOPPED_WHILE_BUILT = """
+import sys
+import rclpy
+from rclpy.node import Node
+from uav_common.node_lifecycle import start_node
+
+class Stopped(Node):
+    def __init__(self):
+        super().__init__('stopped_probe')
+        rclpy.shutdown()  # what rclpy's SIGTERM handler does while the node is being built
+        self.create_publisher(__import__('std_msgs.msg').msg.String, 'x', 1)
+
+class Broken(Node):
+    def __init__(self):
+        super().__init__('broken_probe')
+        raise RuntimeError('a bug in the constructor')
+
+start_node({cls}, 'probe', args=['probe', '--ros-args', '-r', '__ns:=/{cls}'])
+print('not reached')
+"""
+
+
+@pytest.mark.parametrize('cls, status, text', [('Stopped', 0, ''),
+                                               ('Broken', 1, 'a bug in the constructor')])
+def test_a_stop_while_a_node_is_built_is_quiet_a_bug_is_not(cls, status, text):
+    """start_node: a context shut down mid-construction exits 0 without a traceback."""
+    env = dict(os.environ, ROS_DOMAIN_ID='0', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    result = subprocess.run([sys.executable, '-c', STOPPED_WHILE_BUILT.format(cls=cls)],
+                            capture_output=True, text=True, timeout=120, env=env)
+    assert result.returncode == status, result.stderr
+    assert 'not reached' not in result.stdout
+    assert ('Traceback' in result.stderr) == (status != 0) and text in result.stderr

@@ -184,10 +184,11 @@ def test_train_pushes_weights_that_every_agent_flies(ros_domain, ros_node, tmp_p
         assert re.search(r'flying weights v1$', log, re.M), log
         assert re.search(r'flying weights v2$', log, re.M), log
     summary = json.loads((run_dir / 'summary.json').read_text())
-    # The simulator got actions flown with pushed weights. (Not necessarily the last ones
-    # from every agent: a learner that the agents outpace on two cores falls behind by
-    # design, and its later versions can arrive after the last tick.)
-    assert max(int(v) for v in summary['version_first_seen']) >= 2, summary
+    # Every action the simulator got was flown with the trainer's weights (a train-mode
+    # agent waits for its first). Not necessarily with v2 or later: on two cores the agents
+    # outpace the learner, which falls behind by design, so its later versions can reach
+    # the agents (their logs above) only after the last tick.
+    assert min(summary['policy_versions']) >= 1 and '0' not in summary['version_first_seen']
     # The trainer learned from every tick, not only those that came before the sim left.
     assert 'training done: 2800 env steps' in (run_dir / 'logs' / 'trainer.log').read_text()
     assert summary['ticks'] == 700 and summary['fallbacks'] == 0
@@ -200,6 +201,18 @@ def test_train_pushes_weights_that_every_agent_flies(ros_domain, ros_node, tmp_p
     rows = (run_dir / 'metrics.csv').read_text().splitlines()
     assert rows[0] == 'wall_s,source,tick,env_steps,key,value'
     assert any(',trainer,' in r and ',losses/critic,' in r for r in rows)
+
+
+def node_pid(run_dir, name):
+    """Return the pid of node process ``name`` (``agent_2``) from the launcher's list."""
+    from uav_bringup.uav_swarm import node_pids, PIDS_FILE
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        pid = node_pids(run_dir).get(name)
+        if pid is not None:
+            return pid
+        time.sleep(0.1)
+    raise AssertionError(f'no node {name!r} in {Path(run_dir) / PIDS_FILE}')
 
 
 def children_of(pid):
@@ -295,9 +308,7 @@ def test_a_node_that_dies_fails_the_run_loudly(ros_domain, tmp_path):
     try:
         assert wait_for_line(run_dir / 'logs' / 'sim.log', 'graph connected', 120)
         children = children_of(launcher.pid)
-        agent = next(pid for pid in children if 'agent_id:=3' in
-                     Path(f'/proc/{pid}/cmdline').read_text().replace('\0', ' '))
-        os.kill(agent, signal.SIGKILL)
+        os.kill(node_pid(run_dir, 'agent_3'), signal.SIGKILL)
         output, _ = launcher.communicate(timeout=60)
     finally:
         if launcher.poll() is None:

@@ -9,21 +9,24 @@ uav_swarm: start the swarm's nodes as separate ROS 2 processes, watch them, stop
 
 ``scripts/run_swarm.sh`` runs this after setting the project up. Every node is its own
 process started with ``--ros-args`` (namespace, the run's resolved params file, its own
-``-p`` values); their logs go to ``RUN/logs/<node>.log``. The simulator waits until the
-graph is connected; the monitor prints one status line per second and writes
-``metrics.csv``. An agent or the trainer that dies mid-mission is started again, like
-``ros2 launch``'s ``respawn=True`` (``--respawn N`` times each, after a back-off of 0.5 s
-doubling to 8 s; on by default in execute and train mode): meanwhile the simulator hovers
-that UAV (counted in its fallbacks), a restarted agent gets the current weights at once
-(transient_local), a restarted trainer resumes from the mission's latest checkpoint and
-goes on with its version sequence, and ``summary.json`` records the restarts. Any other
-node that dies, or one out of restarts (or with ``--no-respawn``), fails the run loudly
-(its log's tail is shown);
-Ctrl-C, SIGTERM or SIGHUP stops every process started here (SIGTERM, then SIGKILL after
-30 s), and each node gets SIGTERM if the launcher itself is killed. SIGTERM, not SIGINT: a
-node still importing dies silently, where SIGINT printed a KeyboardInterrupt traceback, and
-a running node's rclpy handler shuts it down cleanly either way. The last line printed is
-``run folder: PATH``, also after a failure, which leaves a ``FAILED`` file in the folder.
+``-p`` values); their logs go to ``RUN/logs/<node>.log``, their pids to
+``RUN/logs/pids.json``. By default a node process is a fork of this launcher with the
+node's modules already imported (``--spawn fork``, ``uav_bringup.node_spawn``: a second or
+more less start-up on two cores), else a fresh ``python -m`` interpreter (``--spawn exec``,
+as ``ros2 run`` starts it). The simulator waits until the graph is connected; the monitor
+prints one status line per second and writes ``metrics.csv``. An agent or the trainer that
+dies mid-mission is started again, like ``ros2 launch``'s ``respawn=True`` (``--respawn N``
+times each, after a back-off of 0.5 s doubling to 8 s; on by default in execute and train
+mode): meanwhile the simulator hovers that UAV (counted in its fallbacks), a restarted
+agent gets the current weights at once (transient_local), a restarted trainer resumes from
+the mission's latest checkpoint and goes on with its version sequence, and ``summary.json``
+records the restarts. Any other node that dies, or one out of restarts (or with
+``--no-respawn``), fails the run loudly (its log's tail is shown); Ctrl-C, SIGTERM or
+SIGHUP stops every process started here (SIGTERM, then SIGKILL after 30 s), and each node
+gets SIGTERM if the launcher itself is killed. SIGTERM, not SIGINT: a node still importing
+dies silently, where SIGINT printed a KeyboardInterrupt traceback, and a running node's
+rclpy handler shuts it down cleanly either way. The last line printed is ``run folder:
+PATH``, also after a failure, which leaves a ``FAILED`` file in the folder.
 
 Every mission has a key (``uav_common.auth``): 32 random bytes in ``RUN/mission.key`` (mode
 0600), made here, or ``--key-file PATH``; and a mission id, drawn here or ``--mission-id``.
@@ -38,8 +41,6 @@ otherwise; with ``--domain-id`` the caller's discovery settings are kept as they
 
 import argparse
 import contextlib
-import ctypes
-import ctypes.util
 import dataclasses
 import datetime
 import json
@@ -52,7 +53,9 @@ import subprocess
 import sys
 import time
 
-from uav_agent.baselines import BASELINES
+import uav_agent.one_blas_thread  # noqa: F401,I100  (before numpy: forked agents inherit it)
+from uav_agent.baselines import BASELINES  # noqa: I100
+from uav_bringup.node_spawn import spawn_exec, spawn_fork, SPAWN_MODES
 from uav_common.auth import create_key_file, read_key_file
 from uav_common.node_lifecycle import READY_TEXT
 from uav_common.params import ConfigError, dump_params
@@ -86,6 +89,10 @@ def parse_args(argv):
     parser.add_argument('--worlds', type=int,
                         help='B worlds per tick (training.num_worlds; default 1, and 16 for the '
                              'default mission)')
+    parser.add_argument('--spawn', choices=SPAWN_MODES, default='fork',
+                        help='start each node as a fork of this launcher, its modules already '
+                             'imported (default), or as a fresh interpreter (exec, what '
+                             '"ros2 run" does)')
     parser.add_argument('--steps', type=int, default=100,
                         help='ticks of the mission (default 100): training.total_env_steps '
                              'becomes steps x B')
@@ -197,37 +204,40 @@ def mission_sections(args, mode, checkpoint, key_file=None, mission_id=None):
     return sections
 
 
-def die_with_parent():
-    """In a child before exec: get SIGTERM when the launcher dies, even by SIGKILL."""
-    libc = ctypes.CDLL(ctypes.util.find_library('c') or 'libc.so.6', use_errno=True)
-    libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+PIDS_FILE = Path('logs') / 'pids.json'
+
+
+def node_pids(run_dir):
+    """Return ``{node name: pid}`` of a run's node processes (the latest of a restarted one)."""
+    path = Path(run_dir) / PIDS_FILE
+    return json.loads(path.read_text()) if path.exists() else {}
 
 
 class Swarm:
     """The processes of one run: started, watched, stopped together."""
 
-    def __init__(self, run_dir, env):
-        """Keep logs under ``run_dir/logs``; start processes with ``env``."""
+    def __init__(self, run_dir, env, spawn='fork'):
+        """Keep logs under ``run_dir/logs``; start processes with ``env``, by ``spawn``."""
         self.run_dir = Path(run_dir)
         self.env = env
+        self.spawn = {'fork': spawn_fork, 'exec': spawn_exec}[spawn]
         self.processes = {}
         (self.run_dir / 'logs').mkdir(parents=True, exist_ok=True)
 
     def start(self, name, module, ros_args, show_output=False):
-        """Start ``python -m module --ros-args ...`` as node process ``name``."""
+        """Start node process ``name``: ``module`` with ``--ros-args ...`` (node_spawn)."""
         # A restarted node appends to the log of its previous life.
         previous = self.processes.get(name)
         if previous is not None:
             previous.log.close()
         log = open(self.run_dir / 'logs' / f'{name}.log', 'ab' if previous else 'wb')
-        command = [sys.executable, '-m', module, '--ros-args', *ros_args]
-        process = subprocess.Popen(command, env=self.env, stdin=subprocess.DEVNULL,
-                                   stdout=None if show_output else log,
-                                   stderr=subprocess.STDOUT if not show_output else log,
-                                   start_new_session=True, preexec_fn=die_with_parent)
+        process = self.spawn(name, module, ros_args, self.env, log, show_output)
         process.log = log
-        process.command = command
         self.processes[name] = process
+        pids = self.run_dir / PIDS_FILE  # which process is which node
+        pids.with_suffix('.tmp').write_text(json.dumps(
+            {n: p.pid for n, p in self.processes.items()}, indent=2) + '\n')
+        pids.with_suffix('.tmp').replace(pids)
         return process
 
     def log_tail(self, name, lines=15):
@@ -394,7 +404,7 @@ def fly(args, mode, run_dir, env, checkpoint=None, baseline=None):
             create_key_file(key_file)
     config_path = run_dir / 'config.yaml'
     dump_params(sections, config_path, header=f'Resolved config of this swarm run ({mode}).')
-    swarm = Swarm(run_dir, env)
+    swarm = Swarm(run_dir, env, args.spawn)
     nodes = node_arguments(config_path, run_dir, mode, sections, args, checkpoint, baseline)
     print(f'run_swarm: {mode} {baseline or ""} on ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}, '
           f'mission {mission_id} (key {key_file}): starting {", ".join(nodes)}; logs in '

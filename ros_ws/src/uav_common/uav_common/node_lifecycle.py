@@ -33,6 +33,11 @@ def start_node(node_class, executable, errors=(ConfigError, ValueError, OSError)
         print(f'{executable}: error: {error}', file=sys.stderr)
         rclpy.try_shutdown()
         return None
+    except BaseException as error:  # noqa: B902  (a stop while the node is being built)
+        if not stopped(error, rclpy.get_default_context()):
+            raise
+        rclpy.try_shutdown()
+        raise SystemExit(0) from None  # stopped before it was ready: nothing to report
     # The launcher reads this line's time as the node's "ready" phase (READY_TEXT).
     node.get_logger().info(READY_TEXT)
     return node
@@ -70,14 +75,17 @@ def stopped(error, node):
     Return True if ``error`` is how a stop (SIGINT/SIGTERM) shows up in a node's main loop.
 
     That is a KeyboardInterrupt, rclpy's ExternalShutdownException, or any rclpy error
-    raised because the context was already shut down (a publish or a graph query in the
-    middle of the loop when the signal came).
+    raised because the context was already shut down (a publish, a graph query or an
+    entity being created when the signal came).
+
+    :param node: the node, or its rclpy context.
     """
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.executors import ExternalShutdownException
     if isinstance(error, (KeyboardInterrupt, ExternalShutdownException)):
         return True
-    return isinstance(error, RCLError) and not node.context.ok()
+    context = getattr(node, 'context', node)
+    return isinstance(error, RCLError) and not context.ok()
 
 
 def spin_until_stopped(node, executor):

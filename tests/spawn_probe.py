@@ -1,0 +1,22 @@
+"""A stand-in node module for tests/test_node_spawn.py: main(argv) reports what it got."""
+
+import os
+import sys
+import time
+
+
+def main(args=None):
+    """Print argv, a variable, the session and the parent; then act as argv's last says."""
+    print(f'argv {args} sys.argv {sys.argv}')
+    print(f'env {os.environ.get("SPAWN_PROBE")} sid {os.getsid(0)} pid {os.getpid()}')
+    sys.stderr.write('to stderr\n')
+    last = args[-1]
+    if last == 'raise':
+        raise RuntimeError('a bug in the node')
+    if last == 'sleep':
+        time.sleep(60)
+    return int(last)
+
+
+if __name__ == '__main__':
+    sys.exit(main(sys.argv))

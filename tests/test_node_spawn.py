@@ -1,0 +1,58 @@
+"""How the launcher starts node processes: forked from itself, or a fresh interpreter."""
+
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+from uav_bringup.node_spawn import spawn_exec, spawn_fork
+
+from workspace import REPO_ROOT
+
+
+@pytest.fixture
+def environment():
+    """Return the environment a node gets: the test's, a variable more, tests/ importable."""
+    path = os.pathsep.join([str(REPO_ROOT / 'tests'), os.environ.get('PYTHONPATH', '')])
+    return dict(os.environ, SPAWN_PROBE='seen', PYTHONPATH=path)
+
+
+@pytest.mark.parametrize('spawn', [spawn_fork, spawn_exec])
+def test_a_node_gets_its_arguments_environment_session_and_log(spawn, environment, tmp_path):
+    """Both ways: argv after --ros-args, the env given, a session of its own, one log."""
+    sys.path.insert(0, str(REPO_ROOT / 'tests'))
+    log_path = tmp_path / 'node.log'
+    with open(log_path, 'wb') as log:
+        node = spawn('probe', 'spawn_probe', ['-p', 'x:=1', '3'], environment, log, False)
+        assert node.wait(30) == 3 and node.poll() == 3
+    text = log_path.read_text()
+    assert "'--ros-args', '-p', 'x:=1', '3']" in text
+    assert 'env seen' in text and 'to stderr' in text
+    sid = int(text.split(' sid ')[1].split()[0])
+    assert sid != os.getsid(0) and sid == node.pid  # its own session, its own group
+    assert 'PYTHONPATH' in environment  # nothing of the launcher's was changed
+    assert os.environ.get('SPAWN_PROBE') is None
+
+
+def test_a_forked_node_that_raises_exits_1_with_its_traceback_in_its_log(
+        environment, tmp_path):
+    """A bug in a forked node: status 1, the traceback in its log, the launcher unharmed."""
+    sys.path.insert(0, str(REPO_ROOT / 'tests'))
+    log_path = tmp_path / 'node.log'
+    with open(log_path, 'wb') as log:
+        node = spawn_fork('probe', 'spawn_probe', ['raise'], environment, log, False)
+        assert node.wait(30) == 1
+    assert 'RuntimeError: a bug in the node' in log_path.read_text()
+
+
+def test_a_forked_node_is_signalled_and_waited_like_a_popen(environment, tmp_path):
+    """SIGTERM to its group ends it (status -15); wait() times out like Popen.wait."""
+    sys.path.insert(0, str(REPO_ROOT / 'tests'))
+    with open(tmp_path / 'node.log', 'wb') as log:
+        node = spawn_fork('probe_sleep', 'spawn_probe', ['sleep'], environment, log, False)
+        with pytest.raises(subprocess.TimeoutExpired):
+            node.wait(0.5)
+        assert open(f'/proc/{node.pid}/comm').read().strip() == 'probe_sleep'  # ps, top
+        os.killpg(node.pid, signal.SIGTERM)
+        assert node.wait(30) == -signal.SIGTERM
