@@ -420,6 +420,8 @@ def report_viz(args, viz):
 def startup_cost(root, pairs):
     """Run the default mission with forked and with exec'ed nodes, alternated (ABBA)."""
     runs = {spawn: [] for spawn in SPAWNS}
+    # Set up first (a build after an edit is not start-up): run_swarm.sh checks it anew.
+    run_logged([str(REPO / 'scripts' / 'setup.sh')], root / 'startup_setup.log')
     for pair in range(pairs):
         for spawn in (SPAWNS if pair % 2 == 0 else SPAWNS[::-1]):
             run_dir = root / f'startup_{spawn}_{pair}'
