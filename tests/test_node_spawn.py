@@ -4,6 +4,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 from uav_bringup.node_spawn import spawn_exec, spawn_fork
@@ -56,3 +57,21 @@ def test_a_forked_node_is_signalled_and_waited_like_a_popen(environment, tmp_pat
         assert open(f'/proc/{node.pid}/comm').read().strip() == 'probe_sleep'  # ps, top
         os.killpg(node.pid, signal.SIGTERM)
         assert node.wait(30) == -signal.SIGTERM
+
+
+def test_figures_drawn_in_the_background_are_waited_for_or_stopped(monkeypatch, tmp_path):
+    """The launcher's Plotter: close() waits for a drawing child; after a stop, ends it."""
+    import uav_bringup.uav_swarm as launcher
+    monkeypatch.setattr(launcher, 'draw_plots', lambda run_dir: time.sleep(60))
+    plotter = launcher.Plotter()
+    plotter.draw(tmp_path, background=True)
+    child = plotter.children[0]
+    assert os.path.exists(f'/proc/{child}')
+    start = time.monotonic()
+    plotter.close(finished=False)
+    assert time.monotonic() - start < 10 and not os.path.exists(f'/proc/{child}')
+    monkeypatch.setattr(launcher, 'draw_plots',
+                        lambda run_dir: (run_dir / 'drawn').write_text('figures'))
+    plotter.draw(tmp_path, background=True)
+    plotter.close()
+    assert (tmp_path / 'drawn').read_text() == 'figures' and plotter.children == []

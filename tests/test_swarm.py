@@ -58,6 +58,9 @@ def test_default_mission_flies_the_policy_beside_safe_greedy(ros_domain, tmp_pat
         summary = json.loads((tmp_path / 'run' / name / 'summary.json').read_text())
         assert summary['num_worlds'] == 16, name
         assert summary['ticks'] == 5, name
+        # Both missions' figures (the first one's drawn while the second flew) are there.
+        for figure in ('trajectories.png', 'throughput.png', 'mission.gif'):
+            assert (tmp_path / 'run' / name / figure).stat().st_size > 1000, (name, figure)
 
 
 def test_baseline_mission_equals_in_process_evaluation(ros_domain, tmp_path):

@@ -55,7 +55,7 @@ import time
 
 import uav_agent.one_blas_thread  # noqa: F401,I100  (before numpy: forked agents inherit it)
 from uav_agent.baselines import BASELINES  # noqa: I100
-from uav_bringup.node_spawn import spawn_exec, spawn_fork, SPAWN_MODES
+from uav_bringup.node_spawn import die_with_parent, spawn_exec, spawn_fork, SPAWN_MODES
 from uav_common.auth import create_key_file, read_key_file
 from uav_common.node_lifecycle import READY_TEXT
 from uav_common.params import ConfigError, dump_params
@@ -387,9 +387,70 @@ def watch(swarm, nodes, respawn):
         time.sleep(WATCH_PERIOD_S)
 
 
-def fly(args, mode, run_dir, env, checkpoint=None, baseline=None):
+def draw_plots(run_dir):
+    """Draw a mission's PNGs and GIF (``uav_bringup.mission_plots``); False if it cannot."""
+    try:
+        from uav_bringup.mission_plots import plot_mission
+        plot_mission(run_dir)
+    except (OSError, ValueError, KeyError) as error:
+        print(f'run_swarm: no plots: {error}', file=sys.stderr, flush=True)
+        return False
+    return True
+
+
+class Plotter:
+    """
+    Draws each mission's figures: at once, or in a forked child while the next one flies.
+
+    The default job flies two missions; drawing the first one's figures (matplotlib's import
+    included, about 3 s on two cores) in a child of this single-threaded launcher overlaps
+    them with the second mission. ``close`` waits for the children (or, after a failure or
+    a stop, ends them), so none outlives the launcher.
+    """
+
+    def __init__(self):
+        """Start with no child."""
+        self.children = []
+
+    def draw(self, run_dir, background=False):
+        """Draw ``run_dir``'s figures; in a child process if ``background``."""
+        if not background:
+            draw_plots(run_dir)
+            return
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        pid = os.fork()
+        if pid:
+            self.children.append(pid)
+            return
+        status = 1
+        try:
+            for number in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+                signal.signal(number, signal.SIG_DFL)
+            die_with_parent()
+            status = 0 if draw_plots(run_dir) else 1
+        finally:
+            for stream in (sys.stdout, sys.stderr):
+                stream.flush()
+            os._exit(status)
+
+    def close(self, finished=True):
+        """Wait for every child (``finished``), or SIGTERM them first; reap them all."""
+        for pid in self.children:
+            if not finished:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGTERM)
+            os.waitpid(pid, 0)
+        self.children = []
+
+
+def fly(args, mode, run_dir, env, checkpoint=None, baseline=None, plotter=None,
+        background_plots=False):
     """
     Run one mission (or training) to its end; return its summary (or None without a sim).
+
+    Its figures are drawn by ``plotter`` (in the background if ``background_plots``), or
+    here when no plotter is given.
 
     :raises RunFailed: if a node dies or the run is interrupted.
     """
@@ -430,11 +491,7 @@ def fly(args, mode, run_dir, env, checkpoint=None, baseline=None):
     print(format_phases(summary['phases_s']), flush=True)
     (run_dir / 'summary.json.tmp').write_text(json.dumps(summary, indent=2) + '\n')
     (run_dir / 'summary.json.tmp').replace(run_dir / 'summary.json')
-    try:
-        from uav_bringup.mission_plots import plot_mission
-        plot_mission(run_dir)
-    except (OSError, ValueError, KeyError) as error:
-        print(f'run_swarm: no plots: {error}', file=sys.stderr)
+    (plotter or Plotter()).draw(run_dir, background=background_plots)
     return summary
 
 
@@ -527,9 +584,18 @@ def run(args, run_dir):
         if args.mode is None:  # the default: the same mission, learned vs heuristic
             checkpoint = args.checkpoint or DEFAULT_POLICY
             args.worlds = args.worlds or 16
-            summaries = [('ctde', fly(args, 'execute', run_dir / 'ctde', env, checkpoint)),
-                         ('safe_greedy', fly(args, 'baseline', run_dir / 'safe_greedy', env,
-                                             baseline='safe_greedy'))]
+            plotter = Plotter()
+            try:  # the first mission's figures are drawn while the second one flies
+                summaries = [('ctde', fly(args, 'execute', run_dir / 'ctde', env, checkpoint,
+                                          plotter=plotter, background_plots=True)),
+                             ('safe_greedy', fly(args, 'baseline', run_dir / 'safe_greedy',
+                                                 env, baseline='safe_greedy',
+                                                 plotter=plotter))]
+            except KeyboardInterrupt:
+                plotter.close(finished=False)  # a stop: nothing started here outlives it
+                raise
+            finally:
+                plotter.close()  # a failed second mission leaves the first one's figures
             (run_dir / 'comparison.json').write_text(json.dumps(
                 [{'policy': n, **{k: s[k] for k in METRIC_KEYS}} for n, s in summaries],
                 indent=2) + '\n')
