@@ -139,8 +139,13 @@ def test_the_torch_free_reader_refuses_bad_files(tmp_path):
 
 
 def test_an_agent_reads_its_own_slice_as_the_evaluation_does(tmp_path):
-    """load_agent_actor (no torch) gives the tensors and actions of load_actors + slicing."""
-    actors, world = load_actors(MODEL)
+    """load_agent_actor (no torch) flies what the actors torch.load reads fly, exactly."""
+    payload = torch.load(MODEL, weights_only=True)  # the reference: torch's own reading
+    actors = StackedQNetwork(payload['num_agents'], payload['obs_dim'],
+                             payload['num_actions'], tuple(payload['hidden']))
+    actors.load_state_dict(payload['actors'])
+    world = payload['world']
+    assert load_actors(MODEL)[1] == world
     rng = np.random.default_rng(3)
     obs = rng.normal(size=(64, actors.obs_dim)).astype(np.float32) * 30
     mask = rng.random((64, actors.num_actions)) < 0.5

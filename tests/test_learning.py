@@ -146,6 +146,26 @@ def test_marginal_credit_is_the_team_loss_without_the_uav(capacity):
                                    atol=1e-9)
 
 
+@pytest.mark.parametrize('capacity', [WorldConfig().max_pairs_per_uav, 1])
+def test_fused_counterfactuals_equal_one_radio_call_per_uav_bit_for_bit(capacity):
+    """The N "UAV i silent" radios in one call over N batch copies == N calls, exactly."""
+    from uav_relay_sim.world import RelayWorld
+    world = RelayWorld(WorldConfig(credit='marginal', max_pairs_per_uav=capacity), 7)
+    world.reset(11)
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        world.step(rng.integers(0, 21, (7, 5)))
+        alive = world._alive
+        team = world._radio(alive, alive.any(axis=0))['throughput_mbps']
+        one_by_one = []
+        for i in range(5):
+            without = alive.copy()
+            without[i] = False
+            one_by_one.append(team - world._radio(without, without.any(axis=0))[
+                'throughput_mbps'])
+        assert np.array_equal(world._marginal_throughput(alive, team), np.stack(one_by_one))
+
+
 def test_curriculum_shifts_to_performance_once_safe_and_back_only_above_the_set_point():
     """A synthetic P_col trace: safe -> weights move to throughput; risky -> back."""
     config = CurriculumConfig(enable_fraction=0.5, gain=5.0, set_point_margin=1.25)

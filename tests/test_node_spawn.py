@@ -65,7 +65,7 @@ def test_figures_drawn_in_the_background_are_waited_for_or_stopped(monkeypatch, 
     monkeypatch.setattr(launcher, 'draw_plots', lambda run_dir: time.sleep(60))
     plotter = launcher.Plotter()
     plotter.draw(tmp_path, background=True)
-    child = plotter.children[0]
+    child = plotter.children[0].pid
     assert os.path.exists(f'/proc/{child}')
     start = time.monotonic()
     plotter.close(finished=False)

@@ -11,8 +11,8 @@ StackedQNetwork (torch), and both load one agent at a time without torch in
 import numpy as np
 import torch
 from uav_agent.actor import Actor
-from uav_agent.actor_file import CHECKPOINT_FORMAT, POLICY_FORMAT
-from uav_agent.checkpoint_io import load_checkpoint, save_atomic
+from uav_agent.actor_file import POLICY_FORMAT, read_actors
+from uav_agent.checkpoint_io import save_atomic
 from uav_agent.q_network import StackedQNetwork
 
 
@@ -37,21 +37,12 @@ def load_actors(path):
 
     :raises ValueError: naming the file, if it is not one of ours or its tensors do not fit.
     """
-    payload = load_checkpoint(path)
-    if payload['format'] == POLICY_FORMAT:
-        meta = payload
-        state = payload['actors']
-        world = payload['world']
-    elif payload['format'] == CHECKPOINT_FORMAT:
-        meta = payload['actors_meta']
-        state = payload['learner']['actors']
-        world = payload['configs']['world']
-    else:
-        raise ValueError(f'{path}: holds no actors ({payload["format"]})')
-    actors = StackedQNetwork(int(meta['num_agents']), int(meta['obs_dim']),
-                             int(meta['num_actions']), tuple(meta['hidden']))
+    meta, state, world = read_actors(path)  # the format's one reading, shared with agents
+    actors = StackedQNetwork(meta['num_agents'], meta['obs_dim'], meta['num_actions'],
+                             meta['hidden'])
     try:
-        actors.load_state_dict(state)
+        actors.load_state_dict({name: torch.from_numpy(np.asarray(value))
+                                for name, value in state.items()})
     except RuntimeError as error:
         raise ValueError(f'{path}: actor tensors do not fit: {error}') from None
     for name, tensor in actors.state_dict().items():

@@ -14,6 +14,7 @@ import math
 import torch
 from torch import nn
 from uav_agent.actor import layer_sizes, OBS_CLIP
+from uav_agent.actor_file import agent_tensors
 
 
 class RunningNorm(nn.Module):
@@ -103,13 +104,11 @@ class StackedQNetwork(nn.Module):
         :return: ``{'net.<k>.weight': (out, in), 'net.<k>.bias': (out,),
             'obs_norm.mean': (obs_dim,), 'obs_norm.var': (obs_dim,)}`` (detached copies).
         """
-        tensors = {}
-        for layer, (w, b) in enumerate(zip(self.weights, self.biases)):
-            tensors[f'net.{2 * layer}.weight'] = w[agent].detach().t().contiguous().float()
-            tensors[f'net.{2 * layer}.bias'] = b[agent, 0].detach().clone().float()
-        tensors['obs_norm.mean'] = self.obs_norm.mean[agent].float().clone()
-        tensors['obs_norm.var'] = self.obs_norm.var[agent].float().clone()
-        return tensors
+        # The slicing of uav_agent.actor_file, which an agent node uses on the same state
+        # read from a file: one recipe, so both give the same float32 values.
+        state = {name: value.detach().cpu().numpy() for name, value in self.state_dict().items()}
+        return {name: torch.from_numpy(value)
+                for name, value in agent_tensors(state, self.hidden, agent).items()}
 
 
 def masked_argmax(q_values, mask):

@@ -86,28 +86,34 @@ def preimport(module):
         importlib.import_module(module)
 
 
-def spawn_fork(name, module, ros_args, env, log, show_output):
+def fork_call(target, name, command=None):
     """
-    Fork a child that runs ``module.main([module, '--ros-args', *ros_args])``; return it.
+    Fork a child that runs ``target()`` and exits with its status; return it (ForkedNode).
 
-    The child's command line stays the launcher's; its process name (comm) is ``name``.
+    The child gets SIGTERM when the launcher dies and the default handlers of SIGTERM and
+    SIGHUP (SIGINT raises KeyboardInterrupt, as in a fresh interpreter, which ends it
+    quietly with 130); its process name (comm) is ``name``. ``target`` returns the exit
+    status (None: 0); any other exception is printed and exits 1. The launcher must be
+    single-threaded when it calls this.
     """
-    preimport(module)
-    argv = [module, '--ros-args', *ros_args]
-    command = [sys.executable, '-m', *argv]
     for stream in (sys.stdout, sys.stderr):  # nothing buffered here is written twice
         stream.flush()
     pid = os.fork()
     if pid:
-        return ForkedNode(pid, command)
+        return ForkedNode(pid, command or [name])
     status = 1
     try:
-        _become_node(env, log, show_output, argv)
+        die_with_parent()
+        for number in (signal.SIGTERM, signal.SIGHUP):
+            signal.signal(number, signal.SIG_DFL)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         set_process_name(name)
-        status = importlib.import_module(module).main(argv) or 0
+        status = target() or 0
     except SystemExit as error:
         status = error.code if isinstance(error.code, int) else 1
-    except BaseException:  # noqa: B902  (reported in the node's log, then exit 1)
+    except KeyboardInterrupt:  # Ctrl-C reaches the whole foreground group: a stop, quietly
+        status = 130
+    except BaseException:  # noqa: B902  (reported in the child's output, then exit 1)
         traceback.print_exc()
     finally:
         for stream in (sys.stdout, sys.stderr):
@@ -118,13 +124,24 @@ def spawn_fork(name, module, ros_args, env, log, show_output):
         os._exit(status)
 
 
+def spawn_fork(name, module, ros_args, env, log, show_output):
+    """
+    Fork a child that runs ``module.main([module, '--ros-args', *ros_args])``; return it.
+
+    The child's command line stays the launcher's; its process name (comm) is ``name``.
+    """
+    preimport(module)
+    argv = [module, '--ros-args', *ros_args]
+
+    def node():
+        _become_node(env, log, show_output, argv)
+        return importlib.import_module(module).main(argv)
+    return fork_call(node, name, [sys.executable, '-m', *argv])
+
+
 def _become_node(env, log, show_output, argv):
-    """In the child: take the session, files, environment and signals of a node process."""
+    """In the child: take the session, files, environment and argv of a node process."""
     os.setsid()
-    die_with_parent()
-    for number in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(number, signal.SIG_DFL)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
     null = os.open(os.devnull, os.O_RDONLY)
     os.dup2(null, 0)
     os.dup2(log.fileno(), 2)

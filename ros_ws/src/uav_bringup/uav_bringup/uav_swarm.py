@@ -55,7 +55,7 @@ import time
 
 import uav_agent.one_blas_thread  # noqa: F401,I100  (before numpy: forked agents inherit it)
 from uav_agent.baselines import BASELINES  # noqa: I100
-from uav_bringup.node_spawn import die_with_parent, spawn_exec, spawn_fork, SPAWN_MODES
+from uav_bringup.node_spawn import fork_call, spawn_exec, spawn_fork, SPAWN_MODES
 from uav_common.auth import create_key_file, read_key_file
 from uav_common.node_lifecycle import READY_TEXT
 from uav_common.params import ConfigError, dump_params
@@ -414,33 +414,18 @@ class Plotter:
 
     def draw(self, run_dir, background=False):
         """Draw ``run_dir``'s figures; in a child process if ``background``."""
-        if not background:
+        if background:
+            self.children.append(fork_call(lambda: 0 if draw_plots(run_dir) else 1, 'plots'))
+        else:
             draw_plots(run_dir)
-            return
-        for stream in (sys.stdout, sys.stderr):
-            stream.flush()
-        pid = os.fork()
-        if pid:
-            self.children.append(pid)
-            return
-        status = 1
-        try:
-            for number in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-                signal.signal(number, signal.SIG_DFL)
-            die_with_parent()
-            status = 0 if draw_plots(run_dir) else 1
-        finally:
-            for stream in (sys.stdout, sys.stderr):
-                stream.flush()
-            os._exit(status)
 
     def close(self, finished=True):
         """Wait for every child (``finished``), or SIGTERM them first; reap them all."""
-        for pid in self.children:
-            if not finished:
+        for child in self.children:
+            if not finished and child.poll() is None:
                 with contextlib.suppress(ProcessLookupError):
-                    os.kill(pid, signal.SIGTERM)
-            os.waitpid(pid, 0)
+                    os.kill(child.pid, signal.SIGTERM)
+            child.wait()
         self.children = []
 
 

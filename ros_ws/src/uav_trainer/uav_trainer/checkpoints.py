@@ -5,8 +5,8 @@ The checkpoint layout of a learning core: the one layout every trainer writes an
 with ``checkpoint_payload`` and restore it with ``load_core``; each adds its own counters.
 """
 
+from uav_agent.actor_file import CHECKPOINT_FORMAT
 from uav_agent.checkpoint_io import to_arrays, to_tensors
-from uav_agent.policy_file import CHECKPOINT_FORMAT
 from uav_common.params import config_to_params
 
 

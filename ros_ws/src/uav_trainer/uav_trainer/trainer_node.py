@@ -39,8 +39,9 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 import torch
 from uav_agent.actor import architecture_name
+from uav_agent.actor_file import CHECKPOINT_FORMAT, POLICY_FORMAT
 from uav_agent.checkpoint_io import load_checkpoint, save_atomic
-from uav_agent.policy_file import CHECKPOINT_FORMAT, POLICY_FORMAT, save_policy
+from uav_agent.policy_file import save_policy
 from uav_agent.policy_weights import weights_message
 from uav_common import graph
 from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message

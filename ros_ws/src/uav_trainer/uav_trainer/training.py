@@ -16,8 +16,9 @@ import time
 
 import numpy as np
 import torch
+from uav_agent.actor_file import CHECKPOINT_FORMAT
 from uav_agent.checkpoint_io import load_checkpoint, save_atomic, to_arrays, to_tensors
-from uav_agent.policy_file import CHECKPOINT_FORMAT, GreedyActorPolicy, save_policy
+from uav_agent.policy_file import GreedyActorPolicy, save_policy
 from uav_agent.q_network import epsilon_greedy
 from uav_agent.schedules import linear_schedule
 from uav_common.params import config_to_params
