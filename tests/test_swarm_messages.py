@@ -10,10 +10,10 @@ from uav_agent.policy_weights import check_weights, read_weights_message, weight
 from uav_agent.policy_weights import WeightsRejected
 from uav_common.params import ConfigError, sections_from_parameters
 from uav_common.swarm_config import SwarmConfig
-from uav_common.swarm_messages import (action_message, MessageError, observation_message,
-                                       read, read_action, read_observation, read_transition,
-                                       read_world_state, transition_message,
-                                       world_state_message)
+from uav_common.swarm_messages import (action_message, MessageError, observation_bytes,
+                                       observation_message, read, read_action,
+                                       read_observation, read_transition, read_world_state,
+                                       transition_message, world_state_message)
 from uav_common.world_config import load_world_config, WorldConfig
 from uav_relay_sim.world import RelayWorld
 from workspace import REPO_ROOT
@@ -41,6 +41,24 @@ def test_observation_and_action_round_trip(stepped):
     assert (message.header.stamp.sec, message.tick) == (3, 3)
     action = action_message(3, 2, np.array([0, 20, 7]), 5, 0.1, 'ctde', 3.0)
     assert read_action(action, 3, 21).tolist() == [0, 20, 7]
+
+
+@pytest.mark.parametrize('num_worlds, obs_dim', [(1, 21), (3, 91), (64, 5), (0, 21)])
+def test_observation_bytes_are_the_message_rclpy_reads_and_writes(num_worlds, obs_dim):
+    """The simulator's hand-written CDR decodes to observation_message's, at its length."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from uav_msgs.msg import Observation
+    rng = np.random.default_rng(num_worlds)
+    obs = rng.normal(size=(num_worlds, obs_dim)).astype(np.float32)
+    mask, starts = rng.random((num_worlds, 21)) < 0.5, rng.random(num_worlds) < 0.5
+    for tick, sim_time in ((0, 0.0), (7, 3.25), (2**40 + 3, 1e5 + 0.1)):
+        expected = observation_message(tick, 4, obs, mask, starts, sim_time)
+        data = observation_bytes(tick, 4, obs, mask, starts, sim_time)
+        # rclpy leaves its padding bytes uninitialised: compare the decoded messages.
+        assert deserialize_message(data, Observation) == expected
+        assert len(data) == len(serialize_message(expected))
+    got, got_mask = read_observation(deserialize_message(data, Observation), 4, obs_dim, 21)
+    assert np.array_equal(got, obs) and np.array_equal(got_mask, mask)
 
 
 def test_bad_observations_and_actions_are_named(stepped):

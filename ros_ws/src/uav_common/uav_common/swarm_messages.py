@@ -10,9 +10,11 @@ generated message classes.
 """
 
 import array
+import struct
 
 from geometry_msgs.msg import Point
 import numpy as np
+from uav_common import cdr
 from uav_common.reward_terms import GLOBAL_TERMS, INDIVIDUAL_TERMS
 from uav_msgs.msg import Action, Metric, Metrics, Observation, Transition, WorldState
 
@@ -87,6 +89,29 @@ def observation_message(tick, agent_id, observations, action_mask, episode_start
     message.action_mask = bools(action_mask)
     message.episode_start = bools(episode_start)
     return message
+
+
+_OBSERVATION_HEAD = struct.Struct('<Q4I')  # tick, agent_id, num_worlds, obs_dim, num_actions
+_EMPTY_FRAME = cdr.string('')
+
+
+def observation_bytes(tick, agent_id, observations, action_mask, episode_start, sim_time_s):
+    """
+    Return ``observation_message(...)`` of the same arguments, serialized (CDR bytes).
+
+    The simulator publishes these every tick for every UAV: written from the arrays
+    directly, they skip building the message in Python and rclpy's conversion of it.
+    """
+    buffer = bytearray(cdr.ENCAPSULATION)
+    buffer += cdr.stamp(sim_time_s)
+    buffer += _EMPTY_FRAME
+    cdr.pad(buffer, 8)
+    b, obs_dim = observations.shape
+    buffer += _OBSERVATION_HEAD.pack(int(tick), int(agent_id), b, obs_dim, action_mask.shape[1])
+    cdr.sequence(buffer, np.ascontiguousarray(observations, '<f4'))
+    for flags in (action_mask, episode_start):
+        cdr.sequence(buffer, np.ascontiguousarray(flags, bool).view(np.uint8))
+    return bytes(buffer)
 
 
 def read_observation(message, agent_id, obs_dim, num_actions):

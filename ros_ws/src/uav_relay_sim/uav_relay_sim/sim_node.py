@@ -42,7 +42,7 @@ from uav_common.auth import AuthError, DropCounter, mission_key, open_message, s
 from uav_common.node_lifecycle import publish, QoSWatch, start_node, stop_node, stopped
 from uav_common.params import check, ConfigError
 from uav_common.registry import node_parameters, node_sections
-from uav_common.swarm_messages import (MessageError, metrics_message, observation_message,
+from uav_common.swarm_messages import (MessageError, metrics_message, observation_bytes,
                                        read_action, read_metrics, transition_message,
                                        world_state_message)
 from uav_msgs.msg import Action, Metrics, Observation, Transition, WorldState
@@ -280,7 +280,7 @@ class SimNode(Node):
         now = self.sim_time()
         current = self.current
         for i, publisher in enumerate(self.obs_pubs):
-            publish(self, publisher, observation_message(
+            publish(self, publisher, observation_bytes(
                 self.tick, i, current.observations[:, i], current.action_mask[:, i],
                 self.episode_start, now))
         snapshot = None

@@ -32,6 +32,7 @@ louder than a UAV at the highest power level straight above it at mid altitude,
 import struct
 
 import numpy as np
+from uav_common import cdr
 
 MSG_TYPE = 'visualization_msgs/msg/MarkerArray'
 FRAME_ID = 'map'
@@ -69,28 +70,14 @@ def rate_color(rate_mbps):
 
 
 ADD, CUBE_LIST, LINE_LIST, SPHERE, SPHERE_LIST, TEXT = 0, 6, 5, 2, 7, 9  # Marker.* constants
-_ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR, little endian
-
-
-def _cdr_string(text):
-    """Return a CDR string: length (with the NUL) and bytes; the caller pads after it."""
-    data = text.encode() + b'\x00'
-    return struct.pack('<I', len(data)) + data
-
-
-_FRAME = _cdr_string(FRAME_ID)
+_FRAME = cdr.string(FRAME_ID)
 # What follows a marker's colours, all empty, from a 4-aligned offset: texture_resource,
 # texture (sensor_msgs/CompressedImage: stamp 0, frame_id, format, data) and uv_coordinates.
-_EMPTY = _cdr_string('') + bytes(3)
+_EMPTY = cdr.string('') + bytes(3)
 _TEXTURE = _EMPTY + bytes(8) + _EMPTY + _EMPTY + bytes(4) + bytes(4)
 # After the text: mesh_resource, mesh_file (filename, data), mesh_use_embedded_materials.
 _MESH = _EMPTY + _EMPTY + bytes(4) + b'\x00'
 _FIXED = struct.Struct('<10d4fiI?')  # pose, scale, colour, lifetime, frame_locked: no gaps
-
-
-def _pad(buffer, alignment):
-    """Pad to ``alignment`` from the start of the CDR payload (after the 4-byte header)."""
-    buffer += bytes(-(len(buffer) - 4) % alignment)
 
 
 def _marker(buffer, stamp, ns, kind, scale, rgb=(1.0, 1.0, 1.0), alpha=1.0, marker_id=0,
@@ -104,29 +91,22 @@ def _marker(buffer, stamp, ns, kind, scale, rgb=(1.0, 1.0, 1.0), alpha=1.0, mark
     point and colour arrays as numpy bytes; a test checks the result byte for byte against
     rclpy's ``serialize_message``.
     """
-    _pad(buffer, 4)
+    cdr.pad(buffer, 4)
     buffer += stamp
     buffer += _FRAME
-    buffer += _cdr_string(ns)
-    _pad(buffer, 4)
+    buffer += cdr.string(ns)
+    cdr.pad(buffer, 4)
     buffer += struct.pack('<iii', marker_id, kind, ADD)
-    _pad(buffer, 8)
+    cdr.pad(buffer, 8)
     x, y, z = position
     buffer += _FIXED.pack(x, y, z, 0.0, 0.0, 0.0, 1.0, *scale, *rgb, alpha, 0, 0, False)
-    for array, width, dtype, alignment in ((points, 3, '<f8', 8), (colors, 4, '<f4', 4)):
-        _pad(buffer, 4)
-        if array is None:
-            buffer += bytes(4)
-            continue
-        array = np.ascontiguousarray(array, dtype).reshape(-1, width)
-        buffer += struct.pack('<I', len(array))
-        if len(array):
-            _pad(buffer, alignment)
-            buffer += array.tobytes()
-    _pad(buffer, 4)
+    for array, width, dtype in ((points, 3, '<f8'), (colors, 4, '<f4')):  # Point[], ColorRGBA[]
+        array = np.ascontiguousarray(() if array is None else array, dtype).reshape(-1, width)
+        cdr.sequence(buffer, array, count=len(array))
+    cdr.pad(buffer, 4)
     buffer += _TEXTURE
-    buffer += _cdr_string(text)
-    _pad(buffer, 4)
+    buffer += cdr.string(text)
+    cdr.pad(buffer, 4)
     buffer += _MESH
 
 
@@ -143,7 +123,7 @@ def markers_message(snapshot, world, config, sim_time_s, info=None):
     :param info: the ``info`` of the step that led here (links, rates), or None (tick 0,
         or a world just reset: no links yet).
     """
-    stamp = struct.pack('<iI', int(sim_time_s), int(round((sim_time_s % 1) * 1e9)))
+    stamp = cdr.stamp(sim_time_s)
     uavs = snapshot['uav_positions'][world]
     sources = snapshot['source_positions'][world]
     destinations = snapshot['destination_positions'][world]
@@ -162,7 +142,7 @@ def markers_message(snapshot, world, config, sim_time_s, info=None):
         rates = info['pair_rate_bps'][world][served] / 1e6
         colors = np.repeat([(*rate_color(r), 1.0) for r in rates], 4, axis=0)
     radius = dominance_radius_m(config)
-    buffer = bytearray(_ENCAPSULATION)
+    buffer = bytearray(cdr.ENCAPSULATION)
     buffer += struct.pack('<I', len(uavs) + len(jammers) + 6)  # the markers below
     _marker(buffer, stamp, 'uavs', SPHERE_LIST, (4.0, 4.0, 4.0), points=uavs,
             colors=palette[level])
