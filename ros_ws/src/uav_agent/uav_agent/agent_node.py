@@ -42,7 +42,7 @@ from uav_agent.actor_file import load_agent_actor
 from uav_agent.baselines import BASELINES, make_baseline
 from uav_agent.policy_weights import check_weights, read_weights_message, WeightsRejected
 from uav_agent.schedules import linear_schedule
-from uav_common import graph
+from uav_common import cdr, graph
 from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
 from uav_common.node_lifecycle import (publish, QoSWatch, spin_until_stopped, start_node,
                                        stop_node)
@@ -125,11 +125,12 @@ class AgentNode(Node):
         self.action_pub = self.create_publisher(
             Action, 'action', graph.qos_profile('action', 'writer'),
             event_callbacks=self.qos.writer('action', f'/uav_{self.agent_id}/action'))
+        # Raw bytes, read by cdr.decode: half the cost of rclpy building the message.
         self.observation_topic = self.create_subscription(
             Observation, 'observation', self._on_observation,
             graph.qos_profile('observation', 'reader'),
-            event_callbacks=self.qos.reader('observation',
-                                            f'/uav_{self.agent_id}/observation')).topic_name
+            event_callbacks=self.qos.reader('observation', f'/uav_{self.agent_id}/observation'),
+            raw=True).topic_name
         if self.baseline is not None:
             self.world_state_topic = self.create_subscription(
                 WorldState, own.world_state_topic, self._on_world_state,
@@ -203,12 +204,13 @@ class AgentNode(Node):
         if self.pending_obs is not None and self.pending_obs[0].tick == message.tick:
             self._act(*self.pending_obs)
 
-    def _on_observation(self, message):
+    def _on_observation(self, serialized):
         try:
+            message = cdr.decode(serialized, Observation)
             observations, mask = read_observation(message, self.agent_id,
                                                   self.world_config.obs_dim,
                                                   self.world_config.num_actions)
-        except MessageError as error:
+        except (cdr.CdrError, MessageError) as error:
             self.drops.drop(self.observation_topic, 'invalid', str(error))
             return
         self.pending_obs = (message, observations, mask)

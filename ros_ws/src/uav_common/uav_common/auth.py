@@ -30,6 +30,8 @@ import os
 from pathlib import Path
 import secrets
 
+from uav_common import cdr
+
 KEY_BYTES = 32
 TAG_BYTES = 32
 _TAG = slice(4, 4 + TAG_BYTES)  # after the CDR encapsulation header
@@ -142,7 +144,18 @@ def type_name(msg_type):
 
 
 def deserialize(serialized, msg_type):
-    """Deserialize CDR bytes; AuthError (naming the type) if they are not that message."""
+    """
+    Deserialize CDR bytes; AuthError (naming the type) if they are not that message.
+
+    A message ``cdr.decode`` reads (no sequence of messages: Action, Observation,
+    Transition) comes back as its reading, numpy views of the bytes in the fields, at half
+    rclpy's cost or less; others (PolicyWeights) as rclpy's message.
+    """
+    if cdr.supports(msg_type):
+        try:
+            return cdr.decode(serialized, msg_type)
+        except cdr.CdrError as error:
+            raise AuthError(f'not a {type_name(msg_type)}: {error}') from None
     from rclpy.serialization import deserialize_message
     try:
         return deserialize_message(bytes(serialized), msg_type)

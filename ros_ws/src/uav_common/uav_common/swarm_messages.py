@@ -10,6 +10,7 @@ generated message classes.
 """
 
 import array
+import math
 import struct
 
 from geometry_msgs.msg import Point
@@ -41,26 +42,36 @@ def read(message, field, dtype, shape):
     """
     Return ``message.<field>`` as an array of ``shape``, checking its length.
 
+    ``message`` is an rclpy message (array.array fields) or ``cdr.decode``'s reading of one
+    (numpy fields).
+
     :raises MessageError: if the field has the wrong number of elements or (for floats)
         non-finite values.
     """
     raw = getattr(message, field)
     if dtype is bool:  # flags: uint8 0/1 on the wire (a list of bools from an older bag)
-        values = (np.frombuffer(raw, dtype=np.uint8) if len(raw) else np.zeros(0, np.uint8)
-                  ) if not isinstance(raw, list) else np.array(raw, dtype=np.uint8)
+        values = _as_array(raw, np.uint8) if not isinstance(raw, list) else np.array(
+            raw, dtype=np.uint8)
         if values.size and values.max() > 1:
             raise MessageError(f'{type(message).__name__}.{field}: a flag of {values.max()}, '
                                f'expected 0 or 1')
         values = values.view(bool)
     else:
-        values = np.frombuffer(raw, dtype=dtype) if len(raw) else np.zeros(0, dtype)
-    expected = int(np.prod(shape))
+        values = _as_array(raw, dtype)
+    expected = math.prod(shape)
     if values.size != expected:
         raise MessageError(f'{type(message).__name__}.{field}: {values.size} values, '
                            f'expected {expected} for shape {tuple(shape)}')
     if values.dtype.kind == 'f' and not np.isfinite(values).all():
         raise MessageError(f'{type(message).__name__}.{field}: non-finite values')
     return values.reshape(shape)
+
+
+def _as_array(raw, dtype):
+    """Return a message field (array.array, bytes or a numpy array) as a numpy array."""
+    if isinstance(raw, np.ndarray) and raw.dtype == dtype:
+        return raw
+    return np.frombuffer(raw, dtype=dtype) if len(raw) else np.zeros(0, dtype)
 
 
 def stamp(header, sim_time_s):
