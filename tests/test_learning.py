@@ -267,3 +267,100 @@ def test_a_single_uav_learns_to_beat_random(tmp_path):
     _, random = evaluate(make_baseline('random', sections['world'], seed=0),
                          sections['world'], 16, sections['training'].eval_seed)
     assert greedy > 1.5 * random['throughput_mbps']['mean'], (greedy, random)
+
+
+def reference_n_step(ticks, n, gamma):
+    """Fold each world's steps into n-step transitions one world and one step at a time."""
+    worlds = len(ticks[0]['terminated'])
+    out = []
+    for b in range(worlds):
+        episode = []
+        for t, tick in enumerate(ticks):
+            episode.append(t)
+            done = tick['terminated'][b] or tick['truncated'][b]
+            starts = [episode[0]] if len(episode) == n else []
+            if done:
+                starts = episode[-n:] if len(episode) >= n else episode
+            for start in starts:
+                window = list(range(start, t + 1))
+                terms = sum(gamma ** k * ticks[s]['global_terms'][b].astype(np.float64)
+                            for k, s in enumerate(window))
+                out.append({'world': b, 'start': start, 'end': t, 'global_terms': terms,
+                            'discount': gamma ** len(window),
+                            'terminated': bool(tick['terminated'][b])})
+            if len(episode) == n:
+                episode.pop(0)
+            if done:
+                episode = []
+    return out
+
+
+@pytest.mark.parametrize('n', [1, 2, 4])
+def test_n_step_windows_fold_each_episode_and_never_cross_its_end(n):
+    """Against a step-by-step reference: every step starts exactly one window, ends cut."""
+    from uav_trainer.n_step import NStepAssembler
+    rng = np.random.default_rng(n)
+    ticks = []
+    for t in range(40):
+        tick = synthetic_batch(rng, 5)
+        tick['state'][:, 0] = t  # the step a row starts at, to find it again
+        tick['next_state'][:, 0] = t
+        tick['terminated'] = rng.random(5) < 0.08
+        tick['truncated'] = ~tick['terminated'] & (rng.random(5) < 0.08)
+        ticks.append(tick)
+    assembler, got = NStepAssembler(n, 0.9), []
+    for index, tick in enumerate(ticks):
+        if index == 20:  # a checkpoint in the middle: the open windows go with it
+            state = assembler.state_dict()
+            assembler = NStepAssembler(n, 0.9)
+            assembler.load_state_dict(state)
+        got.append(assembler.add(tick))
+    rows = {k: np.concatenate([g[k] for g in got]) for k in got[0]}
+    expected = reference_n_step(ticks, n, 0.9)
+    assert len(rows['terminated']) == len(expected) > 0
+    key = sorted(zip(rows['state'][:, 0].astype(int), rows['next_state'][:, 0].astype(int),
+                     range(len(rows['terminated']))))
+    reference = sorted(expected, key=lambda r: (r['start'], r['end'], r['world']))
+    for (start, end, row), ref in zip(key, reference):
+        assert (start, end) == (ref['start'], ref['end'])
+        np.testing.assert_allclose(rows['global_terms'][row], ref['global_terms'], rtol=1e-6)
+        assert rows['discount'][row] == np.float32(ref['discount'])
+        assert rows['terminated'][row] == ref['terminated']
+    # Every step of every world started one window, except the last n - 1 of open episodes.
+    open_steps = sum(min(int(c), n - 1) for c in assembler.count)
+    assert len(expected) == 40 * 5 - open_steps
+
+
+def test_n_step_targets_bootstrap_with_each_transitions_discount(tmp_path):
+    """learner.n_step = 3: gamma^m in both targets; resumes and the offline path agree."""
+    sections = resolve_sections([], TINY + ['learner.n_step=3'])
+    online = Trainer(sections, tmp_path / 'online')
+    recorded = []
+    add = online.core.add
+
+    def record(batch):
+        recorded.append({k: np.array(v, copy=True) for k, v in batch.items()})
+        add(batch)
+    online.core.add = record
+    online.run()
+    discounts = online.replay.storage['discount'][:len(online.replay)]
+    gamma = sections['learner'].gamma
+    assert set(discounts.tolist()) <= {float(np.float32(gamma ** m)) for m in (1, 2, 3)}
+    assert (discounts == np.float32(gamma ** 3)).mean() > 0.7  # most windows are whole
+    offline = TransitionTrainer(sections, tmp_path / 'offline', iter(recorded))
+    offline.run()
+    for a, b in zip(online.learner.critic.parameters(), offline.learner.critic.parameters()):
+        assert torch.equal(a, b)
+    learner = online.learner
+    batch = {k: torch.as_tensor(v[:4]) for k, v in online.replay.storage.items()}
+    global_reward, individual = weighted_rewards(batch.pop('global_terms').numpy(),
+                                                 batch.pop('individual_terms').numpy(),
+                                                 online.core.reward_weights())
+    batch['global_reward'] = torch.as_tensor(global_reward)
+    batch['individual_rewards'] = torch.as_tensor(individual)
+    target = learner.targets(batch)
+    with torch.no_grad():
+        bootstrap = learner.target_critic(batch['next_state'])
+    not_done = 1.0 - batch['terminated'].float()
+    torch.testing.assert_close(target['y_v'], batch['global_reward']
+                               + batch['discount'] * not_done * bootstrap)

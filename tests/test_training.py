@@ -31,13 +31,14 @@ def tiny_sections(*extra):
     return resolve_sections([], TINY + list(extra))
 
 
-def test_resume_continues_bit_for_bit(tmp_path):
+@pytest.mark.parametrize('extra', [(), ('learner.n_step=3',)], ids=['one_step', 'n_step'])
+def test_resume_continues_bit_for_bit(tmp_path, extra):
     """Resuming from the mid-run checkpoint ends exactly where the uninterrupted run ends."""
-    whole = Trainer(tiny_sections(), tmp_path / 'whole')
+    whole = Trainer(tiny_sections(*extra), tmp_path / 'whole')
     whole.run()
     middle = tmp_path / 'whole' / 'checkpoints' / 'step_000000320.pt'
     assert middle.is_file()
-    resumed = Trainer(tiny_sections(), tmp_path / 'resumed')
+    resumed = Trainer(tiny_sections(*extra), tmp_path / 'resumed')
     resumed.load_checkpoint(middle)
     assert resumed.env_steps == 320
     resumed.run()

@@ -41,6 +41,8 @@ class LearnerConfig:
     """Final importance-sampling exponent (reached at the end of training)."""
     per_epsilon: float = 1e-3
     """Added to every |TD error| so that no transition has zero priority."""
+    n_step: int = 1
+    """*paper*: 1, one-step targets; n > 1 bootstraps after n steps (``uav_trainer.n_step``)."""
 
     def __post_init__(self):
         """Check ranges; a bad value is a ConfigError naming the field."""
@@ -61,6 +63,7 @@ class LearnerConfig:
         check(0 <= self.per_beta_start <= 1 and 0 <= self.per_beta_end <= 1, 'per_beta_start',
               'beta must be in [0, 1]')
         check(self.per_epsilon > 0, 'per_epsilon', 'must be > 0')
+        check(self.n_step >= 1, 'n_step', 'must be >= 1')
 
 
 def load_learner_config(values):

@@ -36,6 +36,8 @@
       per_beta_end: 1.0
       # Added to every |TD error| so that no transition has zero priority.
       per_epsilon: 0.001
+      # *paper*: 1, one-step targets; n > 1 bootstraps after n steps (``uav_trainer.n_step``).
+      n_step: 1
     training:
       # *paper*: environment steps of the whole run (summed over worlds).
       total_env_steps: 1200000

@@ -19,6 +19,8 @@ def checkpoint_payload(core, sections, extra):
     """
     actors = core.learner.actors
     state = core.state_dict()
+    if 'n_step' in state:  # the open n-step windows, with the replay
+        extra = {'n_step': to_tensors(state['n_step']), **extra}
     return {
         'format': CHECKPOINT_FORMAT,
         'env_steps': core.env_steps,
@@ -34,7 +36,9 @@ def checkpoint_payload(core, sections, extra):
 
 def load_core(core, payload, replay=True):
     """Restore a learning core from ``checkpoint_payload``'s layout."""
-    core.load_state_dict({'learner': payload['learner'],
-                          'replay': to_arrays(payload['replay']) if replay else None,
-                          'curriculum': payload['curriculum'], **payload['counters']},
-                         replay=replay)
+    state = {'learner': payload['learner'],
+             'replay': to_arrays(payload['replay']) if replay else None,
+             'curriculum': payload['curriculum'], **payload['counters']}
+    if replay and 'n_step' in payload:
+        state['n_step'] = to_arrays(payload['n_step'])
+    core.load_state_dict(state, replay=replay)

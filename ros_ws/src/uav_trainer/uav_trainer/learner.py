@@ -14,6 +14,8 @@ For a prioritized minibatch of transitions (s, {o_i}, {a_i}, R, {r_i}, s', {o'_i
                   updates instead (the literal reading kept for ablation).
 
 A terminated transition does not bootstrap (the gamma terms vanish); a truncated one does.
+With ``n_step`` > 1 the transitions are n-step ones (``uav_trainer.n_step``): R and r_i
+are discounted sums over up to n steps and gamma is each transition's own gamma^m.
 Priorities are the TD errors: (|y_v - V(s)| + mean_i |y_q,i - Q_i(o_i, a_i)|) / 2. A batch
 whose loss or gradients are not finite is skipped, counted, and never reaches the weights.
 """
@@ -97,8 +99,11 @@ class CTDELearner:
         gamma = self.config.gamma
         with torch.no_grad():
             not_done = 1.0 - batch['terminated'].float()
+            # gamma, or each n-step transition's own gamma^m (m <= n): 0 where terminated.
+            discount = gamma * not_done if 'discount' not in batch else (
+                batch['discount'] * not_done)
             bootstrap_v = self.target_critic(batch['next_state'])
-            y_v = batch['global_reward'] + gamma * not_done * bootstrap_v
+            y_v = batch['global_reward'] + discount * bootstrap_v
             if value is None:
                 value = self.critic(batch['state'])
             advantage = y_v - value.detach()
@@ -109,7 +114,7 @@ class CTDELearner:
             next_action = masked_argmax(next_q_online.detach(), next_mask)  # (N, B)
             next_q = self.target_actors(next_obs).gather(-1, next_action[..., None])[..., 0]
             y_q = (batch['individual_rewards'].t() + self.config.advantage_weight * advantage
-                   + gamma * not_done * next_q)
+                   + discount * next_q)
         return {'y_v': y_v, 'advantage': advantage, 'next_action': next_action, 'y_q': y_q}
 
     def update(self, batch, weights, env_steps=None):

@@ -16,6 +16,9 @@ apart. What the core owns, and all three share:
 * **The curriculum** (``uav_trainer.curriculum``), fed each tick's mean P_col.
 * **The target clock**: every update tells the learner how many env steps were collected,
   and the learner's Polyak steps follow ``learner.target_update_every`` env steps.
+* **n-step returns** (``learner.n_step`` > 1; 1 is the paper's one-step target): each
+  world's steps are folded into n-step transitions (``uav_trainer.n_step``) before the
+  replay, which then also stores each one's ``discount`` gamma^m.
 """
 
 import math
@@ -27,11 +30,13 @@ from uav_common.reward_terms import (GLOBAL_TERMS, INDIVIDUAL_TERMS, WEIGHT_NAME
                                      weighted_rewards)
 from uav_trainer.curriculum import HomeostaticController
 from uav_trainer.learner import CTDELearner
+from uav_trainer.n_step import NStepAssembler
 from uav_trainer.replay import PrioritizedReplay
 
 TRANSITION_KEYS = ('state', 'observations', 'actions', 'global_terms', 'individual_terms',
                    'next_state', 'next_observations', 'next_action_mask', 'terminated')
-"""What ``LearningCore.add`` takes, batch-first (one row per world)."""
+"""What ``LearningCore.add`` takes, batch-first (one row per world); with ``learner.n_step``
+> 1 also ``truncated`` (where episodes end)."""
 _P_COL = GLOBAL_TERMS.index('collision_penalty')
 
 
@@ -48,7 +53,7 @@ def make_replay(world_config, train_config, learner_config):
     """Return the prioritized replay of one transition per world step (the learner's input)."""
     wc = world_config
     n, a = wc.num_uavs, wc.num_actions
-    return PrioritizedReplay(train_config.buffer_size, {
+    fields = {
         'state': ((wc.state_dim,), np.float32),
         'observations': ((n, wc.obs_dim), np.float32),
         'actions': ((n,), np.int64),
@@ -58,8 +63,11 @@ def make_replay(world_config, train_config, learner_config):
         'next_observations': ((n, wc.obs_dim), np.float32),
         'next_action_mask': ((n, a), bool),
         'terminated': ((), bool),
-    }, alpha=learner_config.per_alpha, epsilon=learner_config.per_epsilon,
-        seed=train_config.seed + 1)
+    }
+    if learner_config.n_step > 1:
+        fields['discount'] = ((), np.float32)  # gamma^m of an m-step transition
+    return PrioritizedReplay(train_config.buffer_size, fields, alpha=learner_config.per_alpha,
+                             epsilon=learner_config.per_epsilon, seed=train_config.seed + 1)
 
 
 def empty_window(num_agents):
@@ -83,6 +91,8 @@ class LearningCore:
         self.learner = CTDELearner(learner_config, wc.num_uavs, wc.obs_dim, wc.state_dim,
                                    wc.num_actions, device=device, seed=c.seed)
         self.replay = make_replay(wc, c, learner_config)
+        self.n_step = (NStepAssembler(learner_config.n_step, learner_config.gamma)
+                       if learner_config.n_step > 1 else None)
         initial = {k: getattr(wc, k) for k in WEIGHT_NAMES}
         self.curriculum = HomeostaticController(curriculum_config, initial, c.total_env_steps)
         self.env_steps = 0
@@ -99,7 +109,12 @@ class LearningCore:
             as applied after the safety mask.
         """
         size = len(batch['terminated'])
-        self.replay.add({k: batch[k] for k in TRANSITION_KEYS})
+        if self.n_step is None:
+            self.replay.add({k: batch[k] for k in TRANSITION_KEYS})
+        else:
+            folded = self.n_step.add(batch)
+            if len(folded['terminated']):
+                self.replay.add(folded)
         self.learner.observe(batch['next_state'], batch['next_observations'])
         self.curriculum.update(self.env_steps, float(np.mean(batch['global_terms'][:, _P_COL])))
         self.env_steps += size
@@ -184,9 +199,12 @@ class LearningCore:
     # ------------------------------------------------------------ checkpoints
     def state_dict(self):
         """Return the learner, replay, curriculum and counters (for a checkpoint)."""
-        return {'learner': self.learner.state_dict(), 'replay': self.replay.state_dict(),
-                'curriculum': self.curriculum.state_dict(), 'env_steps': self.env_steps,
-                'learned_env_steps': self.learned_env_steps, 'attempted': self.attempted}
+        state = {'learner': self.learner.state_dict(), 'replay': self.replay.state_dict(),
+                 'curriculum': self.curriculum.state_dict(), 'env_steps': self.env_steps,
+                 'learned_env_steps': self.learned_env_steps, 'attempted': self.attempted}
+        if self.n_step is not None:
+            state['n_step'] = self.n_step.state_dict()
+        return state
 
     def load_state_dict(self, state, replay=True):
         """Restore ``state_dict``'s content (without the replay when ``replay`` is False)."""
@@ -201,6 +219,8 @@ class LearningCore:
         self.env_steps = int(state['env_steps'])
         self.learned_env_steps = int(state['learned_env_steps'])
         self.attempted = int(state['attempted'])
+        if self.n_step is not None and replay and 'n_step' in state:
+            self.n_step.load_state_dict(state['n_step'])
 
 
 class ValueCalibration:

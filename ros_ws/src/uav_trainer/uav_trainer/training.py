@@ -93,7 +93,7 @@ class Trainer:
             'global_terms': step.info['global_terms'],
             'individual_terms': step.info['individual_terms'], 'next_state': step.state,
             'next_observations': step.observations, 'next_action_mask': step.action_mask,
-            'terminated': step.terminated,
+            'terminated': step.terminated, 'truncated': step.truncated,
         })
         self.iteration += 1
         records = self.accumulator.add(step)
