@@ -64,17 +64,60 @@ def bag_transitions(bag):
 
 
 def growth(samples, since):
-    """Return per node ``{start, end, max, growth}`` of RSS sampled from time ``since`` on."""
+    """
+    Return per node ``{start, end, max, growth, growth_first_half, growth_second_half}``.
+
+    RSS sampled from time ``since`` on; the two halves split that stretch in time, so a
+    memory that levels off (a pool filling to its bound) shows as a second half's growth
+    well below the first's, a leak as two similar ones.
+    """
     result = {}
     for name, series in samples.items():
         series = [(t, v) for t, v in series if v is not None]
         if len(series) < 4:
             continue
-        after = [v for t, v in series if t >= since] or [series[-1][1]]
-        start, end = after[0], after[-1]
-        result[name] = {'start_mib': start, 'end_mib': end, 'max_mib': max(after),
-                        'growth': (end - start) / start if start else None}
+        after = [(t, v) for t, v in series if t >= since] or [series[-1]]
+        start, end = after[0][1], after[-1][1]
+        middle_t = 0.5 * (after[0][0] + after[-1][0])
+        middle = next(v for t, v in after if t >= middle_t)
+        result[name] = {'start_mib': start, 'end_mib': end,
+                        'max_mib': max(v for _, v in after),
+                        'growth': (end - start) / start if start else None,
+                        'growth_first_half': (middle - start) / start if start else None,
+                        'growth_second_half': (end - middle) / start if start else None}
     return result
+
+
+def thinned(samples, every_s=10.0):
+    """Return each node's RSS series with one sample per ``every_s`` seconds (for the JSON)."""
+    result = {}
+    for name, series in samples.items():
+        kept, next_t = [], -1.0
+        for t, v in series:
+            if v is not None and t >= next_t:
+                kept.append([round(t, 1), round(v, 2)])
+                next_t = t + every_s
+        result[name] = kept
+    return result
+
+
+def plot(series, since, path):
+    """Draw every node's RSS over the soak (PNG); the warm-up's end as a dashed line."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    figure, axis = plt.subplots(figsize=(8, 4.5))
+    for name, points in sorted(series.items()):
+        if points:
+            t, v = zip(*points)
+            axis.plot(t, v, label=name)
+    axis.axvline(since, color='grey', linestyle='--', label='warm-up ends')
+    axis.set(xlabel='wall time (s)', ylabel='RSS (MiB)', yscale='log',
+             title='soak: resident memory of every node')
+    axis.legend(fontsize=7, ncol=3)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
 
 
 def main(argv=None):
@@ -90,15 +133,19 @@ def main(argv=None):
                         help='learner updates per env step: low, so that the learner keeps '
                              'up with the ticks and the run ends with the mission')
     parser.add_argument('--max-growth', type=float, default=0.10)
+    parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
+                        help='passed on to uav_swarm (e.g. swarm.transition_depth=100)')
     parser.add_argument('--run-dir', type=Path)
     parser.add_argument('--json', type=Path)
+    parser.add_argument('--plot', type=Path, help="draw every node's RSS over time (PNG)")
     args = parser.parse_args(argv)
     run_dir = (args.run_dir or Path(tempfile.mkdtemp(prefix='soak-')) / 'run').resolve()
     command = [sys.executable, '-m', 'uav_bringup.uav_swarm', 'train', '--record',
                '--worlds', str(args.worlds), '--steps', str(args.ticks),
                '--run-dir', str(run_dir), '--set', f'training.buffer_size={args.buffer}',
                '--set', 'training.learning_starts=2000',
-               '--set', f'training.update_to_data_ratio={args.updates_per_env_step}']
+               '--set', f'training.update_to_data_ratio={args.updates_per_env_step}',
+               *[arg for value in args.set for arg in ('--set', value)]]
     log = run_dir.parent / f'{run_dir.name}.launcher.log'
     run_dir.parent.mkdir(parents=True, exist_ok=True)
     print(f'soak: {" ".join(command[2:])}; launcher output in {log}', flush=True)
@@ -129,6 +176,10 @@ def main(argv=None):
     since = next((t for t, tick in ticks if tick >= args.warmup * args.ticks), wall)
     report['rss'] = growth(samples, since)
     report['warmup_ends_s'] = since
+    report['rss_series_mib'] = thinned(samples)
+    report['settings'] = args.set
+    if args.plot:
+        plot(report['rss_series_mib'], since, args.plot)
     checks = {'launcher exited 0': launcher.returncode == 0}
     if launcher.returncode == 0:
         summary = json.loads((run_dir / 'summary.json').read_text())
@@ -150,7 +201,8 @@ def main(argv=None):
     report['checks'] = checks
     for name, r in sorted(report['rss'].items()):
         print(f'soak: {name:10s} RSS {r["start_mib"]:8.1f} -> {r["end_mib"]:8.1f} MiB after the '
-              f'warm-up ({r["growth"]:+.1%}; max {r["max_mib"]:.1f})')
+              f'warm-up ({r["growth"]:+.1%}: {r["growth_first_half"]:+.1%} then '
+              f'{r["growth_second_half"]:+.1%}; max {r["max_mib"]:.1f})')
     if 'tick_ms_max' in report:
         print(f'soak: {args.ticks} ticks of {args.worlds} worlds in {wall:.0f} s, '
               f'{report["ticks_per_s"]:.1f} ticks/s; tick p50 {report["tick_ms_p50"]:.1f} ms, '

@@ -19,7 +19,7 @@ def test_a_short_soak_passes_its_checks(ros_domain, tmp_path):
     result = subprocess.run(
         [sys.executable, 'scripts/soak.py', '--ticks', '1200', '--worlds', '4',
          '--buffer', '2000', '--warmup', '0.5', '--run-dir', str(tmp_path / 'run'),
-         '--json', str(tmp_path / 'soak.json')],
+         '--json', str(tmp_path / 'soak.json'), '--plot', str(tmp_path / 'rss.png')],
         cwd=REPO_ROOT, env=ros_environment(ros_domain), capture_output=True, text=True,
         timeout=600)
     assert result.returncode == 0, result.stdout + result.stderr
@@ -27,3 +27,8 @@ def test_a_short_soak_passes_its_checks(ros_domain, tmp_path):
     assert all(report['checks'].values()), report['checks']
     assert report['recorded_transitions'] == 1200 and report['fallbacks'] == 0
     assert {'sim', 'trainer', 'recorder', 'agent_0', 'agent_4'} <= set(report['rss'])
+    sim = report['rss']['sim']  # the two halves after the warm-up add up to the whole
+    assert sim['growth'] == pytest.approx(sim['growth_first_half'] + sim['growth_second_half'])
+    times = [t for t, _ in report['rss_series_mib']['sim']]
+    assert len(times) >= 3 and all(b - a >= 10.0 for a, b in zip(times, times[1:]))
+    assert (tmp_path / 'rss.png').stat().st_size > 10_000
