@@ -56,15 +56,26 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    exec``, the previous way), alternated ``--startup-pairs`` times (the order flipping
    every pair). ``--only startup`` runs this part alone.
 
+8. With ``--baseline REF``: this checkout against commit REF, side by side. REF is checked
+   out in a git worktree and built there (sharing ``.venv``, so it must pin the same
+   packages); per pair of alternated runs (ABBA, ``--baseline-pairs``) each tree flies
+   B = 1 and B = 64 execute missions, a recorded B = 64 mission, the weight-push run of 3.
+   and the online training of 4.; medians and the ratios this / REF, with the recording's
+   cost as recorded / unrecorded B = 64 tick rate. ``--only baseline`` runs this part alone.
+
 The targets (B = 1: >= 250 ticks/s and p99 <= 10 ms; B = 64: >= 10,000 env-steps/s; online
 training <= 1.5x in-process; authentication <= 5 % of the B = 1 tick rate and <= 2 ms per
-weight push; markers: <= 10 % of the B = 1 tick rate with a subscriber) are checked and
-written with the numbers.
+weight push; markers: <= 10 % of the B = 1 tick rate with a subscriber; issue 14's for
+this 2-core machine: B = 1 >= 400 ticks/s with p99 <= 5 ms, B = 64 >= 20,000 and B = 256 >=
+60,000 env-steps/s, graph / in-process at B = 256 >= 0.6, the start-up ones of 7. and, with
+``--baseline``, recording cost, weight push and online training within 10 % of REF's) are
+checked and written with the numbers.
 """
 
 import argparse
 import csv
 import json
+import os
 from pathlib import Path
 import re
 import shutil
@@ -110,9 +121,9 @@ def sets(values):
     return [arg for key, value in values.items() for arg in ('--set', f'{key}={value}')]
 
 
-def run_logged(command, log_path, timeout=RUN_TIMEOUT_S):
+def run_logged(command, log_path, timeout=RUN_TIMEOUT_S, cwd=None):
     """
-    Run ``command`` with its output in ``log_path``; return (start wall time, seconds).
+    Run ``command`` (in ``cwd``) with its output in ``log_path``; return (start, seconds).
 
     :raises BenchError: if it fails or runs past ``timeout``, with the log's last lines.
     """
@@ -122,7 +133,8 @@ def run_logged(command, log_path, timeout=RUN_TIMEOUT_S):
     with open(log_path, 'wb') as log:
         try:
             code = subprocess.run(command, stdin=subprocess.DEVNULL, stdout=log,
-                                  stderr=subprocess.STDOUT, timeout=timeout).returncode
+                                  stderr=subprocess.STDOUT, timeout=timeout,
+                                  cwd=cwd).returncode
         except subprocess.TimeoutExpired:
             code = 'timeout'
     seconds = time.perf_counter() - begin
@@ -142,10 +154,11 @@ def log_time(path, node, text):
     return float(match.group(1)) if match else None
 
 
-def swarm_command(mode, run_dir, size, steps, extra=()):
-    """Return the ``uav_swarm`` command line of one run."""
-    return [sys.executable, '-m', 'uav_bringup.uav_swarm', mode, *extra, '--worlds', str(size),
-            '--steps', str(steps), '--run-dir', str(run_dir)]
+def swarm_command(mode, run_dir, size, steps, extra=(), tree=None):
+    """Return the ``uav_swarm`` command line of one run (of ``tree``: a Baseline, or this)."""
+    command = [sys.executable, '-m', 'uav_bringup.uav_swarm', mode, *extra, '--worlds',
+               str(size), '--steps', str(steps), '--run-dir', str(run_dir)]
+    return command if tree is None else tree.command(command)
 
 
 def steady_ticks_per_s(metrics_path):
@@ -166,13 +179,14 @@ def steady_ticks_per_s(metrics_path):
 NO_KEY = ('--set', "swarm.key_file=''")  # a mission without its key: for this comparison only
 
 
-def graph_mission(root, checkpoint, size, steps, extra=(), name=None):
+def graph_mission(root, checkpoint, size, steps, extra=(), name=None, tree=None):
     """Fly ``steps`` ticks of ``size`` worlds through the graph; return its numbers."""
     name = name or f'execute_b{size}'
     run_dir = root / name
     started, seconds = run_logged(
         swarm_command('execute', run_dir, size, steps,
-                      ['--checkpoint', str(checkpoint), *extra]), root / f'{name}.log')
+                      ['--checkpoint', str(checkpoint.resolve()), *extra], tree),
+        root / f'{name}.log', cwd=tree and tree.path)
     summary = json.loads((run_dir / 'summary.json').read_text())
     connected = log_time(run_dir / 'logs' / 'sim.log', 'sim', 'graph connected')
     return {'ticks': summary['ticks'], 'ticks_per_s': summary['ticks_per_s'],
@@ -199,15 +213,15 @@ def inprocess_world(policy, world_config, size, steps, seed=0, warmup=5):
     return steps * size / (time.perf_counter() - start)
 
 
-def weight_push(root, quick, extra=(), name='weights'):
+def weight_push(root, quick, extra=(), name='weights', tree=None):
     """Run one short train mission; return the push latencies (ms) of versions >= 2."""
     # A light learner (small B and batch), so that versions come while the mission flies.
     size, steps = 2, (300 if quick else 1000)
     settings = {'training.learning_starts': 64, 'learner.batch_size': 32,
                 'swarm.weights_every_updates': 10}
     run_dir = root / name
-    run_logged(swarm_command('train', run_dir, size, steps, [*sets(settings), *extra]),
-               root / f'{name}.log')
+    run_logged(swarm_command('train', run_dir, size, steps, [*sets(settings), *extra], tree),
+               root / f'{name}.log', cwd=tree and tree.path)
     with open(run_dir / 'weights.csv', newline='') as f:
         published = {int(r['version']): float(r['published_wall_s']) for r in csv.DictReader(f)}
     seen = json.loads((run_dir / 'summary.json').read_text())['version_first_seen']
@@ -478,11 +492,11 @@ def report_startup(args, startup):
                        startup_lines(startup))
 
 
-def graph_training(root, size, steps, settings):
+def graph_training(root, size, steps, settings, name='train_graph', tree=None):
     """Train through the graph; return (numbers) with the ticks-to-last-update wall."""
-    run_dir = root / 'train_graph'
-    _, seconds = run_logged(swarm_command('train', run_dir, size, steps, sets(settings)),
-                            root / 'train_graph.log')
+    run_dir = root / name
+    _, seconds = run_logged(swarm_command('train', run_dir, size, steps, sets(settings), tree),
+                            root / f'{name}.log', cwd=tree and tree.path)
     logs = run_dir / 'logs'
     connected = log_time(logs / 'sim.log', 'sim', 'graph connected')
     done = log_time(logs / 'trainer.log', 'trainer', 'training done')
@@ -510,6 +524,132 @@ def inprocess_training(root, size, steps, settings):
             'updates': int(float(last['train/updates'])), 'env_steps': int(last['env_steps'])}
 
 
+class Baseline:
+    """
+    Another commit of this repository, checked out and built beside this one (part 8).
+
+    ``git worktree add`` puts REF in ``path``; its ``.venv`` is this checkout's (so the two
+    must pin the same packages: refused otherwise), and its own ``scripts/setup.sh`` builds
+    its ``ros_ws``. Its runs start from a clean environment that sources its
+    ``scripts/env.sh``, so its nodes import its code only.
+    """
+
+    def __init__(self, ref, root):
+        """Check ``ref`` out under ``root`` and build it (a few minutes the first time)."""
+        self.ref, self.path = ref, root / 'baseline_tree'
+        git = ['git', '-C', str(REPO)]
+        self.commit = subprocess.run([*git, 'rev-parse', '--short', ref], check=True,
+                                     capture_output=True, text=True).stdout.strip()
+        for pinned in ('requirements/requirements.txt', 'requirements/constraints.txt'):
+            theirs = subprocess.run([*git, 'show', f'{ref}:{pinned}'], check=True,
+                                    capture_output=True).stdout
+            if theirs != (REPO / pinned).read_bytes():
+                raise BenchError(f'--baseline {ref}: its {pinned} differs from this '
+                                 'checkout\'s; the two cannot share .venv')
+        run_logged([*git, 'worktree', 'add', '--detach', '--force', str(self.path), ref],
+                   root / 'baseline_worktree.log')
+        (self.path / '.venv').symlink_to(REPO / '.venv')
+        run_logged([str(self.path / 'scripts' / 'setup.sh')], root / 'baseline_setup.log',
+                   timeout=1200)
+
+    def command(self, command):
+        """Return ``command`` (``sys.executable -m ...``) run in this tree's environment."""
+        env = ['env', '-i', f'HOME={Path.home()}', 'PATH=/usr/local/bin:/usr/bin:/bin',
+               f'LANG={os.environ.get("LANG", "C.UTF-8")}']
+        return [*env, 'bash', '-c', 'source scripts/env.sh && exec python "$@"', 'bash',
+                *command[1:]]
+
+    def remove(self):
+        """Remove the worktree (its build goes with it)."""
+        subprocess.run(['git', '-C', str(REPO), 'worktree', 'remove', '--force',
+                        str(self.path)], capture_output=True)
+
+
+BASELINE_SIZES = (1, 64)
+
+
+def baseline_cost(root, checkpoint, ref, pairs, quick):
+    """
+    Measure this checkout against commit ``ref`` side by side, alternated (ABBA).
+
+    Per pair and tree: execute missions at B = 1 and 64, B = 64 recorded (``--record``), a
+    weight-push train run (part 3) and online training through the graph (part 4's
+    settings). Returns the runs, the medians and the ratios this / baseline.
+    """
+    baseline = Baseline(ref, root)
+    trees = {'this': None, 'baseline': baseline}
+    runs = {name: [] for name in trees}
+    size = 64
+    steps = (TRAIN_ENV_STEPS // 4 if quick else TRAIN_ENV_STEPS) // size
+    settings = {'training.learning_starts': 2000,
+                'training.update_to_data_ratio': UPDATES_PER_ENV_STEP,
+                'training.checkpoint_every': 10 * size * steps}
+    try:
+        for pair in range(pairs):
+            for name in (('this', 'baseline') if pair % 2 == 0 else ('baseline', 'this')):
+                tree, run = trees[name], {}
+                for worlds in BASELINE_SIZES:
+                    run[f'b{worlds}_ticks_per_s'] = graph_mission(
+                        root, checkpoint, worlds, steps_for(worlds, quick),
+                        name=f'{name}_b{worlds}_{pair}', tree=tree)['ticks_per_s']
+                recorded = graph_mission(root, checkpoint, 64, steps_for(64, quick),
+                                         extra=['--record'], name=f'{name}_b64_record_{pair}',
+                                         tree=tree)
+                run['b64_recorded_ticks_per_s'] = recorded['ticks_per_s']
+                latencies, _ = weight_push(root, quick, name=f'{name}_weights_{pair}',
+                                           tree=tree)
+                run['weight_push_ms'] = statistics.median(latencies) if latencies else None
+                run['training_wall_s'] = graph_training(
+                    root, size, steps, settings, name=f'{name}_train_{pair}',
+                    tree=tree)['wall_s']
+                runs[name].append(run)
+                print(f'baseline: {name} ({baseline.commit if tree else "HEAD"}), pair '
+                      f'{pair + 1}/{pairs}: ' + ', '.join(
+                          f'{k} {v:.1f}' for k, v in run.items() if v is not None),
+                      flush=True)
+    finally:
+        baseline.remove()
+    medians = {name: {key: statistics.median(r[key] for r in rs if r[key] is not None)
+                      for key in rs[0]} for name, rs in runs.items()}
+    for m in medians.values():  # the recording's cost: recorded B = 64 over unrecorded
+        m['recording_ratio'] = m['b64_recorded_ticks_per_s'] / m['b64_ticks_per_s']
+    ratios = {key: medians['this'][key] / medians['baseline'][key] for key in medians['this']}
+    return {'ref': ref, 'commit': baseline.commit, 'pairs': pairs, 'runs': runs,
+            'median': medians, 'ratio_this_to_baseline': ratios}
+
+
+def baseline_lines(result):
+    """Return the printed lines of the baseline comparison."""
+    lines = [f'baseline: this checkout against {result["ref"]} ({result["commit"]}), '
+             f'medians of {result["pairs"]} alternated runs each:']
+    for key, ratio in result['ratio_this_to_baseline'].items():
+        this, base = result['median']['this'][key], result['median']['baseline'][key]
+        lines.append(f'  {key:26s} {this:10.3f} vs {base:10.3f}: {ratio:.3f}x')
+    return lines
+
+
+def baseline_targets(result):
+    """Return issue 14's "nothing else slows down" checks (within 10 % of the baseline)."""
+    ratio = result['ratio_this_to_baseline']
+    return {
+        'recording_cost': {'target': 'recorded / unrecorded B = 64 tick rate within 10 % of '
+                                     'the baseline\'s', 'value': ratio['recording_ratio'],
+                           'met': bool(ratio['recording_ratio'] >= 0.9)},
+        'weight_push': {'target': 'weight-push latency <= 1.1x the baseline\'s',
+                        'value': ratio['weight_push_ms'],
+                        'met': bool(ratio['weight_push_ms'] <= 1.1)},
+        'online_training': {'target': 'online training wall <= 1.1x the baseline\'s',
+                            'value': ratio['training_wall_s'],
+                            'met': bool(ratio['training_wall_s'] <= 1.1)},
+    }
+
+
+def report_baseline(args, result):
+    """Print and write the baseline part alone (``--only baseline``)."""
+    return report_part(args, 'baseline', result, baseline_targets(result),
+                       baseline_lines(result))
+
+
 def check_targets(result):
     """Return each target with its value and whether it was met (None: not measured)."""
     def target(text, value, good):
@@ -517,6 +657,9 @@ def check_targets(result):
                 'met': None if value is None else bool(good(value))}
     ticks, p99 = result['ticks_per_s'].get('1'), result['tick_ms_p99'].get('1')
     env64 = result['env_steps_per_s'].get('64')
+    env256 = result['env_steps_per_s'].get('256')
+    inproc256 = result['inprocess_env_steps_per_s'].get('256')
+    ratio256 = env256 / inproc256 if env256 and inproc256 else None
     return {
         'b1_ticks_per_s': target('B=1 >= 250 ticks/s', ticks, lambda v: v >= 250),
         'b1_tick_ms_p99': target('B=1 p99 tick <= 10 ms', p99, lambda v: v <= 10),
@@ -524,8 +667,18 @@ def check_targets(result):
                                       lambda v: v >= 10_000),
         'training_ratio': target('online training wall <= 1.5x in-process',
                                  result['training']['ratio'], lambda v: v <= 1.5),
+        # Issue 14's, for this 2-core machine.
+        'b1_ticks_per_s_14': target('B=1 >= 400 ticks/s', ticks, lambda v: v >= 400),
+        'b1_tick_ms_p99_14': target('B=1 p99 tick <= 5 ms', p99, lambda v: v <= 5),
+        'b64_env_steps_per_s_14': target('B=64 >= 20,000 env-steps/s', env64,
+                                         lambda v: v >= 20_000),
+        'b256_env_steps_per_s_14': target('B=256 >= 60,000 env-steps/s', env256,
+                                          lambda v: v >= 60_000),
+        'b256_graph_ratio_14': target('graph / in-process at B=256 >= 0.6', ratio256,
+                                      lambda v: v >= 0.6),
         **auth_targets(result['auth']),
         **startup_targets(result['startup']),
+        **(baseline_targets(result['baseline']) if 'baseline' in result else {}),
     }
 
 
@@ -608,6 +761,8 @@ def table(result):
                  + (f'{training["ratio"]:.2f}x' if training['ratio'] else '?'))
     lines += auth_lines(result['auth'])
     lines += startup_lines(result['startup'])
+    if 'baseline' in result:
+        lines += baseline_lines(result['baseline'])
     for item in result['targets'].values():
         verdict = {True: 'met', False: 'MISSED', None: 'not measured'}[item['met']]
         value = item['value']
@@ -634,7 +789,12 @@ def main(argv=None):
                         help='B = 1 missions with and without a markers subscriber, alternated')
     parser.add_argument('--startup-pairs', type=int, default=3,
                         help="default missions with forked and exec'ed nodes, alternated")
-    parser.add_argument('--only', choices=('auth', 'viz', 'startup'),
+    parser.add_argument('--baseline', metavar='REF',
+                        help='part 8: also measure against this commit (e.g. HEAD~3), built '
+                             'in a worktree beside this checkout')
+    parser.add_argument('--baseline-pairs', type=int, default=2,
+                        help='runs of each tree in the baseline comparison, alternated')
+    parser.add_argument('--only', choices=('auth', 'viz', 'startup', 'baseline'),
                         help='run one part alone')
     parser.add_argument('--json', type=Path)
     args = parser.parse_args(argv)
@@ -668,6 +828,11 @@ def measure(args, root):
                                          args.quick))
     if args.only == 'startup':
         return report_startup(args, startup_cost(root, args.startup_pairs))
+    if args.only == 'baseline':
+        if not args.baseline:
+            raise BenchError('--only baseline needs --baseline REF')
+        return report_baseline(args, baseline_cost(root, args.checkpoint, args.baseline,
+                                                   args.baseline_pairs, args.quick))
     if args.only == 'auth':
         return report_auth(args, auth_cost(root, args.checkpoint, actors, world_config,
                                            args.auth_pairs, args.quick))
@@ -728,6 +893,9 @@ def measure(args, root):
     result['auth'] = auth_cost(root, args.checkpoint, actors, world_config, args.auth_pairs,
                                args.quick)
     result['startup'] = startup_cost(root, args.startup_pairs)
+    if args.baseline:
+        result['baseline'] = baseline_cost(root, args.checkpoint, args.baseline,
+                                           args.baseline_pairs, args.quick)
     result['targets'] = check_targets(result)
     result['settings'] = {'quick': args.quick, 'checkpoint': str(args.checkpoint),
                           'training_torch_threads': threads}
