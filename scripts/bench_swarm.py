@@ -609,11 +609,16 @@ def baseline_cost(root, checkpoint, ref, pairs, quick):
                       flush=True)
     finally:
         baseline.remove()
-    medians = {name: {key: statistics.median(r[key] for r in rs if r[key] is not None)
-                      for key in rs[0]} for name, rs in runs.items()}
+    def median(values):
+        values = [v for v in values if v is not None]  # e.g. no weight version >= 2 flown
+        return statistics.median(values) if values else None
+    medians = {name: {key: median(r[key] for r in rs) for key in rs[0]}
+               for name, rs in runs.items()}
     for m in medians.values():  # the recording's cost: recorded B = 64 over unrecorded
         m['recording_ratio'] = m['b64_recorded_ticks_per_s'] / m['b64_ticks_per_s']
-    ratios = {key: medians['this'][key] / medians['baseline'][key] for key in medians['this']}
+    ratios = {key: (medians['this'][key] / medians['baseline'][key]
+                    if medians['this'][key] and medians['baseline'][key] else None)
+              for key in medians['this']}
     return {'ref': ref, 'commit': baseline.commit, 'pairs': pairs, 'runs': runs,
             'median': medians, 'ratio_this_to_baseline': ratios}
 
@@ -624,23 +629,27 @@ def baseline_lines(result):
              f'medians of {result["pairs"]} alternated runs each:']
     for key, ratio in result['ratio_this_to_baseline'].items():
         this, base = result['median']['this'][key], result['median']['baseline'][key]
-        lines.append(f'  {key:26s} {this:10.3f} vs {base:10.3f}: {ratio:.3f}x')
+        lines.append(f'  {key:26s} ' + (f'{this:10.3f} vs {base:10.3f}: {ratio:.3f}x'
+                                         if ratio is not None else f'{this} vs {base}: -'))
     return lines
 
 
 def baseline_targets(result):
     """Return issue 14's "nothing else slows down" checks (within 10 % of the baseline)."""
     ratio = result['ratio_this_to_baseline']
+
+    def met(value, good):
+        return None if value is None else bool(good(value))
     return {
         'recording_cost': {'target': 'recorded / unrecorded B = 64 tick rate within 10 % of '
                                      'the baseline\'s', 'value': ratio['recording_ratio'],
-                           'met': bool(ratio['recording_ratio'] >= 0.9)},
+                           'met': met(ratio['recording_ratio'], lambda v: v >= 0.9)},
         'weight_push': {'target': 'weight-push latency <= 1.1x the baseline\'s',
                         'value': ratio['weight_push_ms'],
-                        'met': bool(ratio['weight_push_ms'] <= 1.1)},
+                        'met': met(ratio['weight_push_ms'], lambda v: v <= 1.1)},
         'online_training': {'target': 'online training wall <= 1.1x the baseline\'s',
                             'value': ratio['training_wall_s'],
-                            'met': bool(ratio['training_wall_s'] <= 1.1)},
+                            'met': met(ratio['training_wall_s'], lambda v: v <= 1.1)},
     }
 
 

@@ -182,6 +182,8 @@ class TrainerNode(Node):
             self.drops.drop(topic, 'invalid', str(error))
             return
         self.last_received_tick = message.tick
+        # The decoded arrays are read-only views of the received bytes: the learner's own.
+        batch = {k: np.array(v) for k, v in batch.items()}
         self.inbox.append((message.tick, batch))  # a deque: no lock, never waits
         self.last_receive = time.monotonic()
         self.arrived.set()
