@@ -364,3 +364,26 @@ def test_n_step_targets_bootstrap_with_each_transitions_discount(tmp_path):
     not_done = 1.0 - batch['terminated'].float()
     torch.testing.assert_close(target['y_v'], batch['global_reward']
                                + batch['discount'] * not_done * bootstrap)
+
+
+def test_adding_queued_ticks_at_once_is_adding_them_one_by_one():
+    """The trainer node's add_ticks: the same replay, counters and curriculum as add."""
+    rng = np.random.default_rng(5)
+    ticks = [synthetic_batch(rng, 4) for _ in range(30)]
+    curriculum = CurriculumConfig(enabled=True, enable_fraction=0.0, gain=50.0)
+    one, many = (small_core(120, 4, 1 / 16, learning_starts=40, curriculum=curriculum)
+                 for _ in range(2))
+    for tick in ticks:
+        one.add(tick)
+    many.add_ticks(ticks[:1])
+    many.add_ticks(ticks[1:20])
+    many.add_ticks(ticks[20:])
+    for key, value in one.replay.storage.items():
+        np.testing.assert_array_equal(value, many.replay.storage[key])
+    assert (one.env_steps, one.learned_env_steps, one.owed) == (
+        many.env_steps, many.learned_env_steps, many.owed) == (120, 84, 5)
+    assert one.curriculum.weights() == many.curriculum.weights() != one.curriculum.initial
+    for a, b in zip(one.learner.critic.buffers(), many.learner.critic.buffers()):
+        torch.testing.assert_close(a, b)
+    for a, b in zip(one.learner.actors.buffers(), many.learner.actors.buffers()):
+        torch.testing.assert_close(a, b)

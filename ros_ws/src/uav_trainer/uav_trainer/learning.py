@@ -121,6 +121,31 @@ class LearningCore:
         if self.env_steps >= self.config.learning_starts:
             self.learned_env_steps += size
 
+    def add_ticks(self, batches):
+        """
+        Store several ticks' transitions, oldest first: as ``add`` on each, in one pass.
+
+        The replay gets them in the same order and the curriculum and the counters see each
+        tick as ``add`` does; the normalisation statistics take them as one batch (equal up
+        to rounding). The trainer node drains its queue of received ticks this way: one
+        tick at a time cost more than ticks arrive at small B on two shared cores, and the
+        learner then never got its turn.
+        """
+        if len(batches) == 1 or self.n_step is not None:
+            for batch in batches:
+                self.add(batch)
+            return
+        joined = {k: np.concatenate([batch[k] for batch in batches]) for k in TRANSITION_KEYS}
+        self.replay.add(joined)
+        self.learner.observe(joined['next_state'], joined['next_observations'])
+        for batch in batches:
+            size = len(batch['terminated'])
+            self.curriculum.update(self.env_steps,
+                                   float(np.mean(batch['global_terms'][:, _P_COL])))
+            self.env_steps += size
+            if self.env_steps >= self.config.learning_starts:
+                self.learned_env_steps += size
+
     @property
     def owed(self):
         """Return the updates owed: ratio x env steps since learning started, minus paid."""

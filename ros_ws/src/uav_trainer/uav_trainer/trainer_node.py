@@ -189,17 +189,25 @@ class TrainerNode(Node):
         self.arrived.set()
 
     def _ingest(self):
-        """Move every received tick into the replay (main thread: it alone mutates them)."""
+        """
+        Move every received tick into the replay (main thread: it alone mutates them).
+
+        What is queued goes in one ``LearningCore.add_ticks``, so that draining the queue
+        costs less than the ticks take to arrive and the learner gets its turn in between.
+        """
+        batches = []
         while self.inbox:
             tick, batch = self.inbox.popleft()
             self.received_ticks += 1
             if tick > self.last_tick + 1:
                 self.lost_ticks += tick - self.last_tick - 1
             self.last_tick = max(self.last_tick, tick)
+            batches.append({**batch, 'actions': batch['actions'].astype(np.int64)})
+        if batches:
             with self.lock:
-                self.core.add({**batch, 'actions': batch['actions'].astype(np.int64)})
-            if self.last_tick + 1 >= self.config.mission_ticks:
-                self.finished.set()
+                self.core.add_ticks(batches)
+        if self.last_tick + 1 >= self.config.mission_ticks:
+            self.finished.set()
 
     # --------------------------------------------------------------- learning
     @property
