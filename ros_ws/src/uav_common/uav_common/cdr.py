@@ -1,12 +1,15 @@
 """
-The pieces of a CDR (XCDR1, little endian) payload that our hand-written serializers share.
+CDR (XCDR1, little endian) payloads by hand: the pieces our writers share, and one reader.
 
-rclpy builds a message object field by field in Python and converts it again at publish;
-for the messages a node sends every tick (observations, markers) that costs more than the
-rest of the tick. Those are written as CDR bytes here, which ``Publisher.publish`` takes as
-they are; each writer has a test that its bytes are rclpy's ``serialize_message`` of the
-same message, byte for byte. Alignment counts from the start of the payload, after the
-4-byte encapsulation header.
+rclpy builds a message object field by field in Python and converts it again at publish
+and at receipt. For the messages of every tick that is a large part of a node's Python
+time, so the simulator writes observations and markers as CDR bytes here (which
+``Publisher.publish`` takes as they are), and ``decode`` reads any message made of
+primitives, strings and nested messages straight from the received bytes. Every writer has
+a test that rclpy decodes its bytes to the intended message at the length rclpy's own
+serialization has (rclpy leaves its padding bytes uninitialised, so the bytes themselves
+are not compared), and ``decode`` a test against rclpy's reading. Alignment counts from
+the start of the payload, after the 4-byte encapsulation header.
 """
 
 import functools
