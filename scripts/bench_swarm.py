@@ -545,7 +545,7 @@ class Baseline:
                                     capture_output=True).stdout
             if theirs != (REPO / pinned).read_bytes():
                 raise BenchError(f'--baseline {ref}: its {pinned} differs from this '
-                                 'checkout\'s; the two cannot share .venv')
+                                 "checkout's; the two cannot share .venv")
         run_logged([*git, 'worktree', 'add', '--detach', '--force', str(self.path), ref],
                    root / 'baseline_worktree.log')
         (self.path / '.venv').symlink_to(REPO / '.venv')
@@ -609,6 +609,7 @@ def baseline_cost(root, checkpoint, ref, pairs, quick):
                       flush=True)
     finally:
         baseline.remove()
+
     def median(values):
         values = [v for v in values if v is not None]  # e.g. no weight version >= 2 flown
         return statistics.median(values) if values else None
@@ -629,8 +630,9 @@ def baseline_lines(result):
              f'medians of {result["pairs"]} alternated runs each:']
     for key, ratio in result['ratio_this_to_baseline'].items():
         this, base = result['median']['this'][key], result['median']['baseline'][key]
-        lines.append(f'  {key:26s} ' + (f'{this:10.3f} vs {base:10.3f}: {ratio:.3f}x'
-                                         if ratio is not None else f'{this} vs {base}: -'))
+        text = (f'{this:10.3f} vs {base:10.3f}: {ratio:.3f}x' if ratio is not None
+                else f'{this} vs {base}: -')
+        lines.append(f'  {key:26s} {text}')
     return lines
 
 
@@ -642,12 +644,12 @@ def baseline_targets(result):
         return None if value is None else bool(good(value))
     return {
         'recording_cost': {'target': 'recorded / unrecorded B = 64 tick rate within 10 % of '
-                                     'the baseline\'s', 'value': ratio['recording_ratio'],
+                                     "the baseline's", 'value': ratio['recording_ratio'],
                            'met': met(ratio['recording_ratio'], lambda v: v >= 0.9)},
-        'weight_push': {'target': 'weight-push latency <= 1.1x the baseline\'s',
+        'weight_push': {'target': "weight-push latency <= 1.1x the baseline's",
                         'value': ratio['weight_push_ms'],
                         'met': met(ratio['weight_push_ms'], lambda v: v <= 1.1)},
-        'online_training': {'target': 'online training wall <= 1.1x the baseline\'s',
+        'online_training': {'target': "online training wall <= 1.1x the baseline's",
                             'value': ratio['training_wall_s'],
                             'met': met(ratio['training_wall_s'], lambda v: v <= 1.1)},
     }
