@@ -209,18 +209,23 @@ TINY = ['training.total_env_steps=640', 'training.num_worlds=8',
         'training.update_to_data_ratio=0.25']
 
 
-def test_in_process_and_transition_trainers_share_one_path(tmp_path):
-    """The same transitions give the same updates in uav_train and in the offline trainer."""
-    sections = resolve_sections([], TINY)
-    online = Trainer(sections, tmp_path / 'online')
-    recorded = []
-    add = online.core.add
+def train_recording(sections, run_dir):
+    """Run in-process training; return the trainer and a copy of every tick it learned from."""
+    trainer, recorded = Trainer(sections, run_dir), []
+    add = trainer.core.add
 
     def record(batch):
         recorded.append({k: np.array(v, copy=True) for k, v in batch.items()})
         add(batch)
-    online.core.add = record
-    online.run()
+    trainer.core.add = record
+    trainer.run()
+    return trainer, recorded
+
+
+def test_in_process_and_transition_trainers_share_one_path(tmp_path):
+    """The same transitions give the same updates in uav_train and in the offline trainer."""
+    sections = resolve_sections([], TINY)
+    online, recorded = train_recording(sections, tmp_path / 'online')
     offline = TransitionTrainer(sections, tmp_path / 'offline', iter(recorded))
     offline.run()
     assert online.learner.updates == offline.learner.updates == 138  # (640 - 96 + 8) / 4
@@ -332,17 +337,9 @@ def test_n_step_windows_fold_each_episode_and_never_cross_its_end(n):
 
 
 def test_n_step_targets_bootstrap_with_each_transitions_discount(tmp_path):
-    """learner.n_step = 3: gamma^m in both targets; resumes and the offline path agree."""
+    """learner.n_step = 3: gamma^m in the targets; the offline path learns the same."""
     sections = resolve_sections([], TINY + ['learner.n_step=3'])
-    online = Trainer(sections, tmp_path / 'online')
-    recorded = []
-    add = online.core.add
-
-    def record(batch):
-        recorded.append({k: np.array(v, copy=True) for k, v in batch.items()})
-        add(batch)
-    online.core.add = record
-    online.run()
+    online, recorded = train_recording(sections, tmp_path / 'online')
     discounts = online.replay.storage['discount'][:len(online.replay)]
     gamma = sections['learner'].gamma
     assert set(discounts.tolist()) <= {float(np.float32(gamma ** m)) for m in (1, 2, 3)}
