@@ -52,9 +52,10 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    learned policy, then safe_greedy, 100 ticks of 16 worlds each, with their plots): the
    script's wall time, and per mission launch -> first tick and last tick -> every
    process exited (``summary.json``'s ``phases_s``), with the nodes forked from the
-   launcher (``--spawn fork``, the default) and started as fresh interpreters (``--spawn
-   exec``, the previous way), alternated ``--startup-pairs`` times (the order flipping
-   every pair). ``--only startup`` runs this part alone.
+   launcher (``--spawn fork``, the default), started as fresh interpreters (``--spawn
+   exec``, the previous way) and forked with the world on its numpy reference path
+   (``UAV_WORLD_KERNEL=numpy``: what importing numba and loading its cache cost), each
+   ``--startup-pairs`` times, the order rotating. ``--only startup`` runs this part alone.
 
 8. With ``--baseline REF``: this checkout against commit REF, side by side. REF is checked
    out in a git worktree and built there (sharing ``.venv``, so it must pin the same
@@ -93,7 +94,6 @@ from uav_common.world_config import load_world_config
 from uav_relay_sim.world import RelayWorld
 
 SIZES = (1, 16, 64, 256)
-SPAWNS = ('fork', 'exec')  # uav_swarm --spawn: the default first
 STEPS = {1: 1000, 16: 600, 64: 500, 256: 250}  # 2-5 s of ticks each on 2 cores
 QUICK_STEPS = {1: 300, 16: 150, 64: 120, 256: 60}
 RUN_TIMEOUT_S = 300
@@ -121,9 +121,11 @@ def sets(values):
     return [arg for key, value in values.items() for arg in ('--set', f'{key}={value}')]
 
 
-def run_logged(command, log_path, timeout=RUN_TIMEOUT_S, cwd=None):
+def run_logged(command, log_path, timeout=RUN_TIMEOUT_S, cwd=None, env=None):
     """
-    Run ``command`` (in ``cwd``) with its output in ``log_path``; return (start, seconds).
+    Run ``command`` with its output in ``log_path``; return (start, seconds).
+
+    :param cwd: where to run it; ``env``: variables added to this process's environment.
 
     :raises BenchError: if it fails or runs past ``timeout``, with the log's last lines.
     """
@@ -133,8 +135,8 @@ def run_logged(command, log_path, timeout=RUN_TIMEOUT_S, cwd=None):
     with open(log_path, 'wb') as log:
         try:
             code = subprocess.run(command, stdin=subprocess.DEVNULL, stdout=log,
-                                  stderr=subprocess.STDOUT, timeout=timeout,
-                                  cwd=cwd).returncode
+                                  stderr=subprocess.STDOUT, timeout=timeout, cwd=cwd,
+                                  env={**os.environ, **(env or {})}).returncode
         except subprocess.TimeoutExpired:
             code = 'timeout'
     seconds = time.perf_counter() - begin
@@ -431,32 +433,44 @@ def report_viz(args, viz):
     return report_part(args, 'viz', viz, viz_targets(viz), viz_lines(viz))
 
 
+STARTUPS = {'fork': (('--spawn', 'fork'), {}), 'exec': (('--spawn', 'exec'), {}),
+            'fork, numpy world': (('--spawn', 'fork'), {'UAV_WORLD_KERNEL': 'numpy'})}
+"""The launches compared: forked nodes (the default), exec'ed ones, and forked ones whose
+world steps with the numpy reference instead of the compiled kernel (what numba's import
+and cache load cost a short mission)."""
+
+
 def startup_cost(root, pairs):
-    """Run the default mission with forked and with exec'ed nodes, alternated (ABBA)."""
-    runs = {spawn: [] for spawn in SPAWNS}
+    """Run the default mission in each way of ``STARTUPS``, the order rotated each run."""
+    runs = {name: [] for name in STARTUPS}
     # Set up first (a build after an edit is not start-up): run_swarm.sh checks it anew.
     run_logged([str(REPO / 'scripts' / 'setup.sh')], root / 'startup_setup.log')
+    names = list(STARTUPS)
     for pair in range(pairs):
-        for spawn in (SPAWNS if pair % 2 == 0 else SPAWNS[::-1]):
-            run_dir = root / f'startup_{spawn}_{pair}'
-            command = [str(REPO / 'scripts' / 'run_swarm.sh'), '--spawn', spawn,
+        for name in names[pair % len(names):] + names[:pair % len(names)]:
+            arguments, env = STARTUPS[name]
+            tag = f'startup_{name.replace(", ", "_").replace(" ", "_")}_{pair}'
+            run_dir = root / tag
+            command = [str(REPO / 'scripts' / 'run_swarm.sh'), *arguments,
                        '--run-dir', str(run_dir)]
-            _, seconds = run_logged(command, root / f'startup_{spawn}_{pair}.log')
+            _, seconds = run_logged(command, root / f'{tag}.log', env=env)
             phases = [json.loads((run_dir / mission / 'summary.json').read_text())['phases_s']
                       for mission in ('ctde', 'safe_greedy')]
-            runs[spawn].append({
+            runs[name].append({
                 'wall_s': seconds,
                 'launch_to_first_tick_s': [p['launch_to_first_tick_s'] for p in phases],
                 'last_tick_to_exit_s': [p['last_tick_to_exit_s'] for p in phases]})
-            print(f'startup: --spawn {spawn}, run {pair + 1}/{pairs}: {seconds:.1f} s wall, '
-                  f'first tick {runs[spawn][-1]["launch_to_first_tick_s"]} s, exit '
-                  f'{runs[spawn][-1]["last_tick_to_exit_s"]} s', flush=True)
-    medians = {spawn: {key: statistics.median(
-        value for run in runs[spawn] for value in np.atleast_1d(run[key]))
+            print(f'startup: {name}, run {pair + 1}/{pairs}: {seconds:.1f} s wall, '
+                  f'first tick {runs[name][-1]["launch_to_first_tick_s"]} s, exit '
+                  f'{runs[name][-1]["last_tick_to_exit_s"]} s', flush=True)
+    medians = {name: {key: statistics.median(
+        value for run in runs[name] for value in np.atleast_1d(run[key]))
         for key in ('wall_s', 'launch_to_first_tick_s', 'last_tick_to_exit_s')}
-        for spawn in SPAWNS}
+        for name in STARTUPS}
     return {'runs': runs, 'median': medians, 'pairs': pairs,
-            'wall_ratio_fork_to_exec': medians['fork']['wall_s'] / medians['exec']['wall_s']}
+            'wall_ratio_fork_to_exec': medians['fork']['wall_s'] / medians['exec']['wall_s'],
+            'wall_ratio_compiled_to_numpy_world': (medians['fork']['wall_s']
+                                                   / medians['fork, numpy world']['wall_s'])}
 
 
 def startup_targets(startup):
@@ -477,12 +491,14 @@ def startup_targets(startup):
 def startup_lines(startup):
     """Return the printed lines of the start-up measurement."""
     lines = []
-    for spawn in SPAWNS:
-        m = startup['median'][spawn]
-        lines.append(f'startup: --spawn {spawn}: median run_swarm.sh {m["wall_s"]:.2f} s, '
+    for name, m in startup['median'].items():
+        lines.append(f'startup: {name}: median run_swarm.sh {m["wall_s"]:.2f} s, '
                      f'launch -> first tick {m["launch_to_first_tick_s"]:.2f} s, last tick -> '
                      f'all exited {m["last_tick_to_exit_s"]:.2f} s ({startup["pairs"]} runs)')
     lines.append(f'startup: wall fork / exec {startup["wall_ratio_fork_to_exec"]:.3f}')
+    if 'wall_ratio_compiled_to_numpy_world' in startup:
+        lines.append('startup: wall compiled / numpy world '
+                     f'{startup["wall_ratio_compiled_to_numpy_world"]:.3f}')
     return lines
 
 

@@ -1,13 +1,18 @@
 #!/usr/bin/env python3
 """
-Benchmark the batched world against a naive per-world loop over the same model.
+Benchmark the batched world, compiled and numpy, against a naive per-world loop.
 
     python scripts/bench_world.py --json runs/bench_world.json
 
-For each B it measures env-steps per second of one RelayWorld of B worlds and of a Python
-loop over B single-world RelayWorlds (the same model, world by world), side by side in
-this run, and prints their ratio; microseconds per step at B = 1 as well. Actions are
-uniform random, episodes reset as they end. It also checks that both give the same rewards.
+For each B it measures, side by side in this run (interleaved, best of ``--repeats``),
+env-steps per second of one RelayWorld of B worlds with the compiled kernel
+(``kernel='numba'``, ``uav_relay_sim.world_kernel``), of the same with the numpy reference
+path (the previous implementation), and of a Python loop over B single-world numpy
+RelayWorlds (the naive baseline); it prints the ratios and microseconds per step at B = 1,
+and checks issue 14's world targets (B = 1 <= 60 us, B = 256 >= 400,000 env-steps/s and
+>= 40x the naive loop). Actions are uniform random, episodes reset as they end; the three
+must give the same rewards (to 1e-12 relative). The kernels are compiled (or loaded from
+numba's cache) before any timing.
 """
 
 import argparse
@@ -21,9 +26,9 @@ from uav_common.world_config import WorldConfig
 from uav_relay_sim.world import RelayWorld
 
 
-def run_batched(config, num_worlds, actions, seed):
+def run_batched(config, num_worlds, actions, seed, kernel):
     """Step one batched world through ``actions`` ``(T, B, N)``; return (seconds, rewards)."""
-    world = RelayWorld(config, num_worlds)
+    world = RelayWorld(config, num_worlds, kernel=kernel)
     world.reset(seed)
     rewards = []
     start = time.perf_counter()
@@ -38,7 +43,7 @@ def run_batched(config, num_worlds, actions, seed):
 
 def run_naive(config, num_worlds, actions, seed):
     """Step B single worlds one after another through the same actions."""
-    worlds = [RelayWorld(config, 1) for _ in range(num_worlds)]
+    worlds = [RelayWorld(config, 1, kernel='numpy') for _ in range(num_worlds)]
     for index, world in enumerate(worlds):
         world.reset(seed, world_ids=[index])
     rewards = np.zeros(actions.shape[:2])
@@ -54,11 +59,11 @@ def run_naive(config, num_worlds, actions, seed):
 
 
 def main(argv=None):
-    """Measure, print a table, write the JSON."""
+    """Measure, print a table, check the targets, write the JSON."""
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--sizes', type=int, nargs='+', default=[1, 16, 256, 1024])
     parser.add_argument('--env-steps', type=int, default=30000,
-                        help='env-steps per measurement of the batched world (B x T)')
+                        help='env-steps per measurement of a batched world (B x T)')
     parser.add_argument('--naive-env-steps', type=int, default=3000,
                         help='env-steps per measurement of the naive loop')
     parser.add_argument('--repeats', type=int, default=3, help='best of this many')
@@ -66,33 +71,58 @@ def main(argv=None):
     args = parser.parse_args(argv)
     config = WorldConfig()
     rng = np.random.default_rng(0)
-    steps_per_s, naive_per_s, ratio = {}, {}, {}
-    print(f'{"B":>6} {"batched env-steps/s":>20} {"naive env-steps/s":>18} {"ratio":>7}')
+    run_batched(config, 2, rng.integers(0, config.num_actions, (5, 2, config.num_uavs)), 0,
+                'numba')  # compile (or load the cache) outside the timings
+    kernels = ('numba', 'numpy')
+    per_s = {kernel: {} for kernel in kernels}
+    naive_per_s, ratio, speedup = {}, {}, {}
+    print(f'{"B":>6} {"compiled env-steps/s":>21} {"numpy env-steps/s":>18} '
+          f'{"compiled/numpy":>15} {"naive env-steps/s":>18} {"compiled/naive":>15}')
     for size in args.sizes:
         steps = max(20, args.env_steps // size)
         naive_steps = max(3, args.naive_env_steps // size)
         actions = rng.integers(0, config.num_actions, (steps, size, config.num_uavs))
-        best, best_naive = np.inf, np.inf
-        for _ in range(args.repeats):  # interleaved, so both see the same machine state
-            seconds, rewards = run_batched(config, size, actions, seed=1)
-            best = min(best, seconds / steps)
+        best = {kernel: np.inf for kernel in kernels}
+        best_naive = np.inf
+        rewards = {}
+        for _ in range(args.repeats):  # interleaved, so all see the same machine state
+            for kernel in kernels:
+                seconds, rewards[kernel] = run_batched(config, size, actions, 1, kernel)
+                best[kernel] = min(best[kernel], seconds / steps)
             seconds, naive_rewards = run_naive(config, size, actions[:naive_steps], seed=1)
             best_naive = min(best_naive, seconds / naive_steps)
-        if not np.allclose(rewards[:naive_steps], naive_rewards, rtol=1e-12, atol=1e-12):
-            print(f'bench_world: batched and per-world results differ at B={size}',
-                  file=sys.stderr)
-            return 1
-        steps_per_s[str(size)] = size / best
-        naive_per_s[str(size)] = size / best_naive
-        ratio[str(size)] = best_naive / best
-        print(f'{size:>6} {steps_per_s[str(size)]:>20,.0f} {naive_per_s[str(size)]:>18,.0f} '
-              f'{ratio[str(size)]:>6.1f}x')
+        for name, other in (('compiled', rewards['numba']),
+                            ('naive', naive_rewards)):
+            if not np.allclose(rewards['numpy'][:len(other)], other, rtol=1e-12, atol=1e-12):
+                print(f'bench_world: the {name} and numpy results differ at B={size}',
+                      file=sys.stderr)
+                return 1
+        key = str(size)
+        for kernel in kernels:
+            per_s[kernel][key] = size / best[kernel]
+        naive_per_s[key] = size / best_naive
+        ratio[key] = best_naive / best['numba']
+        speedup[key] = best['numpy'] / best['numba']
+        print(f'{size:>6} {per_s["numba"][key]:>21,.0f} {per_s["numpy"][key]:>18,.0f} '
+              f'{speedup[key]:>14.1f}x {naive_per_s[key]:>18,.0f} {ratio[key]:>14.1f}x')
         if size == 1:
-            print(f'       B = 1: {best * 1e6:.0f} us per step')
-    result = {'steps_per_s': steps_per_s, 'naive_steps_per_s': naive_per_s,
-              'ratio_vs_naive': ratio}
-    if '1' in steps_per_s:
-        result['us_per_step_b1'] = 1e6 / steps_per_s['1']
+            print(f'       B = 1: {best["numba"] * 1e6:.0f} us per step compiled, '
+                  f'{best["numpy"] * 1e6:.0f} us numpy')
+    result = {'steps_per_s': per_s['numba'], 'numpy_steps_per_s': per_s['numpy'],
+              'naive_steps_per_s': naive_per_s, 'ratio_vs_naive': ratio,
+              'compiled_vs_numpy': speedup}
+    if '1' in per_s['numba']:
+        result['us_per_step_b1'] = 1e6 / per_s['numba']['1']
+        result['numpy_us_per_step_b1'] = 1e6 / per_s['numpy']['1']
+    checks = {}
+    if '1' in per_s['numba']:
+        checks['B = 1 <= 60 us per step'] = result['us_per_step_b1'] <= 60
+    if '256' in per_s['numba']:
+        checks['B = 256 >= 400,000 env-steps/s'] = per_s['numba']['256'] >= 400000
+        checks['B = 256 >= 40x the naive loop'] = ratio['256'] >= 40
+    for name, ok in checks.items():
+        print(f'bench_world: {name}: {"met" if ok else "MISSED"}')
+    result['checks'] = checks
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(result, indent=2) + '\n')

@@ -6,9 +6,10 @@ Soak: a long train mission with recording, watched for leaks, stalls and lost da
 
 Runs ``uav_swarm train --record`` (the process behind ``run_swarm.sh``) and, once a second,
 samples every node process's resident memory (``/proc/<pid>/status``, VmRSS) and the
-simulator's tick. At the end it prints, per node, the RSS growth after the warm-up
+simulator's tick. At the end it prints, per node, the RSS growth from the warm-up's end
 (``--warmup`` of the mission's ticks: the replay fills, learning starts, torch and DDS
-allocate what they keep), and it
+allocate what they keep) to the last tick (what the nodes allocate while they write their
+summaries and close the bag is shown apart, as the peak after the last tick), and it
 checks the mission's own accounting: no fallback actions, every tick learned from by the
 trainer (``trainer_summary.json``: received = ticks, none lost) and recorded in the bag
 (``/transition``), and the worst tick. The replay is ``--buffer`` transitions (small by
@@ -63,20 +64,24 @@ def bag_transitions(bag):
         return sum(c.msgcount for c in reader.connections if c.topic == '/transition')
 
 
-def growth(samples, since):
+def growth(samples, since, until=float('inf')):
     """
     Return per node ``{start, end, max, growth, growth_first_half, growth_second_half}``.
 
-    RSS sampled from time ``since`` on; the two halves split that stretch in time, so a
-    memory that levels off (a pool filling to its bound) shows as a second half's growth
-    well below the first's, a leak as two similar ones.
+    RSS sampled from time ``since`` until (before) ``until``, the mission's last tick: what
+    a node allocates after it (the simulator's summary.json and mission.npz, the recorder
+    closing its bag) is the shutdown's, not growth, and is reported apart as
+    ``after_mission_max_mib``. The two halves split the stretch in time, so a memory that
+    levels off (a pool filling to its bound) shows as a second half's growth well below
+    the first's, a leak as two similar ones.
     """
     result = {}
     for name, series in samples.items():
         series = [(t, v) for t, v in series if v is not None]
         if len(series) < 4:
             continue
-        after = [(t, v) for t, v in series if t >= since] or [series[-1]]
+        after = [(t, v) for t, v in series if since <= t < until] or [series[-1]]
+        shutdown = [v for t, v in series if t >= until]
         start, end = after[0][1], after[-1][1]
         middle_t = 0.5 * (after[0][0] + after[-1][0])
         middle = next(v for t, v in after if t >= middle_t)
@@ -84,7 +89,8 @@ def growth(samples, since):
                         'max_mib': max(v for _, v in after),
                         'growth': (end - start) / start if start else None,
                         'growth_first_half': (middle - start) / start if start else None,
-                        'growth_second_half': (end - middle) / start if start else None}
+                        'growth_second_half': (end - middle) / start if start else None,
+                        'after_mission_max_mib': max(shutdown) if shutdown else None}
     return result
 
 
@@ -101,8 +107,8 @@ def thinned(samples, every_s=10.0):
     return result
 
 
-def plot(series, since, path):
-    """Draw every node's RSS over the soak (PNG); the warm-up's end as a dashed line."""
+def plot(series, since, until, path):
+    """Draw every node's RSS over the soak (PNG); the measured stretch between dashed lines."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -112,6 +118,7 @@ def plot(series, since, path):
             t, v = zip(*points)
             axis.plot(t, v, label=name)
     axis.axvline(since, color='grey', linestyle='--', label='warm-up ends')
+    axis.axvline(until, color='black', linestyle=':', label='last tick')
     axis.set(xlabel='wall time (s)', ylabel='RSS (MiB)', yscale='log',
              title='soak: resident memory of every node')
     axis.legend(fontsize=7, ncol=3)
@@ -174,12 +181,15 @@ def main(argv=None):
     # The warm-up ends at the sample where the simulator passed that fraction of its ticks
     # (process start, imports and discovery come before tick 0).
     since = next((t for t, tick in ticks if tick >= args.warmup * args.ticks), wall)
-    report['rss'] = growth(samples, since)
+    # The mission ends at the first sample that saw the last tick: later ones are shutdown.
+    until = next((t for t, tick in ticks if tick >= args.ticks), wall)
+    report['rss'] = growth(samples, since, until)
     report['warmup_ends_s'] = since
+    report['mission_ends_s'] = until
     report['rss_series_mib'] = thinned(samples)
     report['settings'] = args.set
     if args.plot:
-        plot(report['rss_series_mib'], since, args.plot)
+        plot(report['rss_series_mib'], since, until, args.plot)
     checks = {'launcher exited 0': launcher.returncode == 0}
     if launcher.returncode == 0:
         summary = json.loads((run_dir / 'summary.json').read_text())
@@ -200,9 +210,11 @@ def main(argv=None):
         for r in report['rss'].values())
     report['checks'] = checks
     for name, r in sorted(report['rss'].items()):
+        shutdown = r['after_mission_max_mib']
         print(f'soak: {name:10s} RSS {r["start_mib"]:8.1f} -> {r["end_mib"]:8.1f} MiB after the '
               f'warm-up ({r["growth"]:+.1%}: {r["growth_first_half"]:+.1%} then '
-              f'{r["growth_second_half"]:+.1%}; max {r["max_mib"]:.1f})')
+              f'{r["growth_second_half"]:+.1%}; max {r["max_mib"]:.1f}; after the last tick '
+              f'{"-" if shutdown is None else f"{shutdown:.1f}"})')
     if 'tick_ms_max' in report:
         print(f'soak: {args.ticks} ticks of {args.worlds} worlds in {wall:.0f} s, '
               f'{report["ticks_per_s"]:.1f} ticks/s; tick p50 {report["tick_ms_p50"]:.1f} ms, '

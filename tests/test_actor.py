@@ -22,10 +22,11 @@ from workspace import REPO_ROOT
 MODEL = REPO_ROOT / 'models' / 'ctde_default.pt'
 
 
-def trained_like_actors(num_agents=3, obs_dim=6, hidden=(16, 8), seed=1):
+def trained_like_actors(num_agents=3, obs_dim=6, hidden=(16, 8), seed=1, dueling=False):
     """Stacked actors with random weights and observation statistics set."""
     generator = torch.Generator().manual_seed(seed)
-    stacked = StackedQNetwork(num_agents, obs_dim, 21, hidden, generator=generator)
+    stacked = StackedQNetwork(num_agents, obs_dim, 21, hidden, generator=generator,
+                              dueling=dueling)
     stacked.obs_norm.update(torch.randn(50, num_agents, obs_dim, generator=generator) * 4 + 2)
     return stacked
 
@@ -60,6 +61,31 @@ def test_actor_equals_the_stacked_forward_of_its_agent():
         np.testing.assert_allclose(actor.q_values(obs[agent].numpy()), q[agent],
                                    rtol=1e-5, atol=1e-5)
         assert actor.q_values(obs[agent].numpy()).dtype == np.float32
+
+
+def test_a_dueling_head_flies_folded_as_the_same_plain_actor(tmp_path):
+    """learner.dueling: Q = V + A - mean(A) exports as one plain layer, through every path."""
+    stacked = trained_like_actors(dueling=True)
+    assert stacked.weights[-1].shape == (3, 8, 22)  # the 21 advantages, then V
+    obs = torch.randn(3, 200, 6) * 3
+    with torch.no_grad():
+        q = stacked(obs).numpy()
+        advantage = q - q.mean(axis=-1, keepdims=True)  # Q's mean over actions is V
+    np.testing.assert_allclose(advantage.mean(axis=-1), 0, atol=1e-5)
+    path = tmp_path / 'policy.pt'
+    save_policy(path, stacked, {'num_uavs': 3})
+    loaded, _ = load_actors(path)
+    assert loaded.dueling and loaded.weights[-1].shape == (3, 8, 22)
+    mask = np.ones(21, dtype=bool)
+    for agent in range(3):
+        for actor in (agent_actor(stacked, agent), load_agent_actor(path, agent)[0]):
+            assert actor.layers[-1][0].shape == (8, 21)  # a plain layer: what agents fly
+            ours = actor.q_values(obs[agent].numpy())
+            np.testing.assert_allclose(ours, q[agent], rtol=1e-5, atol=1e-5)
+            agree = (masked_argmax(ours, mask) == q[agent].argmax(axis=-1)).mean()
+            assert agree > 0.99
+    plain = trained_like_actors()  # the paper's head is exported as before
+    assert not plain.dueling and plain.weights[-1].shape == (3, 8, 21)
 
 
 def test_actor_rejects_bad_tensors_and_keeps_its_weights():

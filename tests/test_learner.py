@@ -23,6 +23,8 @@ def constant_networks(learner, critic_value, target_value, actor_bias, target_bi
                 w.zero_()
             for b in actors.biases:
                 b.zero_()
+            if actors.dueling:  # advantages = the row, V = its mean: Q = V + A - mean(A) = row
+                bias = [row + [sum(row) / len(row)] for row in bias]
             actors.biases[-1][:, 0, :] = torch.tensor(bias, dtype=torch.float32)
 
 
@@ -45,11 +47,12 @@ ONLINE = [[0.0, 1.0, 2.0, 9.0, 3.0], [5.0, 0.0, 0.0, 0.0, 1.0]]
 TARGET = [[7.0, 0.0, 0.0, 4.0, 6.0], [2.0, 8.0, 0.0, 0.0, 0.0]]
 
 
+@pytest.mark.parametrize('dueling', [False, True])
 @pytest.mark.parametrize('mask_best', [False, True])
-def test_targets_by_hand(mask_best):
+def test_targets_by_hand(mask_best, dueling):
     """y_v = R + g V'(s'), A = y_v - V(s), a* from the online Q, y_q from the target Q."""
     config = LearnerConfig(gamma=0.9, advantage_weight=0.5, actor_hidden=(4,),
-                           critic_hidden=(4,))
+                           critic_hidden=(4,), dueling=dueling)
     learner = CTDELearner(config, N, OBS, STATE, ACTIONS)
     constant_networks(learner, 0.25, 2.0, ONLINE, TARGET)
     target = learner.targets(batch(mask_best=mask_best))
@@ -66,10 +69,12 @@ def test_targets_by_hand(mask_best):
     np.testing.assert_allclose(target['y_q'], expected, rtol=1e-6)
 
 
-def test_losses_are_is_weighted_huber():
+@pytest.mark.parametrize('dueling', [False, True])
+def test_losses_are_is_weighted_huber(dueling):
     """Critic loss = mean(w * Huber(y_v - V)); actor loss = sum_i mean(w * Huber(...))."""
     config = LearnerConfig(gamma=0.9, advantage_weight=0.5, actor_hidden=(4,),
-                           critic_hidden=(4,), huber_delta=1.0, max_grad_norm=0.0)
+                           critic_hidden=(4,), huber_delta=1.0, max_grad_norm=0.0,
+                           dueling=dueling)
     learner = CTDELearner(config, N, OBS, STATE, ACTIONS)
     constant_networks(learner, 0.25, 2.0, ONLINE, TARGET)
     weights = np.array([1.0, 0.5])

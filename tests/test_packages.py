@@ -21,6 +21,7 @@ ROSDEP_KEYS = {
     'matplotlib': 'python3-matplotlib',
     'mcap': 'python3-mcap-pip',
     'mcap_ros2': 'python3-mcap-ros2-support-pip',
+    'numba': 'python3-numba',
     'numpy': 'python3-numpy',
     'pettingzoo': 'python3-pettingzoo-pip',
     'PIL': 'python3-pil',

@@ -32,3 +32,21 @@ def test_a_short_soak_passes_its_checks(ros_domain, tmp_path):
     times = [t for t, _ in report['rss_series_mib']['sim']]
     assert len(times) >= 3 and all(b - a >= 10.0 for a, b in zip(times, times[1:]))
     assert (tmp_path / 'rss.png').stat().st_size > 10_000
+
+
+def test_growth_is_measured_from_the_warm_up_to_the_last_tick():
+    """RSS allocated after the last tick (summaries, the bag's close) is not growth."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location('soak', REPO_ROOT / 'scripts' / 'soak.py')
+    soak = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(soak)
+    flat_then_shutdown = {'sim': [(0, 50.0), (10, 100.0), (20, 100.0), (30, 101.0),
+                                  (40, 101.0), (50, 120.0), (51, 125.0)]}
+    sim = soak.growth(flat_then_shutdown, since=10, until=50)['sim']
+    assert (sim['start_mib'], sim['end_mib'], sim['max_mib']) == (100.0, 101.0, 101.0)
+    assert sim['growth'] == pytest.approx(0.01)
+    assert sim['after_mission_max_mib'] == 125.0
+    leak = {'sim': [(t, 100.0 + t) for t in range(0, 60, 10)]}
+    whole = soak.growth(leak, since=10)['sim']  # no last tick seen: every sample counts
+    assert whole['growth'] == pytest.approx(40 / 110)
+    assert whole['after_mission_max_mib'] is None

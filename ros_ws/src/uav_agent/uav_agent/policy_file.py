@@ -39,7 +39,7 @@ def load_actors(path):
     """
     meta, state, world = read_actors(path)  # the format's one reading, shared with agents
     actors = StackedQNetwork(meta['num_agents'], meta['obs_dim'], meta['num_actions'],
-                             meta['hidden'])
+                             meta['hidden'], dueling=meta['dueling'])
     try:
         actors.load_state_dict({name: torch.from_numpy(np.asarray(value))
                                 for name, value in state.items()})

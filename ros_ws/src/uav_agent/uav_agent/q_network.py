@@ -56,7 +56,8 @@ class RunningNorm(nn.Module):
 class StackedQNetwork(nn.Module):
     """N separate MLP Q-networks, parameters stacked per layer, evaluated in one bmm."""
 
-    def __init__(self, num_agents, obs_dim, num_actions, hidden=(128, 128), generator=None):
+    def __init__(self, num_agents, obs_dim, num_actions, hidden=(128, 128), generator=None,
+                 dueling=False):
         """
         Create N actors, each initialised like ``nn.Linear`` (uniform +-1/sqrt(fan_in)).
 
@@ -65,13 +66,16 @@ class StackedQNetwork(nn.Module):
         :param num_actions: number of discrete actions.
         :param hidden: hidden layer widths.
         :param generator: torch.Generator for the initial weights (reproducible runs).
+        :param dueling: a dueling head (``learner.dueling``): the last layer gives the
+            advantages A and the value V (one output more), Q = V + A - mean(A).
         """
         super().__init__()
         self.num_agents, self.obs_dim, self.num_actions = num_agents, obs_dim, num_actions
         self.hidden = tuple(hidden)
+        self.dueling = bool(dueling)
         self.weights = nn.ParameterList()
         self.biases = nn.ParameterList()
-        for fan_in, fan_out in layer_sizes(obs_dim, hidden, num_actions):
+        for fan_in, fan_out in layer_sizes(obs_dim, hidden, num_actions + self.dueling):
             bound = 1.0 / math.sqrt(fan_in)
             w = torch.empty(num_agents, fan_in, fan_out)
             w.uniform_(-bound, bound, generator=generator)
@@ -94,11 +98,16 @@ class StackedQNetwork(nn.Module):
             x = torch.baddbmm(b, x, w)
             if index < last:
                 x = torch.relu(x)
+        if self.dueling:
+            advantage, value = x[..., :-1], x[..., -1:]
+            return value + advantage - advantage.mean(dim=-1, keepdim=True)
         return x
 
     def agent_tensors(self, agent):
         """
         Export one agent's actor as named float32 tensors in ``nn.Linear`` layout.
+
+        A dueling head is exported folded into the plain layer it equals (``fold_dueling``).
 
         :param agent: index i.
         :return: ``{'net.<k>.weight': (out, in), 'net.<k>.bias': (out,),
@@ -107,8 +116,8 @@ class StackedQNetwork(nn.Module):
         # The slicing of uav_agent.actor_file, which an agent node uses on the same state
         # read from a file: one recipe, so both give the same float32 values.
         state = {name: value.detach().cpu().numpy() for name, value in self.state_dict().items()}
-        return {name: torch.from_numpy(value)
-                for name, value in agent_tensors(state, self.hidden, agent).items()}
+        return {name: torch.from_numpy(value) for name, value in
+                agent_tensors(state, self.hidden, agent, self.num_actions).items()}
 
 
 def masked_argmax(q_values, mask):

@@ -43,6 +43,8 @@ class LearnerConfig:
     """Added to every |TD error| so that no transition has zero priority."""
     n_step: int = 1
     """*paper*: 1, one-step targets; n > 1 bootstraps after n steps (``uav_trainer.n_step``)."""
+    dueling: bool = False
+    """*paper*: false, a plain MLP Q head; true: Q = V + A - mean(A) (Wang et al.'s dueling)."""
 
     def __post_init__(self):
         """Check ranges; a bad value is a ConfigError naming the field."""

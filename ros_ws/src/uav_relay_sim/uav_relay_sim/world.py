@@ -36,6 +36,7 @@ Choices the paper leaves open, all set in ``WorldConfig``:
 
 import functools
 import math
+import os
 from typing import NamedTuple
 
 import numpy as np
@@ -121,15 +122,20 @@ class RelayWorld:
     worlds: that layout is what makes one call over 256 worlds cost little more than one.
     """
 
-    def __init__(self, config, num_worlds=1):
+    def __init__(self, config, num_worlds=1, kernel=None):
         """
         Create the worlds; call ``reset`` before ``step``.
 
         :param config: a WorldConfig.
         :param num_worlds: B, the number of independent worlds stepped together.
+        :param kernel: how a step is computed: ``'numpy'`` (this module's arrays, the
+            reference), ``'numba'`` (``uav_relay_sim.world_kernel``, compiled; the same
+            results, see there) or ``'auto'`` (numba where it is installed). None takes
+            ``$UAV_WORLD_KERNEL``, else ``'auto'``.
         """
         if not isinstance(num_worlds, int) or isinstance(num_worlds, bool) or num_worlds < 1:
             raise ValueError(f'num_worlds must be an integer >= 1, got {num_worlds!r}')
+        self.kernel = _choose_kernel(kernel)
         self.config = config
         self.num_worlds = num_worlds
         c = config
@@ -160,6 +166,12 @@ class RelayWorld:
         self._convoy = c.user_mobility == 'convoy'
         self._init_indices(num_worlds)
         self._seed = None
+        self._compiled = None
+        if self.kernel == 'numba':
+            from uav_relay_sim import world_kernel
+            self._kernel_module = world_kernel
+            self._compiled = world_kernel.pack_constants(self)
+        self._weight_vector = np.array([self.reward_weights[k] for k in WEIGHT_NAMES])
 
     def _init_indices(self, b):
         """
@@ -303,6 +315,8 @@ class RelayWorld:
         """
         self._require_reset()
         actions = self._check_actions(actions)
+        if self._compiled is not None:
+            return self._step_compiled(actions)
         alive = self._alive  # at the start of the step, as the mask was computed
         any_alive = self._any_alive
         safe, masked, flight_penalty = self._fly(actions, alive)
@@ -336,6 +350,34 @@ class RelayWorld:
         }
         return Step(self._obs, self._state, self._mask, global_reward, individual,
                     terminated, truncated, info)
+
+    def _step_compiled(self, actions):
+        """``step`` through ``world_kernel.step``: the same outcome, Step and info."""
+        self.step_count = self.step_count + 1
+        (self._obs, self._state, self._mask, self._jammer_d2, any_alive, truncated,
+         global_reward, individual, global_terms, individual_terms, safe, masked, uplink,
+         downlink, pair_rate, throughput, uav_throughput, assignment, load, collision,
+         collision_penalty, cooperation, flight_penalty) = self._kernel_module.step(
+            *self._compiled, self.power_levels, self._weight_vector, self._uav, self._users,
+            self._waypoints, self._convoy_offset, self._tx_power, self._keys,
+            self.step_count, actions, self._mask)
+        w = self.reward_weights
+        info = {
+            'uplink_rate_bps': uplink, 'downlink_rate_bps': downlink,
+            'pair_rate_bps': pair_rate, 'throughput_mbps': throughput,
+            'uav_throughput_mbps': uav_throughput, 'assignment': assignment,
+            'pairs_per_uav': load, 'collision': collision,
+            'collision_penalty': collision_penalty, 'flight_penalty': flight_penalty,
+            'cooperation': cooperation, 'jammer_distance_m': np.sqrt(self._jammer_d2),
+            'energy_j': self._energy.T.copy(), 'applied_actions': safe, 'masked': masked,
+            'reward_throughput': w['w_thr'] * throughput,
+            'reward_cooperation': w['w_coop'] * cooperation,
+            'reward_collision': -w['w_col'] * collision_penalty,
+            'reward_flight': -w['w_fly'] * flight_penalty,
+            'global_terms': global_terms, 'individual_terms': individual_terms,
+        }
+        return Step(self._obs, self._state, self._mask, global_reward, individual,
+                    ~any_alive, truncated, info)
 
     def _fly(self, actions, alive):
         """
@@ -446,15 +488,17 @@ class RelayWorld:
         delta *= np.where(reached, 1.0, speed / np.maximum(dist, 1e-12))
         xy += delta
         if reached.any():
-            # Only the new waypoints are drawn: uniform(keys, counter, (2, 2C)) at the slots
-            # of the users that arrived (x at slot user, y at slot 2C + user).
-            user, world = np.divmod(np.flatnonzero(reached), self.num_worlds)
-            slots = user + np.array([[0], [2 * self.num_pairs]])
-            fresh = uniform_at(self._keys[world], _WAYPOINT_STREAM + self.step_count[world],
-                               slots)
-            self._waypoints[:, user, world] = fresh * self.config.area_size_m
+            self._draw_waypoints(*np.divmod(np.flatnonzero(reached), self.num_worlds))
         if self._convoy:
             self._follow_sources()
+
+    def _draw_waypoints(self, user, world):
+        """Draw new waypoints for the users that arrived (``user[i]`` of world ``world[i]``)."""
+        # Only these are drawn: uniform(keys, counter, (2, 2C)) at the slots of the users
+        # that arrived (x at slot user, y at slot 2C + user).
+        slots = user + np.array([[0], [2 * self.num_pairs]])
+        fresh = uniform_at(self._keys[world], _WAYPOINT_STREAM + self.step_count[world], slots)
+        self._waypoints[:, user, world] = fresh * self.config.area_size_m
 
     def _follow_sources(self):
         """Convoy mobility: put each D_n at its offset from S_n, clipped to the area."""
@@ -530,6 +574,10 @@ class RelayWorld:
     # ------------------------------------------------------------- observing
     def _refresh(self):
         """Recompute geometry, observations, state and mask at the current positions."""
+        if self._compiled is not None:
+            self._obs, self._state, self._mask, self._jammer_d2, _ = \
+                self._kernel_module.observe(*self._compiled, self._uav, self._users)
+            return
         c = self.config
         b, n, k = self.num_worlds, self.num_uavs, c.obs_num_users
         p, users = self.num_pairs, 2 * self.num_pairs
@@ -601,6 +649,8 @@ class RelayWorld:
     def jammer_distance(self):
         """Return each UAV's distance to its nearest jammer ``(B, N_U)`` in m."""
         self._require_reset()
+        if self._compiled is not None:  # inf without jammers, as below
+            return np.sqrt(self._jammer_d2)
         if not len(self.jammers):
             return np.full((self.num_worlds, self.num_uavs), np.inf)
         nearest = self._jam_d2_uav[0]  # squared distances from the last refresh
@@ -709,7 +759,29 @@ class RelayWorld:
                 raise ValueError(f'reward weight {key} must be finite and >= 0, got {value}')
         self.reward_weights = {**self.reward_weights,
                                **{k: float(v) for k, v in weights.items()}}
+        self._weight_vector = np.array([self.reward_weights[k] for k in WEIGHT_NAMES])
 
     def _require_reset(self):
         if self._seed is None:
             raise RuntimeError('call reset(seed) before using the world')
+
+
+KERNELS = ('auto', 'numba', 'numpy')
+
+
+def _choose_kernel(kernel):
+    """Resolve ``RelayWorld``'s kernel argument to ``'numba'`` or ``'numpy'``."""
+    source = 'kernel'
+    if kernel is None:
+        kernel, source = os.environ.get('UAV_WORLD_KERNEL', 'auto'), '$UAV_WORLD_KERNEL'
+    if kernel not in KERNELS:
+        raise ValueError(f'{source} must be one of {", ".join(KERNELS)}, got {kernel!r}')
+    if kernel == 'numpy':
+        return kernel
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        if kernel == 'numba':
+            raise ValueError(f'{source} is numba, but numba is not installed') from None
+        return 'numpy'
+    return 'numba'

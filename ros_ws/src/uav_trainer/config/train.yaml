@@ -38,6 +38,8 @@
       per_epsilon: 0.001
       # *paper*: 1, one-step targets; n > 1 bootstraps after n steps (``uav_trainer.n_step``).
       n_step: 1
+      # *paper*: false, a plain MLP Q head; true: Q = V + A - mean(A) (Wang et al.'s dueling).
+      dueling: false
     training:
       # *paper*: environment steps of the whole run (summed over worlds).
       total_env_steps: 1200000

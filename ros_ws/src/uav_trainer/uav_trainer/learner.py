@@ -57,7 +57,8 @@ class CTDELearner:
         generator = torch.Generator().manual_seed(seed)
         torch.manual_seed(seed)  # nn.Linear of the critic draws from the global generator
         self.actors = StackedQNetwork(num_agents, obs_dim, num_actions, config.actor_hidden,
-                                      generator=generator).to(self.device)
+                                      generator=generator,
+                                      dueling=config.dueling).to(self.device)
         self.critic = Critic(state_dim, config.critic_hidden).to(self.device)
         self.target_actors = copy.deepcopy(self.actors)
         self.target_critic = copy.deepcopy(self.critic)

@@ -1,0 +1,118 @@
+"""The compiled world step (world_kernel, numba) against the numpy reference path."""
+
+import numpy as np
+import pytest
+from uav_relay_sim.world import RelayWorld
+from world_helpers import config
+
+
+EXACT = ('terminated', 'truncated', 'action_mask', 'state', 'observations')
+"""Step fields decided by comparisons and plain arithmetic (and float32 o_i, whose dB gains
+round the same even where log10's last float64 bit differs): equal to the last bit."""
+EXACT_INFO = ('assignment', 'pairs_per_uav', 'collision', 'energy_j', 'applied_actions',
+              'masked')
+RTOL = 1e-12
+
+CASES = {
+    'default': {},
+    'released o_i and credit': {'obs_num_users': 10, 'obs_order': 'index',
+                                'obs_mode': 'extended', 'credit': 'marginal'},
+    'capacity 1, convoy': {'max_pairs_per_uav': 1, 'user_mobility': 'convoy',
+                           'obs_mode': 'extended', 'obs_num_uavs': 4},
+    'no jammers, alpha 3': {'jammer_positions_m': (), 'path_loss_exponent': 3.0},
+    'one UAV, short batteries': {'num_uavs': 1, 'num_pairs': 2, 'battery_capacity_j': 2500.0,
+                                 'obs_mode': 'extended', 'credit': 'marginal'},
+    'no mask, still users': {'safety_mask': False, 'user_speed_m_per_step': 0.0,
+                             'collision_distance_m': 8.0, 'risk_distance_m': 40.0},
+}
+
+
+def compare(numpy_out, numba_out, where):
+    """Assert that a numba Step/Reset equals the numpy one (exact or to RTOL)."""
+    for field in numpy_out._fields:
+        if field == 'info':
+            continue
+        want, got = getattr(numpy_out, field), getattr(numba_out, field)
+        assert got.dtype == want.dtype and got.shape == want.shape, (where, field)
+        if field in EXACT:
+            np.testing.assert_array_equal(got, want, err_msg=f'{where}: {field}')
+        else:
+            np.testing.assert_allclose(got, want, rtol=RTOL, atol=0, err_msg=f'{where}: {field}')
+    if not hasattr(numpy_out, 'info'):
+        return
+    assert numba_out.info.keys() == numpy_out.info.keys()
+    for key, want in numpy_out.info.items():
+        got = numba_out.info[key]
+        assert got.shape == want.shape, (where, key)
+        assert got.dtype.kind == want.dtype.kind, (where, key, got.dtype, want.dtype)
+        if key in EXACT_INFO:
+            np.testing.assert_array_equal(got, want, err_msg=f'{where}: {key}')
+        else:
+            np.testing.assert_allclose(got, want, rtol=RTOL, atol=1e-300,
+                                       err_msg=f'{where}: {key}')
+
+
+@pytest.mark.parametrize('case', sorted(CASES))
+def test_compiled_step_equals_the_numpy_reference(case):
+    """Random actions (masked ones included) through both paths, resets included."""
+    c = config(episode_length=30, **CASES[case])
+    worlds = 3
+    reference = RelayWorld(c, worlds, kernel='numpy')
+    compiled = RelayWorld(c, worlds, kernel='numba')
+    assert (reference.kernel, compiled.kernel) == ('numpy', 'numba')
+    compare(reference.reset(7), compiled.reset(7), 'reset')
+    rng = np.random.default_rng(len(case))
+    identical = total = 0
+    for t in range(80):
+        actions = rng.integers(0, c.num_actions, (worlds, c.num_uavs))
+        want, got = reference.step(actions), compiled.step(actions)
+        compare(want, got, f'step {t}')
+        identical += int(np.array_equal(want.global_reward, got.global_reward))
+        total += 1
+        done = want.terminated | want.truncated
+        if done.any():
+            compare(reference.reset_worlds(done), compiled.reset_worlds(done), f'reset {t}')
+    for name, value in reference.state_dict().items():
+        if isinstance(value, np.ndarray):
+            np.testing.assert_array_equal(compiled.state_dict()[name], value, err_msg=name)
+    np.testing.assert_array_equal(compiled.jammer_distance(), reference.jammer_distance())
+    # Most steps agree to the last bit; what may differ is the last bits of log2 and sums.
+    assert identical >= total // 2, f'only {identical} of {total} rewards bit-identical'
+
+
+def test_compiled_batch_equals_each_world_alone():
+    """World b of a compiled batch is exactly world b stepped alone (compiled)."""
+    c = config(episode_length=12, obs_mode='extended', credit='marginal')
+    actions = np.random.default_rng(3).integers(0, 21, (30, 4, 5))
+    together = RelayWorld(c, 4, kernel='numba')
+    alone = [RelayWorld(c, 1, kernel='numba') for _ in range(4)]
+    together.reset(9)
+    for b, world in enumerate(alone):
+        world.reset(9, world_ids=[b])
+    for step_actions in actions:
+        joint = together.step(step_actions)
+        for b, world in enumerate(alone):
+            single = world.step(step_actions[b:b + 1])
+            np.testing.assert_array_equal(joint.observations[b:b + 1], single.observations)
+            np.testing.assert_array_equal(joint.individual_rewards[b:b + 1],
+                                          single.individual_rewards)
+            for key, value in joint.info.items():
+                np.testing.assert_array_equal(value[b:b + 1], single.info[key], err_msg=key)
+        done = joint.terminated | joint.truncated
+        if done.any():
+            together.reset_worlds(done)
+            for b in np.flatnonzero(done):
+                alone[b].reset_worlds(np.array([True]))
+
+
+def test_kernel_choice_is_checked(monkeypatch):
+    """An unknown kernel is an error naming where it came from; 'numpy' is the reference."""
+    with pytest.raises(ValueError, match="kernel must be one of auto, numba, numpy, got 'gpu'"):
+        RelayWorld(config(), 1, kernel='gpu')
+    monkeypatch.setenv('UAV_WORLD_KERNEL', 'fast')
+    with pytest.raises(ValueError, match=r'\$UAV_WORLD_KERNEL must be one of'):
+        RelayWorld(config(), 1)
+    monkeypatch.setenv('UAV_WORLD_KERNEL', 'numpy')
+    assert RelayWorld(config(), 1).kernel == 'numpy'
+    monkeypatch.delenv('UAV_WORLD_KERNEL')
+    assert RelayWorld(config(), 1).kernel == 'numba'
