@@ -53,8 +53,8 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    script's wall time, and per mission launch -> first tick and last tick -> every
    process exited (``summary.json``'s ``phases_s``), with the nodes forked from the
    launcher (``--spawn fork``, the default), started as fresh interpreters (``--spawn
-   exec``, the previous way) and forked with the world on its numpy reference path
-   (``UAV_WORLD_KERNEL=numpy``: what importing numba and loading its cache cost), each
+   exec``, the previous way) and forked with the world on its compiled kernel
+   (``UAV_WORLD_KERNEL=numba``: what importing numba and loading its cache cost), each
    ``--startup-pairs`` times, the order rotating. ``--only startup`` runs this part alone.
 
 8. With ``--baseline REF``: this checkout against commit REF, side by side. REF is checked
@@ -434,9 +434,9 @@ def report_viz(args, viz):
 
 
 STARTUPS = {'fork': (('--spawn', 'fork'), {}), 'exec': (('--spawn', 'exec'), {}),
-            'fork, numpy world': (('--spawn', 'fork'), {'UAV_WORLD_KERNEL': 'numpy'})}
+            'fork, compiled world': (('--spawn', 'fork'), {'UAV_WORLD_KERNEL': 'numba'})}
 """The launches compared: forked nodes (the default), exec'ed ones, and forked ones whose
-world steps with the numpy reference instead of the compiled kernel (what numba's import
+world steps with the compiled kernel instead of the numpy reference (what numba's import
 and cache load cost a short mission)."""
 
 
@@ -469,8 +469,8 @@ def startup_cost(root, pairs):
         for name in STARTUPS}
     return {'runs': runs, 'median': medians, 'pairs': pairs,
             'wall_ratio_fork_to_exec': medians['fork']['wall_s'] / medians['exec']['wall_s'],
-            'wall_ratio_compiled_to_numpy_world': (medians['fork']['wall_s']
-                                                   / medians['fork, numpy world']['wall_s'])}
+            'wall_ratio_compiled_to_numpy_world': (medians['fork, compiled world']['wall_s']
+                                                   / medians['fork']['wall_s'])}
 
 
 def startup_targets(startup):

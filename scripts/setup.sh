@@ -111,15 +111,15 @@ if [ "$want" != "$have" ]; then
         exit 1
       }
   )
+  # The world's compiled step (numba, UAV_WORLD_KERNEL=numba) is compiled once per build
+  # into numba's cache beside its source, so no mission or test process pays the compile
+  # (~20 s of CPU).
+  say 'compiling the world kernel (numba, cached)'
+  (
+    # shellcheck disable=SC1091
+    source "$root/scripts/env.sh" >/dev/null
+    python -m uav_relay_sim.world_kernel
+  ) || { echo 'setup: error: compiling uav_relay_sim/world_kernel.py failed' >&2; exit 1; }
   echo "$want" > "$ws/install/.uav_build.sha256"
 fi
-# The world's compiled step (numba) is compiled here once and cached beside its source, so
-# that no mission or test process pays the compile (~20 s of CPU); when the cache is
-# current this only loads it.
-say 'compiling the world kernel (numba, cached)'
-(
-  # shellcheck disable=SC1091
-  source "$root/scripts/env.sh" >/dev/null
-  python -m uav_relay_sim.world_kernel
-)
 say "ready: source scripts/env.sh"

@@ -106,13 +106,15 @@ def test_compiled_batch_equals_each_world_alone():
 
 
 def test_kernel_choice_is_checked(monkeypatch):
-    """An unknown kernel is an error naming where it came from; 'numpy' is the reference."""
+    """An unknown kernel is an error naming its source; the numpy reference is the default."""
     with pytest.raises(ValueError, match="kernel must be one of auto, numba, numpy, got 'gpu'"):
         RelayWorld(config(), 1, kernel='gpu')
     monkeypatch.setenv('UAV_WORLD_KERNEL', 'fast')
     with pytest.raises(ValueError, match=r'\$UAV_WORLD_KERNEL must be one of'):
         RelayWorld(config(), 1)
-    monkeypatch.setenv('UAV_WORLD_KERNEL', 'numpy')
-    assert RelayWorld(config(), 1).kernel == 'numpy'
-    monkeypatch.delenv('UAV_WORLD_KERNEL')
+    monkeypatch.setenv('UAV_WORLD_KERNEL', 'numba')
     assert RelayWorld(config(), 1).kernel == 'numba'
+    monkeypatch.setenv('UAV_WORLD_KERNEL', 'auto')  # numba is installed (requirements.txt)
+    assert RelayWorld(config(), 1).kernel == 'numba'
+    monkeypatch.delenv('UAV_WORLD_KERNEL')  # the reference by default
+    assert RelayWorld(config(), 1).kernel == 'numpy'

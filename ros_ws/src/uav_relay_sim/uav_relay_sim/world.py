@@ -35,6 +35,7 @@ Choices the paper leaves open, all set in ``WorldConfig``:
 """
 
 import functools
+import importlib.util
 import math
 import os
 from typing import NamedTuple
@@ -129,13 +130,15 @@ class RelayWorld:
         :param config: a WorldConfig.
         :param num_worlds: B, the number of independent worlds stepped together.
         :param kernel: how a step is computed: ``'numpy'`` (this module's arrays, the
-            reference), ``'numba'`` (``uav_relay_sim.world_kernel``, compiled; the same
-            results, see there) or ``'auto'`` (numba where it is installed). None takes
-            ``$UAV_WORLD_KERNEL``, else ``'auto'``.
+            reference and the default: every committed result was made with it),
+            ``'numba'`` (``uav_relay_sim.world_kernel``, compiled: the same trajectories,
+            rewards equal to 1e-12, see there) or ``'auto'`` (numba where it is installed).
+            None takes ``$UAV_WORLD_KERNEL`` (which every node of a mission inherits, so the
+            graph and an in-process run agree), else ``'numpy'``.
         """
         if not isinstance(num_worlds, int) or isinstance(num_worlds, bool) or num_worlds < 1:
             raise ValueError(f'num_worlds must be an integer >= 1, got {num_worlds!r}')
-        self.kernel = _choose_kernel(kernel)
+        self.kernel = choose_kernel(kernel)
         self.config = config
         self.num_worlds = num_worlds
         c = config
@@ -769,19 +772,22 @@ class RelayWorld:
 KERNELS = ('auto', 'numba', 'numpy')
 
 
-def _choose_kernel(kernel):
-    """Resolve ``RelayWorld``'s kernel argument to ``'numba'`` or ``'numpy'``."""
+def choose_kernel(kernel):
+    """
+    Resolve ``RelayWorld``'s kernel argument to ``'numba'`` or ``'numpy'``.
+
+    :raises ValueError: for an unknown kernel (naming ``$UAV_WORLD_KERNEL`` if it came from
+        there), or ``'numba'`` without numba installed.
+    """
     source = 'kernel'
     if kernel is None:
-        kernel, source = os.environ.get('UAV_WORLD_KERNEL', 'auto'), '$UAV_WORLD_KERNEL'
+        kernel, source = os.environ.get('UAV_WORLD_KERNEL', 'numpy'), '$UAV_WORLD_KERNEL'
     if kernel not in KERNELS:
         raise ValueError(f'{source} must be one of {", ".join(KERNELS)}, got {kernel!r}')
     if kernel == 'numpy':
         return kernel
-    try:
-        import numba  # noqa: F401
-    except ImportError:
+    if importlib.util.find_spec('numba') is None:  # found, not imported: that takes ~0.7 s
         if kernel == 'numba':
-            raise ValueError(f'{source} is numba, but numba is not installed') from None
+            raise ValueError(f'{source} is numba, but numba is not installed')
         return 'numpy'
     return 'numba'

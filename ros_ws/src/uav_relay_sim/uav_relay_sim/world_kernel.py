@@ -1,15 +1,15 @@
 """
 The world step compiled with numba: world.py's numpy arithmetic, written world by world.
 
-``RelayWorld(..., kernel='numba')`` runs each step as one call of ``step`` (and each reset
-or placement as one call of ``observe``); the numpy path in ``world.py`` stays the
-reference, and ``tests/test_world_kernel.py`` checks that the two agree. They agree
-exactly on everything decided by comparisons (the safety mask, the applied actions,
-positions, energies, waypoints, the association, which users each UAV observes and in
-which order) because those are the same IEEE operations in the same order, and on the
-float32 observations; rates and rewards agree to 1e-12 relative, not always to the last
-bit, because numpy may take log2/log10/tanh from its own SIMD library and adds some short
-axes pairwise, where these loops call the C library and add in index order.
+``RelayWorld(..., kernel='numba')`` (or ``UAV_WORLD_KERNEL=numba``) runs each step as one
+call of ``step`` (and each reset or placement as one call of ``observe``); the numpy path in
+``world.py`` stays the reference and the default, and ``tests/test_world_kernel.py`` checks
+that the two agree. They agree exactly on everything decided by comparisons (the safety
+mask, the applied actions, positions, energies, waypoints, the association, which users each
+UAV observes and in which order) because those are the same IEEE operations in the same
+order, and on the float32 observations; rates and rewards agree to 1e-12 relative, not
+always to the last bit, because numpy may take log2/log10/tanh from its own SIMD library and
+adds some short axes pairwise, where these loops call the C library and add in index order.
 
 Every function takes the world's batch-last arrays (``(3, N, B)`` positions and so on, see
 ``RelayWorld``) and loops over the B worlds outside, so world b's result never depends on
