@@ -491,17 +491,15 @@ class RelayWorld:
         delta *= np.where(reached, 1.0, speed / np.maximum(dist, 1e-12))
         xy += delta
         if reached.any():
-            self._draw_waypoints(*np.divmod(np.flatnonzero(reached), self.num_worlds))
+            # Only the new waypoints are drawn: uniform(keys, counter, (2, 2C)) at the slots
+            # of the users that arrived (x at slot user, y at slot 2C + user).
+            user, world = np.divmod(np.flatnonzero(reached), self.num_worlds)
+            slots = user + np.array([[0], [2 * self.num_pairs]])
+            fresh = uniform_at(self._keys[world], _WAYPOINT_STREAM + self.step_count[world],
+                               slots)
+            self._waypoints[:, user, world] = fresh * self.config.area_size_m
         if self._convoy:
             self._follow_sources()
-
-    def _draw_waypoints(self, user, world):
-        """Draw new waypoints for the users that arrived (``user[i]`` of world ``world[i]``)."""
-        # Only these are drawn: uniform(keys, counter, (2, 2C)) at the slots of the users
-        # that arrived (x at slot user, y at slot 2C + user).
-        slots = user + np.array([[0], [2 * self.num_pairs]])
-        fresh = uniform_at(self._keys[world], _WAYPOINT_STREAM + self.step_count[world], slots)
-        self._waypoints[:, user, world] = fresh * self.config.area_size_m
 
     def _follow_sources(self):
         """Convoy mobility: put each D_n at its offset from S_n, clipped to the area."""
