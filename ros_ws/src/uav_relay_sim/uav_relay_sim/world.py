@@ -6,7 +6,9 @@ applies the safety mask to the actions, moves the UAVs and the ground users, ass
 each ground pair with a UAV relay, computes the two-hop rates through the channel model
 (``uav_relay_sim.channel``) and the rewards of the paper. Randomness is counter-based
 (``uav_relay_sim.counter_rng``): world b's episodes depend only on (seed, b), so stepping
-B worlds together gives exactly the results of stepping each alone.
+B worlds together gives exactly the results of stepping each alone. ``RelayWorld(...,
+kernel='numba')`` (or ``UAV_WORLD_KERNEL=numba``) steps the same model through
+``uav_relay_sim.world_kernel``, compiled; the numpy code here is the reference and the default.
 
 Choices the paper leaves open, all set in ``WorldConfig``:
 
