@@ -23,7 +23,8 @@ SWITCHES = (('world', 'obs_mode'), ('world', 'credit'), ('world', 'obs_num_users
             ('world', 'obs_num_uavs'),
             ('learner', 'advantage_weight'), ('learner', 'tau'),
             ('learner', 'target_update_clock'), ('learner', 'actor_hidden'),
-            ('learner', 'n_step'), ('training', 'update_to_data_ratio'),
+            ('learner', 'n_step'), ('learner', 'dueling'), ('learner', 'gamma'),
+            ('training', 'update_to_data_ratio'), ('training', 'epsilon_fraction'),
             ('curriculum', 'enabled'))
 
 
