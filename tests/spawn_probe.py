@@ -1,6 +1,7 @@
 """A stand-in node module for tests/test_node_spawn.py: main(argv) reports what it got."""
 
 import os
+import signal
 import sys
 import time
 
@@ -15,6 +16,11 @@ def main(args=None):
         raise RuntimeError('a bug in the node')
     if last == 'sleep':
         time.sleep(60)
+    if last == 'mask':  # which of the stop signals this process has blocked
+        stop = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+        blocked = sorted(int(s) for s in signal.pthread_sigmask(signal.SIG_BLOCK, []) if s in stop)
+        print(f'blocked {blocked}')
+        return 4 if blocked else 0
     return int(last)
 
 

@@ -7,7 +7,7 @@ import sys
 import time
 
 import pytest
-from uav_bringup.node_spawn import spawn_exec, spawn_fork
+from uav_bringup.node_spawn import spawn_exec, spawn_fork, stop_signals_held
 
 from workspace import REPO_ROOT
 
@@ -34,6 +34,36 @@ def test_a_node_gets_its_arguments_environment_session_and_log(spawn, environmen
     assert sid != os.getsid(0) and sid == node.pid  # its own session, its own group
     assert 'PYTHONPATH' in environment  # nothing of the launcher's was changed
     assert os.environ.get('SPAWN_PROBE') is None
+
+
+def test_a_stop_signal_held_arrives_when_the_block_ends():
+    """stop_signals_held: a SIGTERM inside the block runs its handler at the block's end."""
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+    previous = signal.signal(signal.SIGTERM, stop)
+    reached = False
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with stop_signals_held():
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(0.05)
+                reached = True  # not interrupted inside the block
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert reached
+
+
+@pytest.mark.parametrize('spawn', [spawn_fork, spawn_exec])
+def test_a_node_started_while_the_stop_signals_are_held_takes_them(
+        spawn, environment, tmp_path):
+    """Started inside stop_signals_held, as the launcher does, a node blocks none of them."""
+    sys.path.insert(0, str(REPO_ROOT / 'tests'))
+    log_path = tmp_path / 'node.log'
+    with open(log_path, 'wb') as log:
+        with stop_signals_held():
+            node = spawn('probe', 'spawn_probe', ['mask'], environment, log, False)
+        assert node.wait(30) == 0, log_path.read_text()
+    assert 'blocked []' in log_path.read_text()
 
 
 def test_a_forked_node_that_raises_exits_1_with_its_traceback_in_its_log(

@@ -16,6 +16,7 @@ launcher (it never is), and modules that import torch are not pre-imported: a no
 needs torch (the trainer) imports it after the fork.
 """
 
+import contextlib
 import ctypes
 import ctypes.util
 import importlib
@@ -30,6 +31,38 @@ import traceback
 SPAWN_MODES = ('fork', 'exec')
 PREIMPORT_SKIP = ('uav_trainer.',)
 """Module prefixes never imported in the launcher (they import torch)."""
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+"""The signals that stop the launcher (its handlers raise KeyboardInterrupt)."""
+
+
+@contextlib.contextmanager
+def stop_signals_held():
+    """
+    Hold the stop signals inside the block; one that arrived is delivered when it ends.
+
+    The launcher starts a node and records it inside this block. A stop signal that lands
+    during ``os.fork`` runs its handler inside the interpreter's at-fork hooks (logging's
+    lock release), which swallow the KeyboardInterrupt ("Exception ignored in
+    _releaseLock"): the launcher then flew on, unstoppable (``test_faults``' stop while
+    starting, about one run in seven). Held, it arrives after the node is recorded, so the
+    stop stops it too. Children unblock the signals at once (``unblock_stop_signals``).
+    """
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def unblock_stop_signals():
+    """In a child: take the stop signals again (a fork inherits the launcher's mask)."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+
+
+def exec_child_setup():
+    """``preexec_fn`` of an exec'ed node: die with the launcher, take the stop signals."""
+    die_with_parent()
+    unblock_stop_signals()
 
 
 def die_with_parent():
@@ -50,7 +83,7 @@ def spawn_exec(name, module, ros_args, env, log, show_output):
     process = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL,
                                stdout=None if show_output else log,
                                stderr=subprocess.STDOUT if not show_output else log,
-                               start_new_session=True, preexec_fn=die_with_parent)
+                               start_new_session=True, preexec_fn=exec_child_setup)
     process.command = command
     return process
 
@@ -107,6 +140,7 @@ def fork_call(target, name, command=None):
         for number in (signal.SIGTERM, signal.SIGHUP):
             signal.signal(number, signal.SIG_DFL)
         signal.signal(signal.SIGINT, signal.default_int_handler)
+        unblock_stop_signals()  # forked inside stop_signals_held
         set_process_name(name)
         status = target() or 0
     except SystemExit as error:

@@ -55,7 +55,8 @@ import time
 
 import uav_agent.one_blas_thread  # noqa: F401,I100  (before numpy: forked agents inherit it)
 from uav_agent.baselines import BASELINES  # noqa: I100
-from uav_bringup.node_spawn import fork_call, spawn_exec, spawn_fork, SPAWN_MODES
+from uav_bringup.node_spawn import (fork_call, spawn_exec, spawn_fork, SPAWN_MODES,
+                                    stop_signals_held)
 from uav_common.auth import create_key_file, read_key_file
 from uav_common.node_lifecycle import READY_TEXT
 from uav_common.params import ConfigError, dump_params
@@ -231,9 +232,10 @@ class Swarm:
         if previous is not None:
             previous.log.close()
         log = open(self.run_dir / 'logs' / f'{name}.log', 'ab' if previous else 'wb')
-        process = self.spawn(name, module, ros_args, self.env, log, show_output)
-        process.log = log
-        self.processes[name] = process
+        with stop_signals_held():  # a stop now arrives once the node is recorded
+            process = self.spawn(name, module, ros_args, self.env, log, show_output)
+            process.log = log
+            self.processes[name] = process
         pids = self.run_dir / PIDS_FILE  # which process is which node
         pids.with_suffix('.tmp').write_text(json.dumps(
             {n: p.pid for n, p in self.processes.items()}, indent=2) + '\n')
@@ -415,7 +417,9 @@ class Plotter:
     def draw(self, run_dir, background=False):
         """Draw ``run_dir``'s figures; in a child process if ``background``."""
         if background:
-            self.children.append(fork_call(lambda: 0 if draw_plots(run_dir) else 1, 'plots'))
+            with stop_signals_held():  # as Swarm.start: a stop must not be lost in the fork
+                self.children.append(fork_call(lambda: 0 if draw_plots(run_dir) else 1,
+                                               'plots'))
         else:
             draw_plots(run_dir)
 
