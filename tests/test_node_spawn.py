@@ -4,6 +4,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -45,7 +46,9 @@ def test_a_stop_signal_held_arrives_when_the_block_ends():
     try:
         with pytest.raises(KeyboardInterrupt):
             with stop_signals_held():
-                os.kill(os.getpid(), signal.SIGTERM)
+                # To this thread: a signal sent to the process would go to any other thread
+                # of pytest's that does not block it (the launcher has no other thread).
+                signal.pthread_kill(threading.get_ident(), signal.SIGTERM)
                 time.sleep(0.05)
                 reached = True  # not interrupted inside the block
     finally:

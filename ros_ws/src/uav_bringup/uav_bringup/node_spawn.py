@@ -46,6 +46,8 @@ def stop_signals_held():
     _releaseLock"): the launcher then flew on, unstoppable (``test_faults``' stop while
     starting, about one run in seven). Held, it arrives after the node is recorded, so the
     stop stops it too. Children unblock the signals at once (``unblock_stop_signals``).
+    The mask is this thread's: it holds a signal sent to the process only in a
+    single-threaded process, as the launcher is (``fork_call`` needs that anyway).
     """
     previous = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     try:
