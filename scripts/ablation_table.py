@@ -24,8 +24,11 @@ SWITCHES = (('world', 'obs_mode'), ('world', 'credit'), ('world', 'obs_num_users
             ('learner', 'advantage_weight'), ('learner', 'tau'),
             ('learner', 'target_update_clock'), ('learner', 'actor_hidden'),
             ('learner', 'n_step'), ('learner', 'dueling'), ('learner', 'gamma'),
+            ('learner', 'teacher'), ('learner', 'teacher_weight'),
+            ('learner', 'teacher_weight_end'), ('learner', 'teacher_margin'),
+            ('world', 'alpha_col'),
             ('training', 'update_to_data_ratio'), ('training', 'epsilon_fraction'),
-            ('curriculum', 'enabled'))
+            ('training', 'total_env_steps'), ('curriculum', 'enabled'))
 
 
 def row_at(run, step):

@@ -8,9 +8,10 @@ Flies a trained policy (greedy), with its power forced to the highest level as w
 heuristic and the planner reference on the same episodes, and prints per policy the mean
 over steps, worlds and UAVs of: altitude (m), the fraction of stays and of each power
 level among the applied actions, relaying UAVs and served pairs per world, the mean uplink
-and downlink rate of a pair (Mbit/s; 0 for an unserved pair) and the throughput. It is a
-diagnostic: where the learned swarm loses to a heuristic (a hop, the altitude, the
-power), not a result.
+and downlink rate of a pair (Mbit/s; 0 for an unserved pair), the throughput, and what
+the learner optimises: the mean r_i of a UAV, its credit R_i and assignment bonus B_assign,
+and the global reward R_t. It is a diagnostic: where the learned swarm loses to a heuristic
+(a hop, the altitude, the power, its own objective), not a result.
 """
 
 import argparse
@@ -51,6 +52,11 @@ class Behaviour:
             'uplink_mbps': info['uplink_rate_bps'].mean() / 1e6,
             'downlink_mbps': info['downlink_rate_bps'].mean() / 1e6,
             'throughput_mbps': info['throughput_mbps'].mean(),
+            # What the actors are trained on: r_i and its terms (R_i, B_assign), per UAV.
+            'individual_reward': step.individual_rewards.mean(),
+            'credit_mbps': info['individual_terms'][..., 0].mean(),
+            'assign_bonus': info['individual_terms'][..., 1].mean(),
+            'global_reward': step.global_reward.mean(),
         }
         for key, value in values.items():
             self.sums[key] = self.sums.get(key, 0.0) + float(value)

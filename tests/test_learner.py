@@ -168,3 +168,49 @@ def test_masked_actions_are_never_chosen(epsilon):
         counts = torch.bincount(actions, minlength=21).float()
         expected = (mask.float() / mask.sum(1, keepdim=True)).sum(0)
         assert torch.allclose(counts, expected, rtol=0.15, atol=15)
+
+
+def test_teacher_term_by_hand():
+    """J_E = max_a [Q(o, a) + margin [a != a_E]] - Q(o, a_E), mean over rows, sum over agents."""
+    config = LearnerConfig(gamma=0.9, actor_hidden=(4,), critic_hidden=(4,),
+                           teacher='safe_greedy', teacher_margin=0.8)
+    learner = CTDELearner(config, N, OBS, STATE, ACTIONS)
+    constant_networks(learner, 0.25, 2.0, ONLINE, TARGET)
+    data = batch()
+    data['teacher_actions'] = torch.tensor([[3, 0], [1, 4]])  # (B, N)
+    result = learner.update(data, np.ones(B), teacher_weight=1.0)
+    # agent 0 (Q = 0 1 2 9 3): a_E = 3 is the best by more than the margin (0); a_E = 1
+    # loses to 9 + 0.8 (8.8). Agent 1 (5 0 0 0 1): a_E = 0 (0); a_E = 4: 5.8 - 1 = 4.8.
+    assert result['teacher_loss'] == pytest.approx((0 + 8.8) / 2 + (0 + 4.8) / 2)
+    assert result['teacher_agreement'] == pytest.approx(0.5)  # row 0 agrees, row 1 not
+    assert result['actor_loss'] == pytest.approx(
+        learner_without_teacher_loss(), rel=1e-6)  # the TD part alone, reported apart
+
+
+def learner_without_teacher_loss():
+    """Return the actor loss of the same update without a teacher (the TD part)."""
+    config = LearnerConfig(gamma=0.9, actor_hidden=(4,), critic_hidden=(4,))
+    learner = CTDELearner(config, N, OBS, STATE, ACTIONS)
+    constant_networks(learner, 0.25, 2.0, ONLINE, TARGET)
+    return learner.update(batch(), np.ones(B))['actor_loss']
+
+
+def test_teacher_term_pulls_the_teachers_action_up_and_weight_zero_is_the_paper():
+    """The margin term raises Q(o, a_E) over the rest; at weight 0 the update is the paper's."""
+    def run(teacher_weight, teacher='safe_greedy', steps=200):
+        config = LearnerConfig(actor_hidden=(8,), critic_hidden=(4,), actor_lr=1e-2,
+                               teacher=teacher)
+        learner = CTDELearner(config, N, OBS, STATE, ACTIONS, seed=1)
+        data = batch()
+        data['observations'] = torch.randn(B, N, OBS, generator=torch.Generator().manual_seed(2))
+        data['teacher_actions'] = torch.tensor([[1, 2], [4, 0]])
+        for _ in range(steps):
+            learner.update(data, np.ones(B), teacher_weight=teacher_weight)
+        return learner
+
+    paper = run(0.0, teacher='none')
+    for a, b in zip(paper.actors.parameters(), run(0.0).actors.parameters()):
+        assert torch.equal(a, b)
+    taught = run(5.0).act(batch()['observations'] * 0 + torch.randn(
+        B, N, OBS, generator=torch.Generator().manual_seed(2)))
+    assert taught.argmax(-1).tolist() == [[1, 2], [4, 0]]

@@ -384,3 +384,42 @@ def test_adding_queued_ticks_at_once_is_adding_them_one_by_one():
         torch.testing.assert_close(a, b)
     for a, b in zip(one.learner.actors.buffers(), many.learner.actors.buffers()):
         torch.testing.assert_close(a, b)
+
+
+def test_a_teacher_needs_labels_and_its_weight_follows_the_budget():
+    """No labels, no teacher (a clear error); the weight moves linearly, then holds."""
+    learner = LearnerConfig(batch_size=8, actor_hidden=(4,), critic_hidden=(4,),
+                            teacher='safe_greedy', teacher_weight=2.0,
+                            teacher_weight_end=0.5, teacher_fraction=0.25)
+    train = TrainConfig(total_env_steps=4096, num_worlds=16, buffer_size=4096,
+                        learning_starts=0)
+    with pytest.raises(ValueError, match='no teacher labels: only in-process'):
+        LearningCore(WORLD, learner, train, CurriculumConfig(enabled=False))
+    core = LearningCore(WORLD, learner, train, CurriculumConfig(enabled=False),
+                        teacher_labels=True)
+    rng = np.random.default_rng(0)
+    weights = {}
+    while core.env_steps < 4096:
+        weights[core.env_steps] = core.teacher_weight_now()
+        tick = synthetic_batch(rng, 16)
+        tick['teacher_actions'] = rng.integers(0, WORLD.num_actions, (16, WORLD.num_uavs))
+        core.add(tick)
+        core.learn_owed()
+    assert weights[0] == 2.0 and weights[512] == pytest.approx(1.25)
+    assert weights[1024] == weights[4080] == 0.5
+    stats, _ = core.take_window()
+    assert 0 <= stats['train/teacher_agreement'] <= 1 and stats['losses/teacher'] > 0
+    assert core.replay.state_dict()  # the labels are part of what a checkpoint keeps
+    with pytest.raises(KeyError):
+        core.add(synthetic_batch(rng, 16))  # a tick without labels is refused
+
+
+def test_bad_teacher_settings_name_the_field():
+    """An unknown teacher or one combined with n-step targets is a ConfigError."""
+    from uav_common.params import ConfigError
+    with pytest.raises(ConfigError, match='teacher'):
+        LearnerConfig(teacher='planer')
+    with pytest.raises(ConfigError, match='n_step'):
+        LearnerConfig(teacher='safe_greedy', n_step=3)
+    with pytest.raises(ConfigError, match='teacher_fraction'):
+        LearnerConfig(teacher_fraction=0.0)

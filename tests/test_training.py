@@ -31,7 +31,8 @@ def tiny_sections(*extra):
     return resolve_sections([], TINY + list(extra))
 
 
-@pytest.mark.parametrize('extra', [(), ('learner.n_step=3',)], ids=['one_step', 'n_step'])
+@pytest.mark.parametrize('extra', [(), ('learner.n_step=3',), ('learner.teacher=safe_greedy',)],
+                         ids=['one_step', 'n_step', 'teacher'])
 def test_resume_continues_bit_for_bit(tmp_path, extra):
     """Resuming from the mid-run checkpoint ends exactly where the uninterrupted run ends."""
     whole = Trainer(tiny_sections(*extra), tmp_path / 'whole')

@@ -278,3 +278,46 @@ def test_step_before_reset_and_bad_seed():
         world.reset(-1)
     with pytest.raises(ValueError, match='num_worlds'):
         RelayWorld(config(), 0)
+
+
+def test_pairs_observation_lists_every_pair_nearest_midpoint_first():
+    """obs_mode pairs: own five, then per pair (nearest midpoint first) PAIR_FEATURES, UAVs."""
+    from uav_common.world_config import PAIR_FEATURES
+    c = config(obs_mode='pairs', obs_num_uavs=2)
+    assert c.obs_dim == 5 + len(PAIR_FEATURES) * c.num_pairs + 3 * 2
+    world = RelayWorld(c, 3)
+    world.reset(11)
+    rng = np.random.default_rng(0)
+    for _ in range(4):
+        step = world.step(rng.integers(0, c.num_actions, (3, c.num_uavs)))
+    snap, obs = world.snapshot(), step.observations
+    src, dst, uav = (snap[k] for k in ('source_positions', 'destination_positions',
+                                       'uav_positions'))
+    entries = obs[..., 5:5 + len(PAIR_FEATURES) * c.num_pairs].reshape(
+        3, c.num_uavs, c.num_pairs, len(PAIR_FEATURES))
+    for b in range(3):
+        for i in range(c.num_uavs):
+            mid = 0.5 * (src[b] + dst[b]) - uav[b, i]  # (C, 3)
+            horizontal = np.hypot(mid[:, 0], mid[:, 1])
+            order = np.argsort(horizontal, kind='stable')
+            np.testing.assert_allclose(entries[b, i, :, 3], horizontal[order], rtol=1e-5)
+            np.testing.assert_allclose(entries[b, i, :, :3], mid[order], atol=1e-4)
+            np.testing.assert_allclose(entries[b, i, :, 4:7], src[b][order] - uav[b, i],
+                                       atol=1e-4)
+            np.testing.assert_allclose(entries[b, i, :, 7:10], dst[b][order] - uav[b, i],
+                                       atol=1e-4)
+            d_src = np.linalg.norm(src[b][order] - uav[b, i], axis=1)
+            np.testing.assert_allclose(entries[b, i, :, 10],
+                                       -c.path_loss_exponent * 10 * np.log10(d_src),
+                                       rtol=1e-4)
+            others = np.delete(uav[b], i, axis=0) - uav[b, i]
+            nearest = others[np.argsort(np.linalg.norm(others, axis=1))[:2]]
+            np.testing.assert_allclose(obs[b, i, -6:], nearest.reshape(-1), atol=1e-4)
+
+
+def test_pairs_observation_has_no_compiled_kernel():
+    """The compiled kernel refuses obs_mode pairs by name; 'auto' falls back to numpy."""
+    c = config(obs_mode='pairs')
+    with pytest.raises(ValueError, match="no obs_mode 'pairs'"):
+        RelayWorld(c, 2, kernel='numba')
+    assert RelayWorld(c, 2, kernel='auto').kernel == 'numpy'

@@ -4,6 +4,9 @@ import dataclasses
 
 from uav_common.params import build_config, check
 
+TEACHERS = ('none', 'safe_greedy', 'spacing_coop')
+"""The values of ``learner.teacher``: none (the paper's learner) or a heuristic's name."""
+
 
 @dataclasses.dataclass(frozen=True)
 class LearnerConfig:
@@ -45,6 +48,19 @@ class LearnerConfig:
     """*paper*: 1, one-step targets; n > 1 bootstraps after n steps (``uav_trainer.n_step``)."""
     dueling: bool = False
     """*paper*: false, a plain MLP Q head; true: Q = V + A - mean(A) (Wang et al.'s dueling)."""
+    teacher: str = 'none'
+    """*paper*: 'none'. A heuristic's name ('safe_greedy'): in-process training labels every
+    stored transition with that heuristic's actions (the trainer sees the world; the actors
+    still fly on o_i alone) and the actors' loss adds a large-margin term (Hester et al.'s
+    DQfD): max_a [Q_i(o_i, a) + margin [a != a_E]] - Q_i(o_i, a_E)."""
+    teacher_margin: float = 0.8
+    """The margin of the teacher term: how far Q(o, a_E) must stand above every other action."""
+    teacher_weight: float = 1.0
+    """Weight of the teacher term at the start, moved linearly to teacher_weight_end."""
+    teacher_weight_end: float = 0.0
+    """Weight of the teacher term from teacher_fraction of the budget on."""
+    teacher_fraction: float = 0.5
+    """Fraction of training.total_env_steps over which the teacher's weight moves."""
 
     def __post_init__(self):
         """Check ranges; a bad value is a ConfigError naming the field."""
@@ -66,6 +82,14 @@ class LearnerConfig:
               'beta must be in [0, 1]')
         check(self.per_epsilon > 0, 'per_epsilon', 'must be > 0')
         check(self.n_step >= 1, 'n_step', 'must be >= 1')
+        check(self.teacher in TEACHERS, 'teacher',
+              f'must be one of {", ".join(TEACHERS)}, got {self.teacher!r}')
+        check(self.teacher == 'none' or self.n_step == 1, 'teacher',
+              'is not combined with n_step > 1 (the labels of an n-step window)')
+        check(self.teacher_margin >= 0, 'teacher_margin', 'must be >= 0')
+        for key in ('teacher_weight', 'teacher_weight_end'):
+            check(getattr(self, key) >= 0, key, 'must be >= 0')
+        check(0 < self.teacher_fraction <= 1, 'teacher_fraction', 'must be in (0, 1]')
 
 
 def load_learner_config(values):

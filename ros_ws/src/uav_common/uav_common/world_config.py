@@ -12,6 +12,12 @@ import math
 from uav_common.params import build_config, check, load_params
 
 MOVE_NAMES = ('stay', 'north', 'south', 'east', 'west', 'up', 'down')
+OBS_MODES = ('paper', 'extended', 'pairs')
+"""The values of ``world.obs_mode`` (see ``WorldConfig.obs_dim``)."""
+PAIR_FEATURES = ('mid_dx', 'mid_dy', 'mid_dz', 'mid_horizontal_m', 'src_dx', 'src_dy',
+                 'src_dz', 'dst_dx', 'dst_dy', 'dst_dz', 'src_gain_db', 'dst_gain_db')
+"""One ground pair in the 'pairs' o_i: offsets (m) from the UAV to the pair's midpoint, its
+horizontal distance, the offsets to S_n and D_n, and the gains of both links (dB)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,9 +92,10 @@ class WorldConfig:
     obs_order: str = 'distance'
     """Order of the K users in o_i: 'distance' (nearest first) or 'index' (S_1..S_C, D_1..D_C)."""
     obs_mode: str = 'paper'
-    """o_i: 'paper' (own state, K users) or 'extended' (+ users' roles and partners, M UAVs)."""
+    """o_i: 'paper' (own state, K users), 'extended' (+ users' roles, partners, M UAVs) or
+    'pairs' (every pair, nearest midpoint first, + M UAVs; K and obs_order unused)."""
     obs_num_uavs: int = 2
-    """M: other UAVs (nearest first) whose relative positions the 'extended' o_i holds."""
+    """M: other UAVs (nearest first) whose relative positions the 'extended'/'pairs' o_i holds."""
     credit: str = 'relay'
     """R_i of r_i: 'relay' (what UAV i relays; paper) or 'marginal' (team - team without i)."""
     ideal_spacing_m: float = 30.0
@@ -144,8 +151,8 @@ class WorldConfig:
               'ground users must be below the lowest UAV altitude')
         check(self.obs_order in ('distance', 'index'), 'obs_order',
               f"must be 'distance' or 'index', got {self.obs_order!r}")
-        check(self.obs_mode in ('paper', 'extended'), 'obs_mode',
-              f"must be 'paper' or 'extended', got {self.obs_mode!r}")
+        check(self.obs_mode in OBS_MODES, 'obs_mode',
+              f'must be one of {", ".join(OBS_MODES)}, got {self.obs_mode!r}')
         check(self.obs_num_uavs >= 0, 'obs_num_uavs', f'must be >= 0, got {self.obs_num_uavs}')
         check(self.user_mobility in ('independent', 'convoy'), 'user_mobility',
               f"must be 'independent' or 'convoy', got {self.user_mobility!r}")
@@ -177,8 +184,8 @@ class WorldConfig:
 
     @property
     def obs_uavs(self):
-        """Other UAVs in the extended o_i: M, at most N_U - 1 (0 for the paper's o_i)."""
-        return min(self.obs_num_uavs, self.num_uavs - 1) if self.obs_mode == 'extended' else 0
+        """Other UAVs in the extended or pairs o_i: M, at most N_U - 1 (0 for the paper's)."""
+        return min(self.obs_num_uavs, self.num_uavs - 1) if self.obs_mode != 'paper' else 0
 
     @property
     def obs_dim(self):
@@ -186,8 +193,12 @@ class WorldConfig:
         Own x, y, z, energy, tau_stay; then dx, dy, dz, gain_db per observed user.
 
         The 'extended' o_i appends, per observed user, its role (+1 source, -1 destination)
-        and its partner's dx, dy, dz; then dx, dy, dz of the M nearest other UAVs.
+        and its partner's dx, dy, dz; then dx, dy, dz of the M nearest other UAVs. The
+        'pairs' o_i has, after the own five, one entry of PAIR_FEATURES per ground pair
+        (every pair, the nearest midpoint first; no per-user part), then the M UAVs.
         """
+        if self.obs_mode == 'pairs':
+            return 5 + len(PAIR_FEATURES) * self.num_pairs + 3 * self.obs_uavs
         extended = self.obs_mode == 'extended'
         return 5 + 4 * self.obs_num_users * (1 + extended) + 3 * self.obs_uavs
 

@@ -141,6 +141,13 @@ class RelayWorld:
         if not isinstance(num_worlds, int) or isinstance(num_worlds, bool) or num_worlds < 1:
             raise ValueError(f'num_worlds must be an integer >= 1, got {num_worlds!r}')
         self.kernel = choose_kernel(kernel)
+        if self.kernel == 'numba' and config.obs_mode == 'pairs':
+            if kernel == 'auto' or (kernel is None and os.environ.get('UAV_WORLD_KERNEL')
+                                    == 'auto'):
+                self.kernel = 'numpy'
+            else:
+                raise ValueError("the compiled world kernel has no obs_mode 'pairs': "
+                                 "use the numpy kernel (or 'auto')")
         self.config = config
         self.num_worlds = num_worlds
         c = config
@@ -607,22 +614,25 @@ class RelayWorld:
         moves = np.concatenate((self._stay_allowed, moves))  # Stay, at any power
         self._mask = moves.reshape(-1)[self._mask_index]
 
-        # K nearest users per UAV, sorted by distance (a sort along a contiguous last axis),
-        # then gathered by flat index straight into the observation's (B, N, K, .) layout.
-        order = nearest_indices(d2[:n, :users].transpose(2, 0, 1), k, out=self._packed)
-        if c.obs_order == 'index':  # the same K users, listed S_1..S_C, D_1..D_C
-            order.sort(axis=-1)
-        at = order * b
-        at = at[None] + self._rel_base  # (3, B, N, K)
-        rel_k = offsets.reshape(-1)[at]
-        gain_k = gain.reshape(-1)[at[0]]  # (B, N, K)
         obs = np.empty((b, n, self.obs_dim), dtype=np.float32)
         obs[..., :5] = self._uav.transpose(2, 1, 0)  # position, energy, tau_stay
-        per_user = obs[..., 5:5 + 4 * k].reshape(b, n, k, 4)
-        per_user[..., :3] = rel_k.transpose(1, 2, 3, 0)
-        per_user[..., 3] = channel.to_db(gain_k)
-        if c.obs_mode == 'extended':
-            self._extend_observation(obs, order, offsets)
+        if c.obs_mode == 'pairs':
+            self._pair_observation(obs, offsets, gain)
+        else:
+            # K nearest users per UAV, sorted by distance (a sort along a contiguous last
+            # axis), then gathered by flat index straight into the (B, N, K, .) layout.
+            order = nearest_indices(d2[:n, :users].transpose(2, 0, 1), k, out=self._packed)
+            if c.obs_order == 'index':  # the same K users, listed S_1..S_C, D_1..D_C
+                order.sort(axis=-1)
+            at = order * b
+            at = at[None] + self._rel_base  # (3, B, N, K)
+            rel_k = offsets.reshape(-1)[at]
+            gain_k = gain.reshape(-1)[at[0]]  # (B, N, K)
+            per_user = obs[..., 5:5 + 4 * k].reshape(b, n, k, 4)
+            per_user[..., :3] = rel_k.transpose(1, 2, 3, 0)
+            per_user[..., 3] = channel.to_db(gain_k)
+            if c.obs_mode == 'extended':
+                self._extend_observation(obs, order, offsets)
         state = np.empty((b, self.state_dim), dtype=np.float32)
         state[:, :3 * n].reshape(b, n, 3)[...] = pos.transpose(2, 1, 0)
         state[:, 3 * n:5 * n].reshape(b, 2, n)[...] = self._uav[3:].transpose(2, 0, 1)
@@ -638,11 +648,38 @@ class RelayWorld:
         flat = offsets.reshape(-1)
         partner = self._partner[order] * b + self._rel_base  # (3, B, N, K)
         per_user[..., 1:] = flat[partner].transpose(1, 2, 3, 0)
-        m = self.config.obs_uavs
+        self._nearest_uavs(obs, offsets)
+
+    def _pair_observation(self, obs, offsets, gain):
+        """
+        Fill the 'pairs' o_i: every pair's PAIR_FEATURES, the nearest midpoint first.
+
+        A UAV then finds the pair it would fly to in the first entry (Safe-Greedy's choice,
+        which a 64x64 actor imitated to 72 % from this layout and 29 % from the extended
+        o_i's pair-index layout, where it has to compute the distances and their argmin).
+        """
+        b, n, p = self.num_worlds, self.num_uavs, self.num_pairs
+        rel = offsets[:, :n, :2 * p]  # (3, N, 2C, B): UAV -> every ground user
+        src, dst = rel[:, :, :p], rel[:, :, p:]
+        mid = 0.5 * (src + dst)
+        horizontal = np.sqrt(mid[0] * mid[0] + mid[1] * mid[1])  # (N, C, B)
+        db = channel.to_db(gain[:n, :2 * p])
+        features = np.concatenate((mid, horizontal[None], src, dst, db[None, :, :p],
+                                   db[None, :, p:]), axis=0)  # (F, N, C, B)
+        order = np.argsort(horizontal, axis=1, kind='stable')
+        features = np.take_along_axis(features, order[None], axis=2)
+        width = features.shape[0] * p
+        obs[..., 5:5 + width] = features.transpose(3, 1, 2, 0).reshape(b, n, width)
+        self._nearest_uavs(obs, offsets)
+
+    def _nearest_uavs(self, obs, offsets):
+        """Fill the last 3 M numbers of o_i: dx, dy, dz of the M nearest other UAVs."""
+        b, n, m = self.num_worlds, self.num_uavs, self.config.obs_uavs
         if m:
             nearest = nearest_indices(self._d2_uu.transpose(2, 0, 1), m, out=self._packed_uav)
             at = nearest * b + self._uav_rel_base  # (3, B, N, M)
-            obs[..., start + 4 * k:] = flat[at].transpose(1, 2, 3, 0).reshape(b, n, 3 * m)
+            obs[..., self.obs_dim - 3 * m:] = offsets.reshape(-1)[at].transpose(
+                1, 2, 3, 0).reshape(b, n, 3 * m)
 
     def current(self):
         """Return the current observations, state and action masks (copies)."""

@@ -40,6 +40,17 @@
       n_step: 1
       # *paper*: false, a plain MLP Q head; true: Q = V + A - mean(A) (Wang et al.'s dueling).
       dueling: false
+      # *paper*: 'none'. A heuristic's name ('safe_greedy'): in-process training labels every
+      # stored transition with its actions and the actors' loss adds DQfD's large-margin term.
+      teacher: none
+      # The margin of the teacher term: how far Q(o, a_E) must stand above every other action.
+      teacher_margin: 0.8
+      # Weight of the teacher term at the start, moved linearly to teacher_weight_end.
+      teacher_weight: 1.0
+      # Weight of the teacher term from teacher_fraction of the budget on.
+      teacher_weight_end: 0.0
+      # Fraction of training.total_env_steps over which the teacher's weight moves.
+      teacher_fraction: 0.5
     training:
       # *paper*: environment steps of the whole run (summed over worlds).
       total_env_steps: 1200000

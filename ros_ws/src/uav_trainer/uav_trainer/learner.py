@@ -16,7 +16,11 @@ For a prioritized minibatch of transitions (s, {o_i}, {a_i}, R, {r_i}, s', {o'_i
 A terminated transition does not bootstrap (the gamma terms vanish); a truncated one does.
 With ``n_step`` > 1 the transitions are n-step ones (``uav_trainer.n_step``): R and r_i
 are discounted sums over up to n steps and gamma is each transition's own gamma^m.
-Priorities are the TD errors: (|y_v - V(s)| + mean_i |y_q,i - Q_i(o_i, a_i)|) / 2. A batch
+With ``teacher`` labels (``learner.teacher``, not the paper's) the actors' loss adds
+Hester et al.'s large-margin term on every transition, unweighted by the IS weights:
+J_E = max_a [Q_theta_i(o_i, a) + margin [a != a_E,i]] - Q_theta_i(o_i, a_E,i), times the
+teacher's weight now (``update``'s ``teacher_weight``). Priorities are the TD errors:
+(|y_v - V(s)| + mean_i |y_q,i - Q_i(o_i, a_i)|) / 2. A batch
 whose loss or gradients are not finite is skipped, counted, and never reaches the weights.
 """
 
@@ -118,18 +122,20 @@ class CTDELearner:
                    + discount * next_q)
         return {'y_v': y_v, 'advantage': advantage, 'next_action': next_action, 'y_q': y_q}
 
-    def update(self, batch, weights, env_steps=None):
+    def update(self, batch, weights, env_steps=None, teacher_weight=0.0):
         """
         One critic and one actor step on a minibatch, then the Polyak steps now due.
 
-        :param batch: dict of tensors as in ``targets`` plus ``actions (B, N)`` int64.
+        :param batch: dict of tensors as in ``targets`` plus ``actions (B, N)`` int64, and
+            ``teacher_actions (B, N)`` int64 when ``teacher_weight`` > 0.
         :param weights: ``(B,)`` importance-sampling weights.
         :param env_steps: environment steps collected so far: the target clock when
             ``target_update_clock`` is 'env_steps' (None: the clock does not move).
         :return: dict of ``td_errors (B,)`` (for the priorities, None if skipped) and
             scalar diagnostics: ``critic_loss``, ``actor_loss``, ``agent_losses (N,)``,
             ``value``, ``advantage``, ``q_abs`` (mean |Q_theta_i(o_i, a_i)|, the Q scale),
-            ``skipped`` (bool).
+            ``skipped`` (bool); with a teacher also ``teacher_loss`` and
+            ``teacher_agreement`` (the share of greedy actions equal to the teacher's).
         """
         batch = {k: torch.as_tensor(v, device=self.device) for k, v in batch.items()}
         weights = torch.as_tensor(weights, device=self.device, dtype=torch.float32)
@@ -146,11 +152,15 @@ class CTDELearner:
         actor_error = target['y_q'] - q  # (N, B)
         agent_losses = (weights * huber(actor_error, delta)).mean(dim=1)
         actor_loss = agent_losses.sum()  # each agent's loss touches only its own theta_i
+        teacher, total = None, critic_loss + actor_loss
+        if teacher_weight > 0:
+            teacher = self._teacher_term(q_all, batch['teacher_actions'].t().long())
+            total = total + teacher_weight * teacher['loss']
 
         self.critic_optimizer.zero_grad(set_to_none=True)
         self.actor_optimizer.zero_grad(set_to_none=True)
-        (critic_loss + actor_loss).backward()
-        if not self._finite(critic_loss, actor_loss):
+        total.backward()
+        if not self._finite(total):
             self.skipped_batches += 1
             self.critic_optimizer.zero_grad(set_to_none=True)
             self.actor_optimizer.zero_grad(set_to_none=True)
@@ -166,13 +176,30 @@ class CTDELearner:
         for _ in range(self._soft_updates_due(env_steps)):
             self.soft_update()
         td = 0.5 * (critic_error.detach().abs() + actor_error.detach().abs().mean(dim=0))
-        return {'td_errors': td.cpu().numpy(), 'skipped': False,
+        extra = {} if teacher is None else {
+            'teacher_loss': float(teacher['loss'].detach()),
+            'teacher_agreement': float(teacher['agreement'])}
+        return {'td_errors': td.cpu().numpy(), 'skipped': False, **extra,
                 'critic_loss': float(critic_loss.detach()),
                 'actor_loss': float(actor_loss.detach()),
                 'agent_losses': agent_losses.detach().cpu().numpy(),
                 'value': float(value.detach().mean()),
                 'advantage': float(target['advantage'].mean()),
                 'q_abs': float(q.detach().abs().mean())}
+
+    def _teacher_term(self, q_all, teacher_actions):
+        """
+        Return the large-margin term (mean over the batch, summed over agents), agreement.
+
+        :param q_all: ``(N, B, A)`` online Q-values of o.
+        :param teacher_actions: ``(N, B)`` the teacher's actions a_E.
+        """
+        margin = torch.full_like(q_all, self.config.teacher_margin)
+        margin.scatter_(-1, teacher_actions[..., None], 0.0)
+        q_teacher = q_all.gather(-1, teacher_actions[..., None])[..., 0]
+        loss = ((q_all + margin).max(dim=-1).values - q_teacher).mean(dim=1).sum()
+        agreement = (q_all.detach().argmax(dim=-1) == teacher_actions).float().mean()
+        return {'loss': loss, 'agreement': agreement}
 
     def _soft_updates_due(self, env_steps):
         """Polyak steps owed after this update: multiples of the period crossed since the last."""

@@ -16,6 +16,10 @@ apart. What the core owns, and all three share:
 * **The curriculum** (``uav_trainer.curriculum``), fed each tick's mean P_col.
 * **The target clock**: every update tells the learner how many env steps were collected,
   and the learner's Polyak steps follow ``learner.target_update_every`` env steps.
+* **A teacher** (``learner.teacher``; 'none' is the paper's learner): each transition then
+  carries ``teacher_actions``, the named heuristic's actions at s (labelled by the caller,
+  which must see the world: in-process training), stored in the replay, and the learner
+  adds its large-margin term with the weight of ``teacher_weight_now``.
 * **n-step returns** (``learner.n_step`` > 1; 1 is the paper's one-step target): each
   world's steps are folded into n-step transitions (``uav_trainer.n_step``) before the
   replay, which then also stores each one's ``discount`` gamma^m.
@@ -66,6 +70,8 @@ def make_replay(world_config, train_config, learner_config):
     }
     if learner_config.n_step > 1:
         fields['discount'] = ((), np.float32)  # gamma^m of an m-step transition
+    if learner_config.teacher != 'none':
+        fields['teacher_actions'] = ((n,), np.int64)
     return PrioritizedReplay(train_config.buffer_size, fields, alpha=learner_config.per_alpha,
                              epsilon=learner_config.per_epsilon, seed=train_config.seed + 1)
 
@@ -73,20 +79,29 @@ def make_replay(world_config, train_config, learner_config):
 def empty_window(num_agents):
     """Return empty sums of the learner's statistics between two log rows."""
     return {'records': [], 'updates': 0, 'critic_loss': 0.0, 'actor_loss': 0.0,
-            'value': 0.0, 'advantage': 0.0, 'q_abs': 0.0, 'agent_losses': np.zeros(num_agents)}
+            'value': 0.0, 'advantage': 0.0, 'q_abs': 0.0, 'agent_losses': np.zeros(num_agents),
+            'teacher_loss': 0.0, 'teacher_agreement': 0.0, 'teacher_updates': 0}
 
 
 class LearningCore:
     """Replay, learner, curriculum and the update-to-data accounting of one training run."""
 
     def __init__(self, world_config, learner_config, train_config, curriculum_config,
-                 device='cpu'):
+                 device='cpu', teacher_labels=False):
         """
         Build the learner (initial weights from ``training.seed``), replay and curriculum.
 
         :param world_config: a WorldConfig (dimensions and the initial reward weights).
+        :param teacher_labels: whether the caller labels transitions with
+            ``teacher_actions`` (in-process training does); with ``learner.teacher`` set
+            and no labels this is a ValueError.
         """
         wc, c = world_config, train_config
+        if learner_config.teacher != 'none' and not teacher_labels:
+            raise ValueError(
+                f'learner.teacher is {learner_config.teacher!r}, but this trainer has no '
+                'teacher labels: only in-process training (uav_train) sees the world to '
+                'label transitions; /transition and bags carry none (set learner.teacher=none)')
         self.world_config, self.learner_config, self.config = wc, learner_config, c
         self.learner = CTDELearner(learner_config, wc.num_uavs, wc.obs_dim, wc.state_dim,
                                    wc.num_actions, device=device, seed=c.seed)
@@ -110,7 +125,7 @@ class LearningCore:
         """
         size = len(batch['terminated'])
         if self.n_step is None:
-            self.replay.add({k: batch[k] for k in TRANSITION_KEYS})
+            self.replay.add({k: batch[k] for k in self._stored_keys()})
         else:
             folded = self.n_step.add(batch)
             if len(folded['terminated']):
@@ -135,7 +150,8 @@ class LearningCore:
             for batch in batches:
                 self.add(batch)
             return
-        joined = {k: np.concatenate([batch[k] for batch in batches]) for k in TRANSITION_KEYS}
+        joined = {k: np.concatenate([batch[k] for batch in batches])
+                  for k in self._stored_keys()}
         self.replay.add(joined)
         self.learner.observe(joined['next_state'], joined['next_observations'])
         for batch in batches:
@@ -145,6 +161,12 @@ class LearningCore:
             self.env_steps += size
             if self.env_steps >= self.config.learning_starts:
                 self.learned_env_steps += size
+
+    def _stored_keys(self):
+        """Return the keys a transition brings to the replay (with a teacher, its labels)."""
+        if self.learner_config.teacher == 'none':
+            return TRANSITION_KEYS
+        return TRANSITION_KEYS + ('teacher_actions',)
 
     @property
     def owed(self):
@@ -158,6 +180,15 @@ class LearningCore:
         lc = self.learner_config
         return linear_schedule(lc.per_beta_start, lc.per_beta_end,
                                self.config.total_env_steps, self.env_steps)
+
+    def teacher_weight_now(self):
+        """Weight of the teacher's term at the current env step (0 without a teacher)."""
+        lc = self.learner_config
+        if lc.teacher == 'none':
+            return 0.0
+        return linear_schedule(lc.teacher_weight, lc.teacher_weight_end,
+                               lc.teacher_fraction * self.config.total_env_steps,
+                               self.env_steps)
 
     def reward_weights(self):
         """Return the weights a sampled batch's reward terms get now (the curriculum's)."""
@@ -176,7 +207,8 @@ class LearningCore:
                                                      data.pop('individual_terms'),
                                                      self.reward_weights())
         data['global_reward'], data['individual_rewards'] = global_reward, individual
-        result = self.learner.update(data, sample.weights, env_steps=self.env_steps)
+        result = self.learner.update(data, sample.weights, env_steps=self.env_steps,
+                                     teacher_weight=self.teacher_weight_now())
         if result['skipped']:
             return False
         self.replay.update_priorities(sample.indices, result['td_errors'])
@@ -185,6 +217,10 @@ class LearningCore:
         for key in ('critic_loss', 'actor_loss', 'value', 'advantage', 'q_abs'):
             window[key] += result[key]
         window['agent_losses'] = window['agent_losses'] + result['agent_losses']
+        if 'teacher_loss' in result:
+            window['teacher_updates'] += 1
+            window['teacher_loss'] += result['teacher_loss']
+            window['teacher_agreement'] += result['teacher_agreement']
         return True
 
     def learn_owed(self):
@@ -212,6 +248,12 @@ class LearningCore:
                           'train/q_abs': window['q_abs'] / updates})
             for i, loss in enumerate(window['agent_losses'] / updates):
                 stats[f'agent_{i}/q_loss'] = float(loss)
+        if window['teacher_updates']:
+            stats['losses/teacher'] = window['teacher_loss'] / window['teacher_updates']
+            stats['train/teacher_agreement'] = (window['teacher_agreement']
+                                                / window['teacher_updates'])
+        if self.learner_config.teacher != 'none':
+            stats['train/teacher_weight'] = self.teacher_weight_now()
         return stats, window['records']
 
     def restart_counting(self):

@@ -22,6 +22,7 @@ def metric_columns(num_agents):
                 'train/episodes', 'train/env_steps_per_s', 'eval/value_s0', 'eval/mc_return',
                 'eval/value_calibration', 'curriculum/collision_ema', 'curriculum/set_point']
     columns += [f'curriculum/{k}' for k in WEIGHT_NAMES]
+    columns += ['losses/teacher', 'train/teacher_agreement', 'train/teacher_weight']
     return columns
 
 

@@ -17,11 +17,13 @@ import time
 import numpy as np
 import torch
 from uav_agent.actor_file import CHECKPOINT_FORMAT
+from uav_agent.baselines import make_baseline
 from uav_agent.checkpoint_io import load_checkpoint, save_atomic, to_arrays, to_tensors
 from uav_agent.policy_file import GreedyActorPolicy, save_policy
 from uav_agent.q_network import epsilon_greedy
 from uav_agent.schedules import linear_schedule
 from uav_common.params import config_to_params
+from uav_common.policy_interface import PolicyView
 from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
 from uav_relay_sim.world import RelayWorld
@@ -51,8 +53,11 @@ class Trainer:
         c, wc = self.config, self.world_config
         self.device = resolve_device(c.device)
         self.world = RelayWorld(wc, c.num_worlds)
+        teacher = self.learner_config.teacher
+        self.teacher = None if teacher == 'none' else make_baseline(
+            teacher, wc, sections['baselines'], c.seed)
         self.core = LearningCore(wc, self.learner_config, c, sections['curriculum'],
-                                 device=self.device)
+                                 device=self.device, teacher_labels=self.teacher is not None)
         self.learner, self.replay = self.core.learner, self.core.replay
         self.curriculum = self.core.curriculum
         self.generator = torch.Generator().manual_seed(c.seed + 2)
@@ -86,6 +91,9 @@ class Trainer:
         actions = epsilon_greedy(q_values, torch.as_tensor(mask), self.epsilon(),
                                  self.generator).numpy()
         state = self.current.state
+        labels = {} if self.teacher is None else {'teacher_actions': np.asarray(
+            self.teacher(PolicyView(observations, mask, self.world.snapshot(), self.world)),
+            dtype=np.int64)}
         step = self.world.step(actions)
         self.core.add({
             'state': state, 'observations': observations,
@@ -93,7 +101,7 @@ class Trainer:
             'global_terms': step.info['global_terms'],
             'individual_terms': step.info['individual_terms'], 'next_state': step.state,
             'next_observations': step.observations, 'next_action_mask': step.action_mask,
-            'terminated': step.terminated, 'truncated': step.truncated,
+            'terminated': step.terminated, 'truncated': step.truncated, **labels,
         })
         self.iteration += 1
         records = self.accumulator.add(step)
