@@ -314,10 +314,3 @@ def test_pairs_observation_lists_every_pair_nearest_midpoint_first():
             nearest = others[np.argsort(np.linalg.norm(others, axis=1))[:2]]
             np.testing.assert_allclose(obs[b, i, -6:], nearest.reshape(-1), atol=1e-4)
 
-
-def test_pairs_observation_has_no_compiled_kernel():
-    """The compiled kernel refuses obs_mode pairs by name; 'auto' falls back to numpy."""
-    c = config(obs_mode='pairs')
-    with pytest.raises(ValueError, match="no obs_mode 'pairs'"):
-        RelayWorld(c, 2, kernel='numba')
-    assert RelayWorld(c, 2, kernel='auto').kernel == 'numpy'

@@ -24,6 +24,8 @@ CASES = {
                                  'obs_mode': 'extended', 'credit': 'marginal'},
     'no mask, still users': {'safety_mask': False, 'user_speed_m_per_step': 0.0,
                              'collision_distance_m': 8.0, 'risk_distance_m': 40.0},
+    'pairs o_i, marginal credit': {'obs_mode': 'pairs', 'credit': 'marginal'},
+    'pairs o_i, one UAV, 3 pairs': {'obs_mode': 'pairs', 'num_uavs': 1, 'num_pairs': 3},
 }
 
 

@@ -141,13 +141,6 @@ class RelayWorld:
         if not isinstance(num_worlds, int) or isinstance(num_worlds, bool) or num_worlds < 1:
             raise ValueError(f'num_worlds must be an integer >= 1, got {num_worlds!r}')
         self.kernel = choose_kernel(kernel)
-        if self.kernel == 'numba' and config.obs_mode == 'pairs':
-            if kernel == 'auto' or (kernel is None and os.environ.get('UAV_WORLD_KERNEL')
-                                    == 'auto'):
-                self.kernel = 'numpy'
-            else:
-                raise ValueError("the compiled world kernel has no obs_mode 'pairs': "
-                                 "use the numpy kernel (or 'auto')")
         self.config = config
         self.num_worlds = num_worlds
         c = config
@@ -666,7 +659,7 @@ class RelayWorld:
         db = channel.to_db(gain[:n, :2 * p])
         features = np.concatenate((mid, horizontal[None], src, dst, db[None, :, :p],
                                    db[None, :, p:]), axis=0)  # (F, N, C, B)
-        order = np.argsort(horizontal, axis=1, kind='stable')
+        order = nearest_indices(horizontal.transpose(0, 2, 1), p).transpose(0, 2, 1)
         features = np.take_along_axis(features, order[None], axis=2)
         width = features.shape[0] * p
         obs[..., 5:5 + width] = features.transpose(3, 1, 2, 0).reshape(b, n, width)

@@ -34,7 +34,7 @@ _jit = numba.njit(cache=True, nogil=True)
 # K: the integer (and boolean) constants.
 (K_UAVS, K_PAIRS, K_LEVELS, K_OBS_USERS, K_OBS_UAVS, K_ORDER_BY_INDEX, K_EXTENDED,
  K_CAPACITY, K_MAX_PAIRS, K_MARGINAL, K_CONVOY, K_MASK, K_LOW_USERS, K_LOW_UAVS,
- K_EPISODE_LENGTH, K_OBS_DIM, K_STATE_DIM) = range(17)
+ K_EPISODE_LENGTH, K_OBS_DIM, K_STATE_DIM, K_OBS_PAIRS, K_LOW_PAIRS) = range(19)
 # MOVES (7, 5): per move, its dx, dy, dz, extra energy and energy cost (hover + extra).
 # RULE (6, 7): per move but Stay, safety.MoveRule's bound axis, bound sign, bound step,
 # bound limit, move axis, offset factor (-2 v) and v^2.
@@ -58,15 +58,16 @@ def pack_constants(world):
         c.collision_distance_m, c.risk_distance_m, c.ideal_spacing_m,
         c.user_speed_m_per_step, world._fair_share, world._max_extra,
         rule._clearance_squared]
-    i = np.zeros(17, dtype=np.int64)
+    i = np.zeros(19, dtype=np.int64)
     i[[K_UAVS, K_PAIRS, K_LEVELS, K_OBS_USERS, K_OBS_UAVS, K_ORDER_BY_INDEX, K_EXTENDED,
        K_CAPACITY, K_MAX_PAIRS, K_MARGINAL, K_CONVOY, K_MASK, K_LOW_USERS, K_LOW_UAVS,
-       K_EPISODE_LENGTH, K_OBS_DIM, K_STATE_DIM]] = [
+       K_EPISODE_LENGTH, K_OBS_DIM, K_STATE_DIM, K_OBS_PAIRS, K_LOW_PAIRS]] = [
         world.num_uavs, world.num_pairs, world.num_power_levels, c.obs_num_users,
         c.obs_uavs, c.obs_order == 'index', c.obs_mode == 'extended',
         c.max_pairs_per_uav < world.num_pairs, c.max_pairs_per_uav, c.credit == 'marginal',
         world._convoy, bool(c.safety_mask), _packing(2 * world.num_pairs)[0],
-        _packing(world.num_uavs)[0], c.episode_length, world.obs_dim, world.state_dim]
+        _packing(world.num_uavs)[0], c.episode_length, world.obs_dim, world.state_dim,
+        c.obs_mode == 'pairs', _packing(world.num_pairs)[0]]
     moves = np.column_stack((world.moves, world._extra_energy, world._move_cost))
     table = np.column_stack((rule._bound_axis, rule._bound_sign.reshape(-1),
                              rule._bound_step.reshape(-1), rule._bound_limit.reshape(-1),
@@ -202,6 +203,10 @@ def _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2, gain,
     for i in range(n):  # o_i: own state, the K nearest users (or those K in index order)
         for f in range(5):
             obs[b, i, f] = uav[f, i, b]
+        if K[K_OBS_PAIRS]:
+            _observe_pairs(K, i, b, offsets, gain, obs, row, keys)
+            _observe_uavs(K, i, b, offsets, d2, obs, row, keys)
+            continue
         for u in range(nu):
             row[u] = d2[i, u]
         _nearest(row, keys, nu, K[K_LOW_USERS])
@@ -221,14 +226,7 @@ def _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2, gain,
                 obs[b, i, start + 4 * slot] = 1.0 if user < c else -1.0
                 for axis in range(3):
                     obs[b, i, start + 4 * slot + 1 + axis] = offsets[i, partner, axis]
-            if m:  # the M nearest other UAVs
-                for other in range(n):
-                    row[other] = d2[i, nu + other]
-                _nearest(row, keys, n, K[K_LOW_UAVS])
-                for slot in range(m):
-                    for axis in range(3):
-                        obs[b, i, start + 4 * nk + 3 * slot + axis] = \
-                            offsets[i, nu + keys[slot], axis]
+            _observe_uavs(K, i, b, offsets, d2, obs, row, keys)
     for i in range(n):  # s: positions, then energies, then tau_stay, then the users
         for axis in range(3):
             state[b, 3 * i + axis] = uav[axis, i, b]
@@ -238,6 +236,45 @@ def _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2, gain,
         for axis in range(3):
             state[b, 5 * n + 3 * u + axis] = users[axis, u, b]
     return any_alive
+
+
+@_jit
+def _observe_pairs(K, i, b, offsets, gain, obs, row, keys):
+    """UAV i's entries of the 'pairs' o_i, nearest midpoint first (world._pair_observation)."""
+    c = K[K_PAIRS]
+    for pair in range(c):
+        mx = 0.5 * (offsets[i, pair, 0] + offsets[i, c + pair, 0])
+        my = 0.5 * (offsets[i, pair, 1] + offsets[i, c + pair, 1])
+        row[pair] = np.sqrt(mx * mx + my * my)
+    _nearest(row, keys, c, K[K_LOW_PAIRS])
+    for slot in range(c):
+        pair = keys[slot]
+        at = 5 + 12 * slot
+        for axis in range(3):
+            source, destination = offsets[i, pair, axis], offsets[i, c + pair, axis]
+            obs[b, i, at + axis] = 0.5 * (source + destination)
+            obs[b, i, at + 4 + axis] = source
+            obs[b, i, at + 7 + axis] = destination
+        mx = 0.5 * (offsets[i, pair, 0] + offsets[i, c + pair, 0])
+        my = 0.5 * (offsets[i, pair, 1] + offsets[i, c + pair, 1])
+        obs[b, i, at + 3] = np.sqrt(mx * mx + my * my)
+        obs[b, i, at + 10] = 10.0 * math.log10(gain[i, pair])
+        obs[b, i, at + 11] = 10.0 * math.log10(gain[i, c + pair])
+
+
+@_jit
+def _observe_uavs(K, i, b, offsets, d2, obs, row, keys):
+    """The last 3 M numbers of UAV i's o_i: the offsets of the M nearest other UAVs."""
+    n, nu, m = K[K_UAVS], 2 * K[K_PAIRS], K[K_OBS_UAVS]
+    if m == 0:
+        return
+    start = K[K_OBS_DIM] - 3 * m
+    for other in range(n):
+        row[other] = d2[i, nu + other]
+    _nearest(row, keys, n, K[K_LOW_UAVS])
+    for slot in range(m):
+        for axis in range(3):
+            obs[b, i, start + 3 * slot + axis] = offsets[i, nu + keys[slot], axis]
 
 
 @_jit
