@@ -313,4 +313,3 @@ def test_pairs_observation_lists_every_pair_nearest_midpoint_first():
             others = np.delete(uav[b], i, axis=0) - uav[b, i]
             nearest = others[np.argsort(np.linalg.norm(others, axis=1))[:2]]
             np.testing.assert_allclose(obs[b, i, -6:], nearest.reshape(-1), atol=1e-4)
-

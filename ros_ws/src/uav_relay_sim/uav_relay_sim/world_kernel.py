@@ -147,7 +147,7 @@ def _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2, gain,
     """
     n, c, p = K[K_UAVS], K[K_PAIRS], K[K_LEVELS]
     nu = 2 * c
-    nk, m = K[K_OBS_USERS], K[K_OBS_UAVS]
+    nk = K[K_OBS_USERS]
     min_d2, exponent = F[F_MIN_D2], F[F_EXPONENT]
     for i in range(n):  # UAV i to every node: the 2C users, then the UAVs (self: infinity)
         for node in range(nu + n):
@@ -264,7 +264,7 @@ def _observe_pairs(K, i, b, offsets, gain, obs, row, keys):
 
 @_jit
 def _observe_uavs(K, i, b, offsets, d2, obs, row, keys):
-    """The last 3 M numbers of UAV i's o_i: the offsets of the M nearest other UAVs."""
+    """Fill the last 3 M numbers of UAV i's o_i: the offsets of the M nearest other UAVs."""
     n, nu, m = K[K_UAVS], 2 * K[K_PAIRS], K[K_OBS_UAVS]
     if m == 0:
         return
