@@ -160,3 +160,19 @@ def test_replay_stores_terminated_not_truncated(tmp_path, overrides, expect_term
     assert stored.any() == expect_terminated
     if expect_terminated:  # 250 J lasts 2-3 steps: every episode ended by an empty battery
         assert stored.sum() == episodes
+
+
+def test_teacher_labels_are_the_heuristics_actions_at_the_stored_state(tmp_path):
+    """learner.teacher: each stored transition carries the heuristic's actions at its s."""
+    from uav_common.policy_interface import PolicyView
+    trainer = Trainer(tiny_sections('learner.teacher=safe_greedy'), tmp_path / 'run')
+    stored = []
+    for _ in range(3):
+        view = PolicyView(trainer.current.observations, trainer.current.action_mask,
+                          trainer.world.snapshot(), trainer.world)
+        stored.append(np.asarray(trainer.teacher(view)))
+        trainer.iterate()
+    worlds = trainer.config.num_worlds
+    labels = trainer.replay.storage['teacher_actions'][:3 * worlds]
+    np.testing.assert_array_equal(labels, np.concatenate(stored))
+    assert (labels % 3 == 2).all()  # safe_greedy flies at the highest of the 3 power levels
