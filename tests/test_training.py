@@ -136,6 +136,8 @@ def test_uav_train_and_evaluate_checkpoint_smoke(tmp_path):
     (['--set', 'learner.batch_size=0'], 'learner.batch_size: must be >= 1'),
     (['--set', 'learner.batchsize=3'], 'unknown parameter learner.batchsize'),
     (['--set', 'nonsense'], 'expected section.key=value'),
+    (['--from-bag', 'no_such_bag', '--set', 'learner.teacher=safe_greedy'],
+     'bags carry no teacher labels'),
 ])
 def test_uav_train_bad_config(tmp_path, args, message):
     """A bad value stops uav_train before anything is written, naming the key."""
@@ -160,6 +162,24 @@ def test_replay_stores_terminated_not_truncated(tmp_path, overrides, expect_term
     assert stored.any() == expect_terminated
     if expect_terminated:  # 250 J lasts 2-3 steps: every episode ended by an empty battery
         assert stored.sum() == episodes
+
+
+def test_old_checkpoints_resume_with_the_defaults_of_keys_added_since(tmp_path):
+    """A checkpoint written before a config key existed resumes when that key is default."""
+    whole = Trainer(tiny_sections(), tmp_path / 'whole')
+    whole.run()
+    path = tmp_path / 'whole' / 'checkpoints' / 'step_000000320.pt'
+    payload = torch.load(path, weights_only=True)
+    for key in ('teacher', 'teacher_margin', 'dueling'):  # as if saved before they existed
+        del payload['configs']['learner'][key]
+    old = tmp_path / 'old.pt'
+    torch.save(payload, old)
+    resumed = Trainer(tiny_sections(), tmp_path / 'resumed')
+    resumed.load_checkpoint(old)
+    assert resumed.env_steps == 320
+    other = Trainer(tiny_sections('learner.teacher=safe_greedy'), tmp_path / 'other')
+    with pytest.raises(ValueError, match='teacher'):
+        other.load_checkpoint(old)
 
 
 def test_teacher_labels_are_the_heuristics_actions_at_the_stored_state(tmp_path):

@@ -136,7 +136,8 @@ class WorldConfig:
                     'max_pairs_per_uav'):
             check(getattr(self, key) >= 1, key, f'must be >= 1, got {getattr(self, key)}')
         check(self.num_uavs <= 64, 'num_uavs', 'at most 64 UAVs')
-        check(self.obs_num_users <= 2 * self.num_pairs, 'obs_num_users',
+        check(self.obs_mode == 'pairs' or self.obs_num_users <= 2 * self.num_pairs,
+              'obs_num_users',
               f'K = {self.obs_num_users} exceeds the {2 * self.num_pairs} ground users')
         check(len(self.power_levels_w) >= 1 and all(p > 0 for p in self.power_levels_w),
               'power_levels_w', 'needs at least one level, all > 0')

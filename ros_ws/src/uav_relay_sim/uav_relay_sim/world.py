@@ -648,7 +648,7 @@ class RelayWorld:
         Fill the 'pairs' o_i: every pair's PAIR_FEATURES, the nearest midpoint first.
 
         A UAV then finds the pair it would fly to in the first entry (Safe-Greedy's choice,
-        which a 64x64 actor imitated to 72 % from this layout and 29 % from the extended
+        which a 64x64 actor imitated to 73 % from this layout and 29 % from the extended
         o_i's pair-index layout, where it has to compute the distances and their argmin).
         """
         b, n, p = self.num_worlds, self.num_uavs, self.num_pairs

@@ -91,6 +91,8 @@ def check_bags(paths, world_config):
 class TransitionTrainer(Trainer):
     """A Trainer whose data come from an iterator of transition batches, not a world."""
 
+    labels_transitions = False  # bags carry no teacher labels: LearningCore refuses a teacher
+
     def __init__(self, sections, run_dir, transitions, progress=None):
         """
         Set the run up; ``transitions`` yields ``read_transition`` batches.

@@ -135,7 +135,8 @@ class CTDELearner:
             scalar diagnostics: ``critic_loss``, ``actor_loss``, ``agent_losses (N,)``,
             ``value``, ``advantage``, ``q_abs`` (mean |Q_theta_i(o_i, a_i)|, the Q scale),
             ``skipped`` (bool); with a teacher also ``teacher_loss`` and
-            ``teacher_agreement`` (the share of greedy actions equal to the teacher's).
+            ``teacher_agreement`` (the share of unmasked argmax actions equal to the
+            teacher's: the batch holds no mask at s).
         """
         batch = {k: torch.as_tensor(v, device=self.device) for k, v in batch.items()}
         weights = torch.as_tensor(weights, device=self.device, dtype=torch.float32)

@@ -35,6 +35,9 @@ from uav_trainer.metrics_log import append_row, metric_columns, truncate_rows
 class Trainer:
     """Owns the world, the learner, the replay and the run folder of one training run."""
 
+    labels_transitions = True
+    """Whether ``iterate`` labels transitions for ``learner.teacher`` (it sees the world)."""
+
     def __init__(self, sections, run_dir, progress=None):
         """
         Set a run up from its config sections.
@@ -54,8 +57,8 @@ class Trainer:
         self.device = resolve_device(c.device)
         self.world = RelayWorld(wc, c.num_worlds)
         teacher = self.learner_config.teacher
-        self.teacher = None if teacher == 'none' else make_baseline(
-            teacher, wc, sections['baselines'], c.seed)
+        self.teacher = None if teacher == 'none' or not self.labels_transitions else (
+            make_baseline(teacher, wc, sections['baselines'], c.seed))
         self.core = LearningCore(wc, self.learner_config, c, sections['curriculum'],
                                  device=self.device, teacher_labels=self.teacher is not None)
         self.learner, self.replay = self.core.learner, self.core.replay
@@ -91,9 +94,7 @@ class Trainer:
         actions = epsilon_greedy(q_values, torch.as_tensor(mask), self.epsilon(),
                                  self.generator).numpy()
         state = self.current.state
-        labels = {} if self.teacher is None else {'teacher_actions': np.asarray(
-            self.teacher(PolicyView(observations, mask, self.world.snapshot(), self.world)),
-            dtype=np.int64)}
+        labels = {} if self.teacher is None else {'teacher_actions': self._teacher_labels()}
         step = self.world.step(actions)
         self.core.add({
             'state': state, 'observations': observations,
@@ -111,6 +112,15 @@ class Trainer:
         self.current = self.world.reset_worlds(done) if done.any() else step
         self.core.learn_owed()
         return records
+
+    def _teacher_labels(self):
+        """Return the teacher's actions now, or zeros once its weight stays 0 (unused)."""
+        lc = self.learner_config
+        if lc.teacher_weight_end == 0 and self.core.teacher_weight_now() == 0:
+            return np.zeros(self.current.action_mask.shape[:2], dtype=np.int64)
+        view = PolicyView(self.current.observations, self.current.action_mask,
+                          self.world.snapshot(), self.world)
+        return np.asarray(self.teacher(view), dtype=np.int64)
 
     def evaluate_greedy(self):
         """Fly the current actors greedily on the evaluation episodes; return the summary."""
@@ -220,8 +230,9 @@ class Trainer:
         for name, cfg in self.sections.items():
             if name == 'swarm':
                 continue  # how the graph runs does not shape in-process training
-            saved = dict(payload['configs'].get(name, {}))
             current = config_to_params(cfg)
+            # A key added after the checkpoint was written held its default then.
+            saved = {**config_to_params(type(cfg)()), **payload['configs'].get(name, {})}
             if name == 'training':
                 saved.pop('total_env_steps', None)
                 current.pop('total_env_steps', None)

@@ -87,6 +87,10 @@ def main(argv=None):
             run_dir = args.run_dir or Path('runs') / f'{stamp}-train'
             config_paths = args.config
         sections = resolve_sections(config_paths, args.set, scenario=args.scenario)
+        if args.from_bag and sections['learner'].teacher != 'none':
+            raise ConfigError(f"learner.teacher is {sections['learner'].teacher!r}, but bags "
+                              'carry no teacher labels (only in-process training makes '
+                              'them): set learner.teacher=none for --from-bag')
         if args.from_bag:  # every bag checked, and the budget it holds, before any output
             total = check_bags(args.from_bag, sections['world'])
             sections = resolve_sections(config_paths,
