@@ -10,8 +10,9 @@ over steps, worlds and UAVs of: altitude (m), the fraction of stays and of each 
 level among the applied actions, relaying UAVs and served pairs per world, the mean uplink
 and downlink rate of a pair (Mbit/s; 0 for an unserved pair), the throughput, and what
 the learner optimises: the mean r_i of a UAV (at the world's configured weights, not the
-curriculum's), its credit R_i and assignment bonus B_assign, and the global reward R_t. It is a diagnostic: where the learned swarm loses to a heuristic
-(a hop, the altitude, the power, its own objective), not a result.
+curriculum's), its credit R_i and assignment bonus B_assign, and the global reward R_t.
+It is a diagnostic: where the learned swarm loses to a heuristic (a hop, the altitude, the
+power, its own objective), not a result.
 """
 
 import argparse

@@ -92,9 +92,9 @@ def test_stored_terms_are_weighted_when_sampled():
         seen.append({'indices': drawn.indices})
         return drawn
 
-    def update_spy(batch, weights, env_steps=None):
+    def update_spy(batch, weights, env_steps=None, **kwargs):
         seen[-1].update(R=batch['global_reward'].copy(), r=batch['individual_rewards'].copy())
-        return update(batch, weights, env_steps)
+        return update(batch, weights, env_steps, **kwargs)
     core.replay.sample, core.learner.update = sample_spy, update_spy
     core.learn_one()
     changed = dict(INITIAL, w_thr=3.0, w_col=0.5, alpha_thr=2.0, alpha_col=0.25)
