@@ -40,6 +40,10 @@
       step_duration_s: 1.0
       # GCV speed, in m per step, moving by random waypoint (uniform waypoints in the area).
       user_speed_m_per_step: 1.0
+      # 'independent' (each user its own random waypoint) or 'convoy' (D_n moves with S_n).
+      user_mobility: independent
+      # Convoy mobility: D_n keeps this distance from S_n, in m (a heading drawn per episode).
+      convoy_spacing_m: 30.0
       # Steps per episode; an episode that reaches it is truncated (bootstrapping is valid).
       episode_length: 100
       # UAV battery energy at reset, in J: enough for one episode of continuous climbing.
@@ -60,9 +64,10 @@
       obs_num_users: 10
       # Order of the K users in o_i: 'distance' (nearest first) or 'index' (S_1..S_C, D_1..D_C).
       obs_order: index
-      # o_i: 'paper' (own state, K users) or 'extended' (+ users' roles and partners, M UAVs).
-      obs_mode: extended
-      # M: other UAVs (nearest first) whose relative positions the 'extended' o_i holds.
+      # o_i: 'paper' (own state, K users), 'extended' (+ users' roles, partners, M UAVs) or
+      # 'pairs' (every pair, nearest midpoint first, + M UAVs; K and obs_order unused).
+      obs_mode: pairs
+      # M: other UAVs (nearest first) whose relative positions the 'extended'/'pairs' o_i holds.
       obs_num_uavs: 2
       # R_i of r_i: 'relay' (what UAV i relays; paper) or 'marginal' (team - team without i).
       credit: marginal
@@ -82,6 +87,17 @@
       alpha_assign: 0.2
       # Weight of the shared collision-risk penalty in r_i.
       alpha_col: 1.0
+    baselines:
+      # Safe-Greedy: UAVs closer than this, in m, push each other away.
+      repulsion_radius_m: 20.0
+      # Safe-Greedy: strength of the repulsion relative to the unit attraction.
+      repulsion_gain: 3.0
+      # Spacing-Coop: strength of the tanh spacing term relative to the unit attraction.
+      spacing_gain: 1.0
+      # Spacing-Coop: distance scale of the tanh, in m.
+      spacing_scale_m: 10.0
+      # A move must point at least this much (cosine) along the desired direction.
+      stay_threshold: 0.3
     curriculum:
       # Run the controller at all (off: the world's initial weights throughout).
       enabled: true
@@ -101,17 +117,30 @@
       min_scale: 0.25
       # Highest factor the safety and throughput weights may rise to.
       max_scale: 4.0
-    baselines:
-      # Safe-Greedy: UAVs closer than this, in m, push each other away.
-      repulsion_radius_m: 20.0
-      # Safe-Greedy: strength of the repulsion relative to the unit attraction.
-      repulsion_gain: 3.0
-      # Spacing-Coop: strength of the tanh spacing term relative to the unit attraction.
-      spacing_gain: 1.0
-      # Spacing-Coop: distance scale of the tanh, in m.
-      spacing_scale_m: 10.0
-      # A move must point at least this much (cosine) along the desired direction.
-      stay_threshold: 0.3
+    swarm:
+      # Wall time the simulator waits for an agent's action of a tick before the fallback.
+      action_timeout_s: 1.0
+      # Wall time to wait for the graph (and for the first actions) before giving up.
+      startup_timeout_s: 60.0
+      # What a missing action becomes: 'hover' = Stay at the power level that UAV used last (the
+      # lowest level before its first action). Every fallback is counted in sim/fallbacks.
+      fallback: hover
+      # Wall time between two Metrics messages of the simulator and of the trainer.
+      metrics_period_s: 0.5
+      # The trainer publishes new weights to every agent after this many learner updates.
+      weights_every_updates: 100
+      # History depth of /transition (reliable, keep_last): ticks a slow trainer may lag.
+      transition_depth: 1000
+      # The trainer node also checkpoints this often (wall time, when it has new data), on top
+      # of ``training.checkpoint_every`` env steps: a crashed trainer loses no more work.
+      checkpoint_period_s: 60.0
+      # The mission key (32 random bytes, mode 0600) that tags weights, actions and transitions
+      # (uav_common.auth); run_swarm.sh makes one per mission or takes --key-file. '' =
+      # unauthenticated (nodes started by hand; each logs a warning).
+      key_file: ''
+      # The mission's id, inside every tag: the same on every host of one mission, new for each
+      # mission (run_swarm.sh draws one or takes --mission-id).
+      mission_id: ''
     learner:
       # *paper*: discount factor.
       gamma: 0.95
@@ -145,10 +174,27 @@
       per_beta_end: 1.0
       # Added to every |TD error| so that no transition has zero priority.
       per_epsilon: 0.001
+      # *paper*: 1, one-step targets; n > 1 bootstraps after n steps (``uav_trainer.n_step``).
+      n_step: 1
+      # *paper*: false, a plain MLP Q head; true: Q = V + A - mean(A) (Wang et al.'s dueling).
+      dueling: false
+      # *paper*: 'none'. A heuristic's name ('safe_greedy'): in-process training labels every
+      # stored transition with that heuristic's actions (the trainer sees the world; the actors
+      # still fly on o_i alone) and the actors' loss adds a large-margin term (Hester et al.'s
+      # DQfD): max_a [Q_i(o_i, a) + margin [a != a_E]] - Q_i(o_i, a_E).
+      teacher: none
+      # The margin of the teacher term: how far Q(o, a_E) must stand above every other action.
+      teacher_margin: 0.8
+      # Weight of the teacher term at the start, moved linearly to teacher_weight_end.
+      teacher_weight: 1.0
+      # Weight of the teacher term from teacher_fraction of the budget on.
+      teacher_weight_end: 0.0
+      # Fraction of training.total_env_steps over which the teacher's weight moves.
+      teacher_fraction: 0.5
     training:
       # *paper*: environment steps of the whole run (summed over worlds).
       total_env_steps: 1200000
-      # B: worlds stepped together per iteration.
+      # B: worlds stepped together per iteration (per tick of a mission through the graph).
       num_worlds: 16
       # Learner updates per environment step (1/16: one per iteration of 16 worlds), any B.
       update_to_data_ratio: 0.0625
@@ -162,8 +208,8 @@
       epsilon_end: 0.05
       # Fraction of the run over which epsilon decays linearly.
       epsilon_fraction: 0.5
-      # Seed of the run (world, networks, exploration, replay).
-      seed: 2
+      # Seed of the run (world, networks, exploration, replay; a mission's worlds).
+      seed: 0
       # Environment steps between two rows of metrics.csv.
       log_every: 5000
       # Environment steps between two greedy evaluations (also done at the end).
@@ -173,20 +219,6 @@
       # Seed of the evaluation episodes (shared with the baselines' evaluation).
       eval_seed: 1000
       # Environment steps between two checkpoints (also one at the end).
-      checkpoint_every: 300000
+      checkpoint_every: 400000
       # 'cpu', 'cuda' or 'auto' (cuda when available).
       device: auto
-    swarm:
-      # Wall time the simulator waits for an agent's action of a tick before the fallback.
-      action_timeout_s: 1.0
-      # Wall time to wait for the graph (and for the first actions) before giving up.
-      startup_timeout_s: 60.0
-      # What a missing action becomes: 'hover' = Stay at the power level that UAV used last (the
-      # lowest level before its first action). Every fallback is counted in sim/fallbacks.
-      fallback: hover
-      # Wall time between two Metrics messages of the simulator and of the trainer.
-      metrics_period_s: 0.5
-      # The trainer publishes new weights to every agent after this many learner updates.
-      weights_every_updates: 100
-      # History depth of /transition (reliable, keep_last): ticks a slow trainer may lag.
-      transition_depth: 1000

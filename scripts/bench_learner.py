@@ -8,7 +8,8 @@ Measured side by side in one run (interleaved, best of --repeats): actor updates
 second (forward, backward and Adam step at batch 320) of the stacked actors and of N
 separate ``nn.Sequential`` networks with the same sizes, and their ratio; full CTDE learner
 updates per second and training-loop env steps per second, each for the defaults and for
-the released configuration (``config/ctde_release.yaml``: extended o_i, smaller MLPs);
+the released configuration (``config/ctde_release.yaml``: pairs o_i, smaller MLPs; the
+training loop also with the previous release's extended o_i);
 prioritized replay sample + priority update at batch 320 from a full 200k buffer.
 """
 
@@ -130,7 +131,7 @@ def main(argv=None):
               f'ratio {stacked / separate:.2f}x')
 
     # The full CTDE update: the defaults (paper o_i, 128/256 MLPs) against the released
-    # configuration (extended o_i, 64/128 MLPs), interleaved so both see the same machine.
+    # configuration (pairs o_i, 64/128 MLPs), interleaved so both see the same machine.
     release = resolve_sections([REPO / 'ros_ws/src/uav_trainer/config/ctde_release.yaml'], [])
     updates = {'default': ctde_update(world, learner_config, batch),
                'release': ctde_update(release['world'], release['learner'], batch)}
@@ -163,10 +164,13 @@ def main(argv=None):
           f'{1e6 / rate:,.0f} us')
 
     release_file = [REPO / 'ros_ws/src/uav_trainer/config/ctde_release.yaml']
-    for name, files in (('default', []), ('release', release_file)):
+    # The previous release, the extended o_i (91 numbers), beside the released pairs o_i.
+    for name, files, sets in (('default', [], []), ('release', release_file, []),
+                              ('release_extended', release_file, ['world.obs_mode=extended'])):
         with tempfile.TemporaryDirectory() as tmp:
             trainer = Trainer(resolve_sections(files, ['training.learning_starts=2000',
-                                                       'training.total_env_steps=100000000']),
+                                                       'training.total_env_steps=100000000',
+                                                       *sets]),
                               Path(tmp))
             while trainer.env_steps < 2000:
                 trainer.iterate()
@@ -175,7 +179,7 @@ def main(argv=None):
             for _ in range(iterations):
                 trainer.iterate()
             rate = iterations * trainer.config.num_worlds / (time.perf_counter() - start)
-        key = 'training_env_steps_per_s' + ('' if name == 'default' else '_release')
+        key = 'training_env_steps_per_s' + ('' if name == 'default' else f'_{name}')
         result[key] = rate
         print(f'training loop, {name} config (B = {trainer.config.num_worlds}, '
               f'{trainer.config.update_to_data_ratio:g} updates per env step): '

@@ -64,9 +64,10 @@
       obs_num_users: 10
       # Order of the K users in o_i: 'distance' (nearest first) or 'index' (S_1..S_C, D_1..D_C).
       obs_order: index
-      # o_i: 'paper' (own state, K users) or 'extended' (+ users' roles and partners, M UAVs).
-      obs_mode: extended
-      # M: other UAVs (nearest first) whose relative positions the 'extended' o_i holds.
+      # o_i: 'paper' (own state, K users), 'extended' (+ users' roles, partners, M UAVs) or
+      # 'pairs' (every pair, nearest midpoint first, + M UAVs; K and obs_order unused).
+      obs_mode: pairs
+      # M: other UAVs (nearest first) whose relative positions the 'extended'/'pairs' o_i holds.
       obs_num_uavs: 2
       # R_i of r_i: 'relay' (what UAV i relays; paper) or 'marginal' (team - team without i).
       credit: marginal
@@ -136,10 +137,10 @@
       # The mission key (32 random bytes, mode 0600) that tags weights, actions and transitions
       # (uav_common.auth); run_swarm.sh makes one per mission or takes --key-file. '' =
       # unauthenticated (nodes started by hand; each logs a warning).
-      key_file: /work/main/runs/readme_default/ctde/mission.key
+      key_file: /work/main/runs/mission_default_new/ctde/mission.key
       # The mission's id, inside every tag: the same on every host of one mission, new for each
       # mission (run_swarm.sh draws one or takes --mission-id).
-      mission_id: 612b1113740e811d
+      mission_id: 04a1a0aee9469a89
     learner:
       # *paper*: discount factor.
       gamma: 0.95
@@ -173,6 +174,23 @@
       per_beta_end: 1.0
       # Added to every |TD error| so that no transition has zero priority.
       per_epsilon: 0.001
+      # *paper*: 1, one-step targets; n > 1 bootstraps after n steps (``uav_trainer.n_step``).
+      n_step: 1
+      # *paper*: false, a plain MLP Q head; true: Q = V + A - mean(A) (Wang et al.'s dueling).
+      dueling: false
+      # *paper*: 'none'. A heuristic's name ('safe_greedy'): in-process training labels every
+      # stored transition with that heuristic's actions (the trainer sees the world; the actors
+      # still fly on o_i alone) and the actors' loss adds a large-margin term (Hester et al.'s
+      # DQfD): max_a [Q_i(o_i, a) + margin [a != a_E]] - Q_i(o_i, a_E).
+      teacher: none
+      # The margin of the teacher term: how far Q(o, a_E) must stand above every other action.
+      teacher_margin: 0.8
+      # Weight of the teacher term at the start, moved linearly to teacher_weight_end.
+      teacher_weight: 1.0
+      # Weight of the teacher term from teacher_fraction of the budget on.
+      teacher_weight_end: 0.0
+      # Fraction of training.total_env_steps over which the teacher's weight moves.
+      teacher_fraction: 0.5
     training:
       # *paper*: environment steps of the whole run (summed over worlds).
       total_env_steps: 1600

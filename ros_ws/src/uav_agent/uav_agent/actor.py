@@ -13,13 +13,20 @@ trainer exports (``StackedQNetwork.agent_tensors``, ``torch.nn.Linear`` layout:
     x = relu(x @ W_k.T + b_k)   for every hidden layer, then   Q = x @ W_last.T + b_last
 
 (``W_k.T`` is kept as a C-contiguous array, so an agent and an evaluation multiply the
-same memory layout.)
+same memory layout.) The rows go through the layers in blocks small enough that OpenBLAS
+multiplies each block on one thread (it threads a product only above m n k = 4 x 65536):
+an agent runs one BLAS thread and an evaluation the machine's default, and a threaded
+product can round differently (it did at B >= 256 on an AMD EPYC with OpenBLAS 0.3.31), so
+blocks keep both on the same bits whatever the thread count.
 """
 
 import numpy as np
 
 OBS_CLIP = 10.0
 VAR_EPSILON = np.float32(1e-8)
+# OpenBLAS runs a GEMM on one thread when m * n * k <= SMP_THRESHOLD_MIN (65536) *
+# GEMM_MULTITHREAD_THRESHOLD (4, its default): interface/gemm.c.
+SINGLE_THREAD_MNK = 65536 * 4
 
 
 def layer_sizes(in_dim, hidden, out_dim):
@@ -100,6 +107,21 @@ class Actor:
         if x.ndim != 2 or x.shape[1] != self.obs_dim:
             raise ValueError(f'observations of shape {x.shape}, expected (B, {self.obs_dim})')
         x = np.clip((x - self.obs_mean) / self.obs_scale, -OBS_CLIP, OBS_CLIP)
+        rows = self._block_rows
+        if len(x) <= rows:
+            return self._forward(x)
+        return np.concatenate([self._forward(x[start:start + rows])
+                               for start in range(0, len(x), rows)])
+
+    @property
+    def _block_rows(self):
+        """Rows per block: every layer's product of a block stays on one BLAS thread."""
+        widest = max(weight.shape[0] * weight.shape[1] for weight, _ in self.layers)
+        rows = max(1, SINGLE_THREAD_MNK // widest)
+        return 1 << (rows.bit_length() - 1)  # a power of two: whole GEMM row tiles
+
+    def _forward(self, x):
+        """Return the MLP's output for normalised rows (one block)."""
         last = len(self.layers) - 1
         for index, (weight, bias) in enumerate(self.layers):
             x = x @ weight

@@ -7,22 +7,26 @@
 /**:
   ros__parameters:
     world:
-      # Every ground user in o_i, in pair order (S_1..S_5, D_1..D_5): a UAV sees all pairs.
+      # Every ground pair in o_i, the nearest midpoint first (offsets to its midpoint, S_n and
+      # D_n, both gains), then the 2 nearest UAVs: the extended o_i (all users in pair order)
+      # held the same information, but an actor could not even imitate safe_greedy from it
+      # (0.29 of its actions, against 0.73 from this layout: scripts/imitation_probe.py), and
+      # three seeds at the full budget learned far more with it (README, Training).
+      obs_mode: pairs
+      obs_num_uavs: 2
+      # Unused by the pairs o_i; kept as the released runs were trained with them (so that
+      # their checkpoints resume with this overlay): the extended o_i's 10 users, pair order.
       obs_num_users: 10
       obs_order: index
-      # Plus each user's role and partner and the 2 nearest UAVs: the shared P_col of r_i
-      # becomes observable (ablation at 250k steps: collision penalty 0.24 -> 0.14).
-      obs_mode: extended
-      obs_num_uavs: 2
       # r_i credits a UAV with what the team would lose without it, not with the pairs it
       # happens to relay: taking another UAV's pair no longer pays (P_col 0.14 -> 0.05).
       credit: marginal
     learner:
       # lambda = 0: the lambda A term slowed learning in this world (TRIALS.md).
       advantage_weight: 0.0
-      # Smaller MLPs: half the update time on 2 cores; the observation is 91 numbers.
+      # Smaller MLPs: half the update time on 2 cores; the observation is 71 numbers.
       actor_hidden: [64, 64]
       critic_hidden: [128, 128]
     training:
       # Checkpoints hold the 200k-transition replay (~0.8 GB each): fewer of them.
-      checkpoint_every: 300000
+      checkpoint_every: 400000
