@@ -64,9 +64,10 @@
       obs_num_users: 10
       # Order of the K users in o_i: 'distance' (nearest first) or 'index' (S_1..S_C, D_1..D_C).
       obs_order: index
-      # o_i: 'paper' (own state, K users) or 'extended' (+ users' roles and partners, M UAVs).
-      obs_mode: extended
-      # M: other UAVs (nearest first) whose relative positions the 'extended' o_i holds.
+      # o_i: 'paper' (own state, K users), 'extended' (+ users' roles, partners, M UAVs) or
+      # 'pairs' (every pair, nearest midpoint first, + M UAVs; K and obs_order unused).
+      obs_mode: pairs
+      # M: other UAVs (nearest first) whose relative positions the 'extended'/'pairs' o_i holds.
       obs_num_uavs: 2
       # R_i of r_i: 'relay' (what UAV i relays; paper) or 'marginal' (team - team without i).
       credit: marginal
@@ -173,6 +174,23 @@
       per_beta_end: 1.0
       # Added to every |TD error| so that no transition has zero priority.
       per_epsilon: 0.001
+      # *paper*: 1, one-step targets; n > 1 bootstraps after n steps (``uav_trainer.n_step``).
+      n_step: 1
+      # *paper*: false, a plain MLP Q head; true: Q = V + A - mean(A) (Wang et al.'s dueling).
+      dueling: false
+      # *paper*: 'none'. A heuristic's name ('safe_greedy'): in-process training labels every
+      # stored transition with that heuristic's actions (the trainer sees the world; the actors
+      # still fly on o_i alone) and the actors' loss adds a large-margin term (Hester et al.'s
+      # DQfD): max_a [Q_i(o_i, a) + margin [a != a_E]] - Q_i(o_i, a_E).
+      teacher: none
+      # The margin of the teacher term: how far Q(o, a_E) must stand above every other action.
+      teacher_margin: 0.8
+      # Weight of the teacher term at the start, moved linearly to teacher_weight_end.
+      teacher_weight: 1.0
+      # Weight of the teacher term from teacher_fraction of the budget on.
+      teacher_weight_end: 0.0
+      # Fraction of training.total_env_steps over which the teacher's weight moves.
+      teacher_fraction: 0.5
     training:
       # *paper*: environment steps of the whole run (summed over worlds).
       total_env_steps: 600000
@@ -201,6 +219,6 @@
       # Seed of the evaluation episodes (shared with the baselines' evaluation).
       eval_seed: 1000
       # Environment steps between two checkpoints (also one at the end).
-      checkpoint_every: 300000
+      checkpoint_every: 400000
       # 'cpu', 'cuda' or 'auto' (cuda when available).
       device: auto
