@@ -15,8 +15,8 @@ RTOL = 1e-12
 
 CASES = {
     'default': {},
-    'released o_i and credit': {'obs_num_users': 10, 'obs_order': 'index',
-                                'obs_mode': 'extended', 'credit': 'marginal'},
+    'extended o_i, marginal credit': {'obs_num_users': 10, 'obs_order': 'index',
+                                      'obs_mode': 'extended', 'credit': 'marginal'},
     'capacity 1, convoy': {'max_pairs_per_uav': 1, 'user_mobility': 'convoy',
                            'obs_mode': 'extended', 'obs_num_uavs': 4},
     'no jammers, alpha 3': {'jammer_positions_m': (), 'path_loss_exponent': 3.0},
@@ -24,7 +24,7 @@ CASES = {
                                  'obs_mode': 'extended', 'credit': 'marginal'},
     'no mask, still users': {'safety_mask': False, 'user_speed_m_per_step': 0.0,
                              'collision_distance_m': 8.0, 'risk_distance_m': 40.0},
-    'pairs o_i, marginal credit': {'obs_mode': 'pairs', 'credit': 'marginal'},
+    'pairs o_i, marginal credit (released)': {'obs_mode': 'pairs', 'credit': 'marginal'},
     'pairs o_i, one UAV, 3 pairs': {'obs_mode': 'pairs', 'num_uavs': 1, 'num_pairs': 3},
 }
 
