@@ -30,8 +30,9 @@ def test_a_short_soak_passes_its_checks(ros_domain, tmp_path):
     sim = report['rss']['sim']  # the two halves after the warm-up add up to the whole
     assert sim['growth'] == pytest.approx(sim['growth_first_half'] + sim['growth_second_half'])
     times = [t for t, _ in report['rss_series_mib']['sim']]
-    # One sample per 10 s kept (a fast run of these 1200 ticks lasts only ~20 s).
-    assert len(times) >= 2 and all(b - a >= 10.0 for a, b in zip(times, times[1:]))
+    # At most one sample per 10 s kept (these 1200 ticks last 5-20 s, by the machine, so one
+    # or two samples: the thinning itself is tested below).
+    assert times and all(b - a >= 10.0 for a, b in zip(times, times[1:]))
     assert (tmp_path / 'rss.png').stat().st_size > 10_000
 
 
@@ -51,3 +52,15 @@ def test_growth_is_measured_from_the_warm_up_to_the_last_tick():
     whole = soak.growth(leak, since=10)['sim']  # no last tick seen: every sample counts
     assert whole['growth'] == pytest.approx(40 / 110)
     assert whole['after_mission_max_mib'] is None
+
+
+def test_the_json_keeps_one_sample_per_ten_seconds():
+    """RSS samples (one a second) are thinned to one per 10 s; missing readings skipped."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location('soak', REPO_ROOT / 'scripts' / 'soak.py')
+    soak = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(soak)
+    series = {'sim': [(t, None if t == 0 else 100.0 + t) for t in range(0, 35)]}
+    kept = soak.thinned(series)['sim']
+    assert [t for t, _ in kept] == [1, 11, 21, 31]
+    assert [v for _, v in kept] == [101.0, 111.0, 121.0, 131.0]
