@@ -118,7 +118,9 @@ class Actor:
         """Rows per block: every layer's product of a block stays on one BLAS thread."""
         widest = max(weight.shape[0] * weight.shape[1] for weight, _ in self.layers)
         rows = max(1, SINGLE_THREAD_MNK // widest)
-        return 1 << (rows.bit_length() - 1)  # a power of two: whole GEMM row tiles
+        # Rounded down to a power of two, so that every block but the last is whole row
+        # tiles of OpenBLAS's kernels (4, 8 or 16 rows).
+        return 1 << (rows.bit_length() - 1)
 
     def _forward(self, x):
         """Return the MLP's output for normalised rows (one block)."""
