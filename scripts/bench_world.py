@@ -13,17 +13,28 @@ and checks issue 14's world targets (B = 1 <= 60 us, B = 256 >= 400,000 env-step
 >= 40x the naive loop). Actions are uniform random, episodes reset as they end; the three
 must give the same rewards (to 1e-12 relative). The kernels are compiled (or loaded from
 numba's cache) before any timing.
+
+``--previous REV`` also times the compiled kernel of git revision REV (its
+``world_kernel.py``, loaded as a module of its own and compiled once, ~40 s) against
+today's, kernel call against kernel call on the same worlds and actions, interleaved, and
+prints the ratio: the side-by-side figure for a change to the kernel.
 """
 
 import argparse
+import importlib.util
 import json
 from pathlib import Path
+import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
 from uav_common.world_config import WorldConfig
+from uav_relay_sim import world_kernel
 from uav_relay_sim.world import RelayWorld
+
+KERNEL_PATH = 'ros_ws/src/uav_relay_sim/uav_relay_sim/world_kernel.py'
 
 
 def run_batched(config, num_worlds, actions, seed, kernel):
@@ -58,6 +69,78 @@ def run_naive(config, num_worlds, actions, seed):
     return time.perf_counter() - start, rewards
 
 
+def load_previous(revision, folder):
+    """Import ``world_kernel.py`` as it was at git ``revision`` (a module of its own)."""
+    root = Path(__file__).resolve().parents[1]
+    source = subprocess.run(['git', 'show', f'{revision}:{KERNEL_PATH}'], cwd=root,
+                            capture_output=True, text=True)
+    if source.returncode != 0:
+        raise SystemExit(f'bench_world: no {KERNEL_PATH} at {revision!r}: '
+                         f'{source.stderr.strip()}')
+    path = Path(folder) / 'previous_world_kernel.py'
+    path.write_text(source.stdout)
+    spec = importlib.util.spec_from_file_location('previous_world_kernel', path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def run_kernel(module, config, num_worlds, actions, seed):
+    """
+    Step B worlds through ``actions`` by calling ``module.step`` directly.
+
+    No resets (the worlds fly on past the episode's end, the same for every module), so
+    only the kernel is timed. :return: ``(seconds, rewards (T, B))``.
+    """
+    world = RelayWorld(config, num_worlds, kernel='numba')
+    world.reset(seed)
+    constants = module.pack_constants(world)
+    mask, rewards = world._mask, []
+    start = time.perf_counter()
+    for step_actions in actions:
+        world.step_count = world.step_count + 1
+        out = module.step(*constants, world.power_levels, world._weight_vector, world._uav,
+                          world._users, world._waypoints, world._convoy_offset,
+                          world._tx_power, world._keys, world.step_count, step_actions, mask)
+        mask = out[2]
+        rewards.append(out[6])
+    return time.perf_counter() - start, np.array(rewards)
+
+
+def compare_previous(config, sizes, env_steps, repeats, revision, rng):
+    """Time today's kernel and ``revision``'s side by side; return per-B figures."""
+    result = {'revision': revision, 'steps_per_s': {}, 'previous_steps_per_s': {},
+              'ratio': {}}
+    with tempfile.TemporaryDirectory() as folder:
+        previous = load_previous(revision, folder)
+        print(f"bench_world: compiling {revision}'s kernel (not cached) ...", flush=True)
+        warm_actions = rng.integers(0, config.num_actions, (2, 2, config.num_uavs))
+        run_kernel(previous, config, 2, warm_actions, 0)
+        print(f'{"B":>6} {"today env-steps/s":>18} {revision + " env-steps/s":>24} '
+              f'{"today/previous":>15}')
+        for size in sizes:
+            steps = max(20, env_steps // size)
+            actions = rng.integers(0, config.num_actions, (steps, size, config.num_uavs))
+            best = {'today': np.inf, 'previous': np.inf}
+            for _ in range(repeats):  # interleaved, best of repeats
+                for name, module in (('today', world_kernel), ('previous', previous)):
+                    seconds, rewards = run_kernel(module, config, size, actions, 1)
+                    best[name] = min(best[name], seconds / steps)
+                    if name == 'today':
+                        today_rewards = rewards
+                    elif not np.allclose(rewards, today_rewards, rtol=1e-12, atol=1e-12):
+                        raise SystemExit(f"bench_world: {revision}'s kernel and today's "
+                                         f'differ at B={size}')
+            key = str(size)
+            result['steps_per_s'][key] = size / best['today']
+            result['previous_steps_per_s'][key] = size / best['previous']
+            result['ratio'][key] = best['previous'] / best['today']
+            print(f'{size:>6} {result["steps_per_s"][key]:>18,.0f} '
+                  f'{result["previous_steps_per_s"][key]:>24,.0f} '
+                  f'{result["ratio"][key]:>14.2f}x')
+    return result
+
+
 def main(argv=None):
     """Measure, print a table, check the targets, write the JSON."""
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
@@ -67,6 +150,10 @@ def main(argv=None):
     parser.add_argument('--naive-env-steps', type=int, default=3000,
                         help='env-steps per measurement of the naive loop')
     parser.add_argument('--repeats', type=int, default=3, help='best of this many')
+    parser.add_argument('--previous', metavar='REV',
+                        help="also time git revision REV's compiled kernel against today's")
+    parser.add_argument('--previous-repeats', type=int, default=7,
+                        help='best of this many for --previous')
     parser.add_argument('--json', type=Path)
     args = parser.parse_args(argv)
     config = WorldConfig()
@@ -123,6 +210,9 @@ def main(argv=None):
     for name, ok in checks.items():
         print(f'bench_world: {name}: {"met" if ok else "MISSED"}')
     result['checks'] = checks
+    if args.previous:
+        result['previous'] = compare_previous(config, args.sizes, args.env_steps,
+                                              args.previous_repeats, args.previous, rng)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(result, indent=2) + '\n')

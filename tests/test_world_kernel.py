@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from uav_relay_sim.world import RelayWorld
+from uav_relay_sim.world_kernel import BLOCK
 from world_helpers import config
 
 
@@ -54,11 +55,15 @@ def compare(numpy_out, numba_out, where):
                                        err_msg=f'{where}: {key}')
 
 
+@pytest.mark.parametrize('worlds', [3, BLOCK + 3])
 @pytest.mark.parametrize('case', sorted(CASES))
-def test_compiled_step_equals_the_numpy_reference(case):
-    """Random actions (masked ones included) through both paths, resets included."""
+def test_compiled_step_equals_the_numpy_reference(case, worlds):
+    """
+    Random actions (masked ones included) through both paths, resets included.
+
+    3 worlds go world by world; BLOCK + 3 take a block of BLOCK worlds, then 3 alone.
+    """
     c = config(episode_length=30, **CASES[case])
-    worlds = 3
     reference = RelayWorld(c, worlds, kernel='numpy')
     compiled = RelayWorld(c, worlds, kernel='numba')
     assert (reference.kernel, compiled.kernel) == ('numpy', 'numba')
@@ -69,8 +74,8 @@ def test_compiled_step_equals_the_numpy_reference(case):
         actions = rng.integers(0, c.num_actions, (worlds, c.num_uavs))
         want, got = reference.step(actions), compiled.step(actions)
         compare(want, got, f'step {t}')
-        identical += int(np.array_equal(want.global_reward, got.global_reward))
-        total += 1
+        identical += int(np.sum(want.global_reward == got.global_reward))
+        total += worlds
         done = want.terminated | want.truncated
         if done.any():
             compare(reference.reset_worlds(done), compiled.reset_worlds(done), f'reset {t}')
@@ -79,15 +84,22 @@ def test_compiled_step_equals_the_numpy_reference(case):
             np.testing.assert_array_equal(compiled.state_dict()[name], value, err_msg=name)
     np.testing.assert_array_equal(compiled.jammer_distance(), reference.jammer_distance())
     # Most steps agree to the last bit; what may differ is the last bits of log2 and sums.
-    assert identical >= total // 2, f'only {identical} of {total} rewards bit-identical'
+    assert identical >= total // 2, f'only {identical} of {total} R_t bit-identical'
 
 
-def test_compiled_batch_equals_each_world_alone():
-    """World b of a compiled batch is exactly world b stepped alone (compiled)."""
-    c = config(episode_length=12, obs_mode='extended', credit='marginal')
-    actions = np.random.default_rng(3).integers(0, 21, (30, 4, 5))
-    together = RelayWorld(c, 4, kernel='numba')
-    alone = [RelayWorld(c, 1, kernel='numba') for _ in range(4)]
+@pytest.mark.parametrize('mode', ['extended', 'pairs'])
+def test_compiled_batch_equals_each_world_alone(mode):
+    """
+    World b of a compiled batch is exactly world b stepped alone (compiled).
+
+    With BLOCK + 2 worlds the first BLOCK go through the block code and the last two, like
+    every world alone, through the per-world code: the two agree to the last bit.
+    """
+    c = config(episode_length=12, obs_mode=mode, credit='marginal')
+    worlds = BLOCK + 2
+    actions = np.random.default_rng(3).integers(0, 21, (24, worlds, 5))
+    together = RelayWorld(c, worlds, kernel='numba')
+    alone = [RelayWorld(c, 1, kernel='numba') for _ in range(worlds)]
     together.reset(9)
     for b, world in enumerate(alone):
         world.reset(9, world_ids=[b])

@@ -362,23 +362,21 @@ class RelayWorld:
         (self._obs, self._state, self._mask, self._jammer_d2, any_alive, truncated,
          global_reward, individual, global_terms, individual_terms, safe, masked, uplink,
          downlink, pair_rate, throughput, uav_throughput, assignment, load, collision,
-         collision_penalty, cooperation, flight_penalty) = self._kernel_module.step(
+         collision_penalty, cooperation, flight_penalty, weighted, jammer_distance,
+         energy) = self._kernel_module.step(
             *self._compiled, self.power_levels, self._weight_vector, self._uav, self._users,
             self._waypoints, self._convoy_offset, self._tx_power, self._keys,
             self.step_count, actions, self._mask)
-        w = self.reward_weights
         info = {
             'uplink_rate_bps': uplink, 'downlink_rate_bps': downlink,
             'pair_rate_bps': pair_rate, 'throughput_mbps': throughput,
             'uav_throughput_mbps': uav_throughput, 'assignment': assignment,
             'pairs_per_uav': load, 'collision': collision,
             'collision_penalty': collision_penalty, 'flight_penalty': flight_penalty,
-            'cooperation': cooperation, 'jammer_distance_m': np.sqrt(self._jammer_d2),
-            'energy_j': self._energy.T.copy(), 'applied_actions': safe, 'masked': masked,
-            'reward_throughput': w['w_thr'] * throughput,
-            'reward_cooperation': w['w_coop'] * cooperation,
-            'reward_collision': -w['w_col'] * collision_penalty,
-            'reward_flight': -w['w_fly'] * flight_penalty,
+            'cooperation': cooperation, 'jammer_distance_m': jammer_distance,
+            'energy_j': energy, 'applied_actions': safe, 'masked': masked,
+            'reward_throughput': weighted[0], 'reward_cooperation': weighted[1],
+            'reward_collision': weighted[2], 'reward_flight': weighted[3],
             'global_terms': global_terms, 'individual_terms': individual_terms,
         }
         return Step(self._obs, self._state, self._mask, global_reward, individual,
@@ -471,9 +469,12 @@ class RelayWorld:
             if np.issubdtype(actions.dtype, np.floating) and np.isnan(actions).any():
                 raise ValueError('actions contain NaN')
             raise ValueError(f'actions must be integers, got dtype {actions.dtype}')
-        checked = actions.astype(np.int64)
-        # One pass for both bounds: a negative int64 read as uint64 is >= 2^63.
-        if checked.view(np.uint64).max() >= self.num_actions:
+        checked = np.ascontiguousarray(actions, dtype=np.int64)  # no copy if so already: read only
+        if self._compiled is not None:  # a compiled loop: numpy's max() costs ~3 us at B = 1
+            outside = self._kernel_module.first_outside(checked, self.num_actions) >= 0
+        else:  # one pass for both bounds: a negative int64 read as uint64 is >= 2^63
+            outside = checked.view(np.uint64).max() >= self.num_actions
+        if outside:
             bad = (actions < 0) | (actions >= self.num_actions)
             world, uav = np.argwhere(bad)[0]
             raise ValueError(f'action {actions[world, uav]} of UAV {uav} in world {world} is '

@@ -1,5 +1,5 @@
 """
-The world step compiled with numba: world.py's numpy arithmetic, written world by world.
+The world step compiled with numba: world.py's numpy arithmetic, written as loops.
 
 ``RelayWorld(..., kernel='numba')`` (or ``UAV_WORLD_KERNEL=numba``) runs each step as one
 call of ``step`` (and each reset or placement as one call of ``observe``); the numpy path in
@@ -12,11 +12,20 @@ always to the last bit, because numpy may take log2/log10/tanh from its own SIMD
 adds some short axes pairwise, where these loops call the C library and add in index order.
 
 Every function takes the world's batch-last arrays (``(3, N, B)`` positions and so on, see
-``RelayWorld``) and loops over the B worlds outside, so world b's result never depends on
-the others. Arguments are plain arrays (numba unboxes a tuple or a NamedTuple of many
-fields far more slowly than a few arrays): the constants that ``RelayWorld.__init__`` works
-out once are packed by ``pack_constants`` into the vectors ``F`` (floats) and ``K``
-(integers), indexed by the names below, and three small tables. Compiled code is cached
+``RelayWorld``) and works through the worlds in blocks of ``BLOCK``: within a block the
+world index is the innermost loop over scratch laid out world-last, so the compiler runs
+the geometry, the safety mask and the association as SIMD loops over worlds (what the
+numpy path gets from its batch-last layout). The nearest users are ranked by comparisons
+across worlds instead of sorted world by world (``_rank``); writing o_i and the log2/log10
+calls go world by world. Each world's arithmetic is the same in any block, so
+world b's result never depends on the others or on the block size. The worlds after the
+last full block (all of them when B < BLOCK) go through compact per-world code (the
+``_world`` functions), because a block's loops run at a width of one cost more than a
+whole step of one world; a test checks that both give world b the same bits. Arguments are
+plain arrays (numba unboxes a tuple or a NamedTuple of many fields far more slowly than a
+few arrays): the constants that ``RelayWorld.__init__`` works out once are packed by
+``pack_constants`` into the vectors ``F`` (floats) and ``K`` (integers), indexed by the
+names below, and three small tables. Compiled code is cached
 beside this file (numba ``cache=True``; ``scripts/setup.sh`` compiles it once), so a process
 only loads it.
 """
@@ -27,6 +36,11 @@ import numba
 import numpy as np
 
 _jit = numba.njit(cache=True, nogil=True)
+_inline = numba.njit(cache=True, nogil=True, inline='always')  # hot helpers that take arrays:
+# inlined, a call does not pay for the reference counts of every array it is passed
+
+BLOCK = 32
+"""Worlds per block: the block's scratch (~80 kB at the default sizes) stays in L2."""
 
 # F: the float constants.
 (F_AREA, F_USER_TX, F_BANDWIDTH, F_NOISE, F_EXPONENT, F_MIN_D2, F_COLLISION, F_RISK,
@@ -110,6 +124,7 @@ def _uniform_at(key, counter, slot):
     return np.float64(bits >> np.uint64(11)) * (1.0 / 2.0 ** 53)
 
 
+# ------------------------------------------------ one world at a time (B % BLOCK)
 @_jit
 def _sort_small(keys, count):
     """Sort ``keys[:count]`` in place: insertion sort (numba's sort costs ~2 us a call)."""
@@ -133,7 +148,14 @@ def _nearest(row, keys, count, low):
         keys[j] &= low
 
 
-# -------------------------------------------------------------------- observing
+@_jit
+def _world_scratch(K):
+    """Allocate the scratch of one world for ``_observe_world`` and ``_radio_world``."""
+    n, nodes = K[K_UAVS], 2 * K[K_PAIRS] + K[K_UAVS]
+    return (np.empty((n, nodes, 3)), np.empty((n, nodes)), np.empty((n, 2 * K[K_PAIRS])),
+            np.empty(K[K_PAIRS] + n), np.empty(nodes), np.empty(nodes, dtype=np.int64))
+
+
 @_jit
 def _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2, gain, jam,
                    jammer_d2, obs, state, mask, row, keys):
@@ -204,8 +226,8 @@ def _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2, gain,
         for f in range(5):
             obs[b, i, f] = uav[f, i, b]
         if K[K_OBS_PAIRS]:
-            _observe_pairs(K, i, b, offsets, gain, obs, row, keys)
-            _observe_uavs(K, i, b, offsets, d2, obs, row, keys)
+            _observe_pairs_world(K, i, b, offsets, gain, obs, row, keys)
+            _observe_uavs_world(K, i, b, offsets, d2, obs, row, keys)
             continue
         for u in range(nu):
             row[u] = d2[i, u]
@@ -226,7 +248,7 @@ def _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2, gain,
                 obs[b, i, start + 4 * slot] = 1.0 if user < c else -1.0
                 for axis in range(3):
                     obs[b, i, start + 4 * slot + 1 + axis] = offsets[i, partner, axis]
-            _observe_uavs(K, i, b, offsets, d2, obs, row, keys)
+            _observe_uavs_world(K, i, b, offsets, d2, obs, row, keys)
     for i in range(n):  # s: positions, then energies, then tau_stay, then the users
         for axis in range(3):
             state[b, 3 * i + axis] = uav[axis, i, b]
@@ -239,7 +261,7 @@ def _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2, gain,
 
 
 @_jit
-def _observe_pairs(K, i, b, offsets, gain, obs, row, keys):
+def _observe_pairs_world(K, i, b, offsets, gain, obs, row, keys):
     """UAV i's entries of the 'pairs' o_i, nearest midpoint first (world._pair_observation)."""
     c = K[K_PAIRS]
     for pair in range(c):
@@ -263,7 +285,7 @@ def _observe_pairs(K, i, b, offsets, gain, obs, row, keys):
 
 
 @_jit
-def _observe_uavs(K, i, b, offsets, d2, obs, row, keys):
+def _observe_uavs_world(K, i, b, offsets, d2, obs, row, keys):
     """Fill the last 3 M numbers of UAV i's o_i: the offsets of the M nearest other UAVs."""
     n, nu, m = K[K_UAVS], 2 * K[K_PAIRS], K[K_OBS_UAVS]
     if m == 0:
@@ -278,38 +300,8 @@ def _observe_uavs(K, i, b, offsets, d2, obs, row, keys):
 
 
 @_jit
-def _scratch(K):
-    """Per-world scratch arrays of ``_observe_world``."""
-    n, nodes = K[K_UAVS], 2 * K[K_PAIRS] + K[K_UAVS]
-    return (np.empty((n, nodes, 3)), np.empty((n, nodes)), np.empty((n, 2 * K[K_PAIRS])),
-            np.empty(K[K_PAIRS] + n), np.empty(nodes), np.empty(nodes, dtype=np.int64))
-
-
-@_jit
-def observe(F, K, MOVES, RULE, JAMMERS, uav, users):
-    """
-    o_i, s, the mask and the nearest-jammer distances at the current positions.
-
-    :return: ``(obs (B, N, obs_dim) float32, state (B, state_dim) float32, mask (B, N, A)
-        bool, jammer_d2 (B, N), any_alive (B,) bool)``.
-    """
-    b_count, n = uav.shape[2], K[K_UAVS]
-    obs = np.empty((b_count, n, K[K_OBS_DIM]), dtype=np.float32)
-    state = np.empty((b_count, K[K_STATE_DIM]), dtype=np.float32)
-    mask = np.empty((b_count, n, 7 * K[K_LEVELS]), dtype=np.bool_)
-    jammer_d2 = np.empty((b_count, n))
-    any_alive = np.empty(b_count, dtype=np.bool_)
-    offsets, d2, gain, jam, row, keys = _scratch(K)
-    for b in range(b_count):
-        any_alive[b] = _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2,
-                                      gain, jam, jammer_d2, obs, state, mask, row, keys)
-    return obs, state, mask, jammer_d2, any_alive
-
-
-# -------------------------------------------------------------------------- radio
-@_jit
-def _radio(F, K, gain, jam, tx_power, alive, without, b, load, assignment, ul, dl, score,
-           ul_other, dl_heard, uplink, downlink, pair_rate, uav_rate):
+def _radio_world(F, K, gain, jam, tx_power, alive, without, b, load, assignment, ul, dl,
+                 score, ul_other, dl_heard, uplink, downlink, pair_rate, uav_rate):
     """
     Association and rates of world b (world.py's ``_radio``), UAV ``without`` silent.
 
@@ -385,7 +377,558 @@ def _radio(F, K, gain, jam, tx_power, alive, without, b, load, assignment, ul, d
     return throughput / 1e6
 
 
+# -------------------------------------------------------------------- scratch
+@_jit
+def _scratch(K, w):
+    """
+    Allocate the scratch of one block of ``w`` worlds, world index innermost (module text).
+
+    :return: ``(geometry, sort, flags, radio)``: geometry ``(offsets (N, 2C + N, 3, w),
+        d2 (N, 2C + N, w), gain (N, 2C, w): the user links, jam (C + N, w): at the
+        destinations, then the UAVs, nearest (w,), d2's bits as int64)``; sort ``(keys
+        (2C + N, w), rank (2C + N, w), rank_uavs (N, w), mid (C, w): the pairs' midpoint
+        distances, mid's bits, order (2C + N + 1,))``; flags ``(alive, allowed, closest)``
+        ``(w,)``; radio, see ``_radio``.
+    """
+    n, c = K[K_UAVS], K[K_PAIRS]
+    nodes = 2 * c + n
+    d2, mid = np.empty((n, nodes, w)), np.empty((c, w))
+    geometry = (np.empty((n, nodes, 3, w)), d2, np.empty((n, 2 * c, w)),
+                np.empty((c + n, w)), np.empty(w), d2.view(np.int64))
+    sort = (np.empty((nodes, w), dtype=np.int64), np.empty((nodes, w), dtype=np.int64),
+            np.empty((n, w), dtype=np.int64), mid, mid.view(np.int64),
+            np.empty(nodes + 1, dtype=np.int64))
+    flags = (np.empty(w, dtype=np.bool_), np.empty(w, dtype=np.bool_), np.empty(w))
+    radio = (np.empty((n, w), dtype=np.bool_), np.empty((n, w), dtype=np.int64),
+             np.empty((c, w), dtype=np.int64), np.empty((n, c, w)), np.empty((n, c, w)),
+             np.empty((n, c, w)), np.empty((n, w)), np.empty((c, w)), np.empty((n, w)),
+             np.empty(w, dtype=np.bool_), np.empty(w), np.empty(w), np.empty((3, c, w)))
+    return geometry, sort, flags, radio
+
+
+# -------------------------------------------------------------------- observing
+@_inline
+def _gain_row(d2, out, w, min_d2, exponent):
+    """``out[:w] = _gain(d2[:w])``, the exponent's case chosen once for the row."""
+    if exponent == -1.0:
+        for bb in range(w):
+            out[bb] = 1.0 / max(d2[bb], min_d2)
+    elif exponent == 1.0:
+        for bb in range(w):
+            out[bb] = max(d2[bb], min_d2)
+    elif exponent == 2.0:
+        for bb in range(w):
+            x = max(d2[bb], min_d2)
+            out[bb] = x * x
+    else:
+        for bb in range(w):
+            out[bb] = max(d2[bb], min_d2) ** exponent
+
+
+@_inline
+def _jamming(F, JAMMERS, points, index, b0, w, total, nearest):
+    """Add up the jamming at node ``points[:, index]`` of worlds ``b0 .. b0 + w``."""
+    min_d2, exponent = F[F_MIN_D2], F[F_EXPONENT]
+    if JAMMERS.shape[0] == 0:
+        for bb in range(w):
+            total[bb] = 0.0
+            nearest[bb] = np.inf
+    for j in range(JAMMERS.shape[0]):  # jammer by jammer, as world.py adds them
+        jx, jy, jz, power = JAMMERS[j, 0], JAMMERS[j, 1], JAMMERS[j, 2], JAMMERS[j, 3]
+        for bb in range(w):
+            b = b0 + bb
+            ox, oy, oz = points[0, index, b] - jx, points[1, index, b] - jy, \
+                points[2, index, b] - jz
+            squared = ox * ox + oy * oy + oz * oz
+            received = _gain(squared, min_d2, exponent) * power
+            if j == 0:
+                total[bb] = received
+                nearest[bb] = min(np.inf, squared)
+            else:
+                total[bb] = total[bb] + received
+                nearest[bb] = min(nearest[bb], squared)
+
+
+@_jit
+def _geometry(F, K, JAMMERS, uav, users, b0, w, geometry, jammer_d2):
+    """Offsets, squared distances, user-link gains and jamming of worlds ``b0 .. b0 + w``."""
+    offsets, d2, gain, jam, nearest = geometry[:5]
+    n, c = K[K_UAVS], K[K_PAIRS]
+    nu = 2 * c
+    for i in range(n):  # UAV i to every node: the 2C users, then the UAVs (self: infinity)
+        for node in range(nu):
+            for bb in range(w):
+                b = b0 + bb
+                ox = users[0, node, b] - uav[0, i, b]
+                oy = users[1, node, b] - uav[1, i, b]
+                oz = users[2, node, b] - uav[2, i, b]
+                offsets[i, node, 0, bb] = ox
+                offsets[i, node, 1, bb] = oy
+                offsets[i, node, 2, bb] = oz
+                d2[i, node, bb] = ox * ox + oy * oy + oz * oz
+            _gain_row(d2[i, node], gain[i, node], w, F[F_MIN_D2], F[F_EXPONENT])
+        for other in range(n):  # the UAV-UAV gains are never used
+            for bb in range(w):
+                b = b0 + bb
+                ox = uav[0, other, b] - uav[0, i, b]
+                oy = uav[1, other, b] - uav[1, i, b]
+                oz = uav[2, other, b] - uav[2, i, b]
+                offsets[i, nu + other, 0, bb] = ox
+                offsets[i, nu + other, 1, bb] = oy
+                offsets[i, nu + other, 2, bb] = oz
+                squared = ox * ox + oy * oy + oz * oz
+                d2[i, nu + other, bb] = np.inf if other == i else squared
+    for pair in range(c):  # jamming at the destinations, then at the UAVs
+        _jamming(F, JAMMERS, users, c + pair, b0, w, jam[pair], nearest)
+    for i in range(n):
+        _jamming(F, JAMMERS, uav, i, b0, w, jam[c + i], nearest)
+        for bb in range(w):
+            jammer_d2[b0 + bb, i] = nearest[bb]
+
+
+@_jit
+def _safety_mask(F, K, RULE, uav, b0, w, geometry, flags, mask, any_alive):
+    """safety.MoveRule for each of the 6 moves of each UAV; ``any_alive`` of each world."""
+    offsets, d2 = geometry[0], geometry[1]
+    alive, allowed, closest = flags
+    n, p, nu = K[K_UAVS], K[K_LEVELS], 2 * K[K_PAIRS]
+    check_spacing = K[K_MASK] != 0 and n > 1
+    for bb in range(w):
+        any_alive[b0 + bb] = False
+    for i in range(n):
+        for bb in range(w):
+            alive[bb] = uav[3, i, b0 + bb] > 0
+            any_alive[b0 + bb] = any_alive[b0 + bb] | alive[bb]
+            for a in range(p):
+                mask[b0 + bb, i, a] = True  # Stay, at any power
+        for move in range(6):
+            axis, sign, bound = int(RULE[move, 0]), RULE[move, 1], RULE[move, 2]
+            limit = RULE[move, 3]
+            for bb in range(w):
+                allowed[bb] = uav[axis, i, b0 + bb] * sign + bound <= limit
+            if check_spacing:
+                along, factor, squared_move = int(RULE[move, 4]), RULE[move, 5], RULE[move, 6]
+                for bb in range(w):
+                    closest[bb] = np.inf
+                for other in range(n):
+                    for bb in range(w):
+                        moved = (offsets[i, nu + other, along, bb] * factor
+                                 + (d2[i, nu + other, bb] + squared_move))
+                        closest[bb] = min(closest[bb], moved)
+                for bb in range(w):
+                    allowed[bb] = allowed[bb] & (closest[bb] >= F[F_CLEARANCE])
+            for bb in range(w):
+                ok = allowed[bb] & alive[bb]
+                for a in range(p):
+                    mask[b0 + bb, i, (move + 1) * p + a] = ok
+
+
+@_inline
+def _rank(bits, first, count, low, w, keys, rank):
+    """
+    Each entry's place in world.nearest_indices' order, in each of the block's worlds.
+
+    ``rank[j, bb]`` is how many of the packed keys of rows ``first .. first + count`` of
+    ``bits`` (non-negative floats' bits) are smaller than row ``first + j``'s, in world bb:
+    the keys are distinct, so the ranks are the order a sort gives, found by comparisons
+    the compiler runs across worlds instead of a sort's branches.
+    """
+    for j in range(count):
+        for bb in range(w):
+            keys[j, bb] = (bits[first + j, bb] & ~low) | j
+    for j in range(count):
+        for bb in range(w):
+            rank[j, bb] = 0
+        for v in range(count):
+            for bb in range(w):
+                rank[j, bb] += 1 if keys[v, bb] < keys[j, bb] else 0
+
+
+@_jit
+def _observe_block(F, K, MOVES, RULE, JAMMERS, uav, users, b0, w, scratch, obs, state, mask,
+                   jammer_d2, any_alive):
+    """
+    Geometry, gains, jamming, safety mask, o_i and s of worlds ``b0 .. b0 + w``.
+
+    world.py's ``_refresh``: fills the block's scratch geometry and the rows ``b0 .. b0 + w``
+    of ``obs``, ``state``, ``mask``, ``jammer_d2`` and ``any_alive``.
+    """
+    geometry, sort = scratch[0], scratch[1]
+    _geometry(F, K, JAMMERS, uav, users, b0, w, geometry, jammer_d2)
+    _safety_mask(F, K, RULE, uav, b0, w, geometry, scratch[2], mask, any_alive)
+    offsets, d2_bits = geometry[0], geometry[5]
+    keys, rank, rank_uavs, mid, mid_bits = sort[:5]
+    n, c = K[K_UAVS], K[K_PAIRS]
+    nu = 2 * c
+    see_uavs = K[K_OBS_UAVS] > 0 and (K[K_OBS_PAIRS] or K[K_EXTENDED])
+    for i in range(n):  # the order of the users (or pairs) and UAVs, then o_i world by world
+        if K[K_OBS_PAIRS]:
+            for pair in range(c):
+                for bb in range(w):
+                    mx = 0.5 * (offsets[i, pair, 0, bb] + offsets[i, c + pair, 0, bb])
+                    my = 0.5 * (offsets[i, pair, 1, bb] + offsets[i, c + pair, 1, bb])
+                    mid[pair, bb] = np.sqrt(mx * mx + my * my)
+            _rank(mid_bits, 0, c, K[K_LOW_PAIRS], w, keys, rank)
+        else:
+            _rank(d2_bits[i], 0, nu, K[K_LOW_USERS], w, keys, rank)
+        if see_uavs:
+            _rank(d2_bits[i], nu, n, K[K_LOW_UAVS], w, keys, rank_uavs)
+        for bb in range(w):
+            _observe_uav(K, i, b0 + bb, bb, geometry, sort, obs, uav)
+    for i in range(n):  # s: positions, then energies, then tau_stay, then the users
+        for axis in range(3):
+            for bb in range(w):
+                state[b0 + bb, 3 * i + axis] = uav[axis, i, b0 + bb]
+        for bb in range(w):
+            state[b0 + bb, 3 * n + i] = uav[3, i, b0 + bb]
+            state[b0 + bb, 4 * n + i] = uav[4, i, b0 + bb]
+    for u in range(nu):
+        for axis in range(3):
+            for bb in range(w):
+                state[b0 + bb, 5 * n + 3 * u + axis] = users[axis, u, b0 + bb]
+
+
+@_inline
+def _observe_uav(K, i, b, bb, geometry, sort, obs, uav):
+    """UAV i's o_i in world b (column bb of the block's geometry and ranks)."""
+    offsets, gain = geometry[0], geometry[2]
+    rank, rank_uavs, mid, order = sort[1], sort[2], sort[3], sort[5]
+    c = K[K_PAIRS]
+    nu, nk = 2 * c, K[K_OBS_USERS]
+    for f in range(5):  # own state, then the K nearest users (or those K in index order)
+        obs[b, i, f] = uav[f, i, b]
+    if K[K_OBS_PAIRS]:  # every pair, nearest midpoint first (world._pair_observation)
+        for pair in range(c):
+            order[rank[pair, bb]] = pair
+        for slot in range(c):
+            pair = order[slot]
+            at = 5 + 12 * slot
+            for axis in range(3):
+                source, destination = offsets[i, pair, axis, bb], offsets[i, c + pair, axis, bb]
+                obs[b, i, at + axis] = 0.5 * (source + destination)
+                obs[b, i, at + 4 + axis] = source
+                obs[b, i, at + 7 + axis] = destination
+            obs[b, i, at + 3] = mid[pair, bb]
+            obs[b, i, at + 10] = 10.0 * math.log10(gain[i, pair, bb])
+            obs[b, i, at + 11] = 10.0 * math.log10(gain[i, c + pair, bb])
+        _observe_uavs(K, i, b, bb, offsets, obs, rank_uavs, order)
+        return
+    if K[K_ORDER_BY_INDEX]:  # the K nearest, in index order
+        slot = 0
+        for u in range(nu):
+            order[slot] = u
+            slot += 1 if rank[u, bb] < nk else 0
+    else:  # nearest first (order[nk] takes the rest)
+        for u in range(nu):
+            order[min(rank[u, bb], nk)] = u
+    for slot in range(nk):
+        user = order[slot]
+        for axis in range(3):
+            obs[b, i, 5 + 4 * slot + axis] = offsets[i, user, axis, bb]
+        obs[b, i, 8 + 4 * slot] = 10.0 * math.log10(gain[i, user, bb])
+    if K[K_EXTENDED]:
+        start = 5 + 4 * nk
+        for slot in range(nk):  # each user's role and its partner's offset
+            user = order[slot]
+            partner = user + c if user < c else user - c
+            obs[b, i, start + 4 * slot] = 1.0 if user < c else -1.0
+            for axis in range(3):
+                obs[b, i, start + 4 * slot + 1 + axis] = offsets[i, partner, axis, bb]
+        _observe_uavs(K, i, b, bb, offsets, obs, rank_uavs, order)
+
+
+@_inline
+def _observe_uavs(K, i, b, bb, offsets, obs, rank_uavs, order):
+    """Fill the last 3 M numbers of UAV i's o_i: the offsets of the M nearest other UAVs."""
+    n, nu, m = K[K_UAVS], 2 * K[K_PAIRS], K[K_OBS_UAVS]
+    if m == 0:
+        return
+    start = K[K_OBS_DIM] - 3 * m
+    for other in range(n):  # order[m] takes the rest
+        order[min(rank_uavs[other, bb], m)] = other
+    for slot in range(m):
+        for axis in range(3):
+            obs[b, i, start + 3 * slot + axis] = offsets[i, nu + order[slot], axis, bb]
+
+
+@_jit
+def observe(F, K, MOVES, RULE, JAMMERS, uav, users):
+    """
+    o_i, s, the mask and the nearest-jammer distances at the current positions.
+
+    :return: ``(obs (B, N, obs_dim) float32, state (B, state_dim) float32, mask (B, N, A)
+        bool, jammer_d2 (B, N), any_alive (B,) bool)``.
+    """
+    b_count, n = uav.shape[2], K[K_UAVS]
+    obs = np.empty((b_count, n, K[K_OBS_DIM]), dtype=np.float32)
+    state = np.empty((b_count, K[K_STATE_DIM]), dtype=np.float32)
+    mask = np.empty((b_count, n, 7 * K[K_LEVELS]), dtype=np.bool_)
+    jammer_d2 = np.empty((b_count, n))
+    any_alive = np.empty(b_count, dtype=np.bool_)
+    wide = b_count // BLOCK * BLOCK  # full blocks, then the rest world by world
+    if wide:
+        scratch = _scratch(K, BLOCK)
+        for b0 in range(0, wide, BLOCK):
+            _observe_block(F, K, MOVES, RULE, JAMMERS, uav, users, b0, BLOCK, scratch, obs,
+                           state, mask, jammer_d2, any_alive)
+    if wide < b_count:
+        offsets, d2, gain, jam, row, keys = _world_scratch(K)
+        for b in range(wide, b_count):
+            any_alive[b] = _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets,
+                                          d2, gain, jam, jammer_d2, obs, state, mask, row,
+                                          keys)
+    return obs, state, mask, jammer_d2, any_alive
+
+
+# -------------------------------------------------------------------------- radio
+@_jit
+def _radio(F, K, gain, jam, tx_power, alive, without, b0, w, radio):
+    """
+    Associate and rate worlds ``b0 .. b0 + w`` (world.py's ``_radio``), ``without`` silent.
+
+    :param alive: ``(N, B)`` who may relay; ``without`` a UAV to treat as not alive
+        (marginal credit), or -1.
+    :param radio: the block's scratch, written: ``(relay (N, w), load (N, w), assignment
+        (C, w), ul, dl, score (N, C, w), ul_other (N, w), dl_heard (C, w), uav_rate (N, w),
+        any_relay (w,), value (w,), throughput (w,): the team's in Mbit/s, rates (3, C, w):
+        uplink, downlink and pair rate)``.
+    """
+    (relay, load, assignment, ul, dl, score, ul_other, dl_heard, uav_rate, any_relay, value,
+     throughput, rates) = radio
+    n, c = K[K_UAVS], K[K_PAIRS]
+    user_tx = F[F_USER_TX]
+    for bb in range(w):
+        any_relay[bb] = False
+    for i in range(n):
+        for bb in range(w):
+            ok = alive[i, b0 + bb] & (i != without)
+            relay[i, bb] = ok
+            any_relay[bb] = any_relay[bb] | ok
+            load[i, bb] = 0
+        for pair in range(c):
+            for bb in range(w):
+                up = user_tx * gain[i, pair, bb]
+                down = tx_power[i, b0 + bb] * gain[i, c + pair, bb]
+                ul[i, pair, bb] = up
+                dl[i, pair, bb] = down
+                score[i, pair, bb] = min(up, down) if relay[i, bb] else -np.inf
+    max_pairs = K[K_MAX_PAIRS]
+    for pair in range(c):  # pairs in index order; first best UAV (argmax) on ties
+        if K[K_CAPACITY]:
+            for i in range(n):
+                for bb in range(w):
+                    s = score[i, pair, bb] if load[i, bb] < max_pairs else -np.inf
+                    if i == 0 or s > value[bb]:
+                        assignment[pair, bb] = i
+                        value[bb] = s
+            for bb in range(w):
+                if not np.isfinite(value[bb]):
+                    assignment[pair, bb] = -1
+        else:
+            for bb in range(w):
+                assignment[pair, bb] = 0
+                value[bb] = score[0, pair, bb]
+            for i in range(1, n):
+                for bb in range(w):
+                    if score[i, pair, bb] > value[bb]:
+                        assignment[pair, bb] = i
+                        value[bb] = score[i, pair, bb]
+            for bb in range(w):
+                if not any_relay[bb]:
+                    assignment[pair, bb] = -1
+        for i in range(n):
+            for bb in range(w):
+                load[i, bb] += 1 if assignment[pair, bb] == i else 0
+    for i in range(n):  # uplink co-channel: the sources of other UAVs' pairs
+        for bb in range(w):
+            ul_other[i, bb] = 0.0  # the total for now
+            value[bb] = 0.0  # UAV i's own
+        for pair in range(c):
+            for bb in range(w):
+                ul_other[i, bb] += ul[i, pair, bb]
+                value[bb] += ul[i, pair, bb] if assignment[pair, bb] == i else 0.0
+        for bb in range(w):
+            ul_other[i, bb] = ul_other[i, bb] - value[bb]
+    for pair in range(c):  # downlink co-channel: every relaying UAV
+        for bb in range(w):
+            dl_heard[pair, bb] = 0.0
+        for i in range(n):
+            for bb in range(w):
+                dl_heard[pair, bb] += dl[i, pair, bb] if load[i, bb] > 0 else 0.0
+    for i in range(n):
+        for bb in range(w):
+            uav_rate[i, bb] = 0.0
+    for bb in range(w):
+        throughput[bb] = 0.0
+    bandwidth, noise = F[F_BANDWIDTH], F[F_NOISE]
+    for pair in range(c):
+        for bb in range(w):
+            best = assignment[pair, bb]
+            if best < 0:
+                rates[0, pair, bb] = 0.0
+                rates[1, pair, bb] = 0.0
+                rates[2, pair, bb] = 0.0
+                continue
+            share = bandwidth / max(load[best, bb], 1)
+            interference_up = ul_other[best, bb] + jam[c + best, bb]
+            interference_down = dl_heard[pair, bb] - dl[best, pair, bb] + jam[pair, bb]
+            up = share * math.log2(1.0 + ul[best, pair, bb]
+                                   / (noise + max(interference_up, 0.0)))
+            down = share * math.log2(1.0 + dl[best, pair, bb]
+                                     / (noise + max(interference_down, 0.0)))
+            rate = min(up, down)
+            rates[0, pair, bb] = up
+            rates[1, pair, bb] = down
+            rates[2, pair, bb] = rate
+            throughput[bb] += rate
+            uav_rate[best, bb] += rate
+    for bb in range(w):
+        throughput[bb] = throughput[bb] / 1e6
+
+
 # --------------------------------------------------------------------------- step
+@_inline
+def _rewards(F, K, weights, d2, b, relaying, flight, out):
+    """
+    Write world b's P_col, collision, R_coop, global terms, R_t and individual terms.
+
+    The credit term is the UAV's own throughput; marginal credit replaces it afterwards.
+
+    :param d2: world b's ``(N, 2C + N)`` squared distances; ``relaying`` how many UAVs relay.
+    """
+    (global_reward, global_terms, individual_terms, throughput, uav_throughput, load,
+     collision, penalty, cooperation, weighted) = (out[6], out[8], out[9], out[13], out[14],
+                                                   out[16], out[17], out[18], out[19], out[20])
+    n, c = K[K_UAVS], K[K_PAIRS]
+    users_at = 2 * c
+    risk_range = F[F_RISK] - F[F_COLLISION]
+    team = throughput[b]
+    # P_col over UAV pairs i < j, any collision, the spacing part of R_coop.
+    hit, risk_sum = False, 0.0
+    for i in range(n):
+        for j in range(i + 1, n):
+            dist = math.sqrt(d2[i, users_at + j])
+            hit = hit or dist < F[F_COLLISION]
+            risk_sum += min(max((F[F_RISK] - dist) / risk_range, 0.0), 1.0)
+    spacing = 1.0
+    if n > 1:
+        spacing = 0.0
+        for i in range(n):
+            nearest = np.inf
+            for j in range(n):
+                nearest = min(nearest, d2[i, users_at + j])
+            spacing += math.tanh(math.sqrt(nearest) / F[F_SPACING])
+        spacing /= n
+    coop = 0.5 * (relaying / min(n, c) + spacing)
+    collision[b], penalty[b], cooperation[b] = hit, risk_sum, coop
+    global_terms[b, 0], global_terms[b, 1] = team, coop
+    global_terms[b, 2], global_terms[b, 3] = risk_sum, flight[b]
+    # reward_terms.weighted_rewards, the one formula of R_t, for one world.
+    global_reward[b] = (weights[0] * team + weights[1] * coop
+                        - weights[2] * risk_sum - weights[3] * flight[b])
+    weighted[0, b], weighted[1, b] = weights[0] * team, weights[1] * coop  # info's terms
+    weighted[2, b], weighted[3, b] = -weights[2] * risk_sum, -weights[3] * flight[b]
+    for i in range(n):
+        individual_terms[b, i, 0] = uav_throughput[b, i]
+        individual_terms[b, i, 1] = min(load[b, i], F[F_FAIR]) / F[F_FAIR]
+        individual_terms[b, i, 2] = risk_sum
+
+
+@_inline
+def _individual_rewards(K, weights, b, individual_terms, individual):
+    """reward_terms.weighted_rewards' r_i of world b."""
+    for i in range(K[K_UAVS]):
+        individual[b, i] = (weights[4] * individual_terms[b, i, 0]
+                            + weights[5] * individual_terms[b, i, 1]
+                            - weights[6] * individual_terms[b, i, 2])
+
+
+@_inline
+def _step_world(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_count, alive,
+                flight, b, scratch, out):
+    """``_step_block`` for world b alone, in compact per-world loops (no block overhead)."""
+    (obs, state, new_mask, jammer_d2, any_alive, truncated, global_reward, individual,
+     global_terms, individual_terms, uplink, downlink, pair_rate, throughput, uav_throughput,
+     assignment, load) = out[:17]
+    offsets, d2, gain, jam, row, order, ul, dl, score, ul_other, dl_heard, uav_rate, \
+        scratch_load, scratch_assignment, scratch_rates = scratch
+    n = K[K_UAVS]
+    any_alive[b] = _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2,
+                                  gain, jam, jammer_d2, obs, state, new_mask, row, order)
+    truncated[b] = step_count[b] >= K[K_EPISODE_LENGTH] and any_alive[b]
+    team = _radio_world(F, K, gain, jam, tx_power, alive, -1, b, load[b], assignment[b], ul,
+                        dl, score, ul_other, dl_heard, uplink[b], downlink[b], pair_rate[b],
+                        uav_rate)
+    throughput[b] = team
+    relaying = 0
+    for i in range(n):
+        relaying += load[b, i] > 0
+        uav_throughput[b, i] = uav_rate[i] / 1e6
+    _rewards(F, K, weights, d2, b, relaying, flight, out)
+    if K[K_MARGINAL]:  # what the team would lose without UAV i
+        for i in range(n):
+            individual_terms[b, i, 0] = team - _radio_world(
+                F, K, gain, jam, tx_power, alive, i, b, scratch_load, scratch_assignment, ul,
+                dl, score, ul_other, dl_heard, scratch_rates[0], scratch_rates[1],
+                scratch_rates[2], uav_rate)
+    _individual_rewards(K, weights, b, individual_terms, individual)
+
+
+@_inline
+def _step_scratch(K):
+    """Allocate the per-world scratch of ``_step_world``."""
+    n, c = K[K_UAVS], K[K_PAIRS]
+    return _world_scratch(K) + (np.empty((n, c)), np.empty((n, c)), np.empty((n, c)),
+                                np.empty(n), np.empty(c), np.empty(n),
+                                np.empty(n, dtype=np.int64), np.empty(c, dtype=np.int64),
+                                np.empty((3, c)))
+
+
+@_jit
+def _step_block(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_count, alive,
+                flight, b0, w, scratch, out):
+    """
+    Observe, relay and reward worlds ``b0 .. b0 + w`` after their moves (``step``'s body).
+
+    :param out: ``step``'s output arrays, in its return order (from ``obs`` to
+        ``weighted``, without ``safe``, ``masked`` and ``flight``); rows ``b0 .. b0 + w``
+        are written.
+    """
+    geometry, radio = scratch[0], scratch[3]
+    d2, gain, jam = geometry[1], geometry[2], geometry[3]
+    block_load, block_assignment, uav_rate, team, rates = \
+        radio[1], radio[2], radio[8], radio[11], radio[12]
+    n, c = K[K_UAVS], K[K_PAIRS]
+    (obs, state, new_mask, jammer_d2, any_alive, truncated, global_reward, individual,
+     global_terms, individual_terms, uplink, downlink, pair_rate, throughput, uav_throughput,
+     assignment, load) = out[:17]
+    _observe_block(F, K, MOVES, RULE, JAMMERS, uav, users, b0, w, scratch, obs, state,
+                   new_mask, jammer_d2, any_alive)
+    _radio(F, K, gain, jam, tx_power, alive, -1, b0, w, radio)
+    for bb in range(w):
+        b = b0 + bb
+        truncated[b] = step_count[b] >= K[K_EPISODE_LENGTH] and any_alive[b]
+        throughput[b] = team[bb]
+        for pair in range(c):
+            assignment[b, pair] = block_assignment[pair, bb]
+            uplink[b, pair] = rates[0, pair, bb]
+            downlink[b, pair] = rates[1, pair, bb]
+            pair_rate[b, pair] = rates[2, pair, bb]
+        relaying = 0
+        for i in range(n):
+            load[b, i] = block_load[i, bb]
+            relaying += block_load[i, bb] > 0
+            uav_throughput[b, i] = uav_rate[i, bb] / 1e6
+        _rewards(F, K, weights, d2[:, :, bb], b, relaying, flight, out)
+    if K[K_MARGINAL]:  # what the team would lose without UAV i
+        for i in range(n):
+            _radio(F, K, gain, jam, tx_power, alive, i, b0, w, radio)
+            for bb in range(w):
+                individual_terms[b0 + bb, i, 0] = throughput[b0 + bb] - team[bb]
+    for bb in range(w):
+        _individual_rewards(K, weights, b0 + bb, individual_terms, individual)
+
+
 @_jit
 def step(F, K, MOVES, RULE, JAMMERS, power_levels, weights, uav, users, waypoints,
          convoy_offset, tx_power, keys, step_count, actions, mask):
@@ -400,23 +943,29 @@ def step(F, K, MOVES, RULE, JAMMERS, power_levels, weights, uav, users, waypoint
     :return: ``(obs, state, mask, jammer_d2,
         any_alive, truncated, global_reward, individual, global_terms, individual_terms,
         safe, masked, uplink, downlink, pair_rate, throughput, uav_throughput,
-        assignment, load, collision, collision_penalty, cooperation, flight_penalty)``,
-        batch-first. Updates the state arrays in place.
+        assignment, load, collision, collision_penalty, cooperation, flight_penalty,
+        weighted, jammer_distance, energy)``, batch-first but ``weighted`` ``(4, B)``: the
+        weighted global terms (info's ``reward_throughput`` ... ``reward_flight``), the
+        last two info's ``jammer_distance_m`` and ``energy_j``. Updates the state arrays in
+        place.
     """
     b_count, n, c, p = uav.shape[2], K[K_UAVS], K[K_PAIRS], K[K_LEVELS]
     safe = np.empty((b_count, n), dtype=np.int64)
     masked = np.empty((b_count, n), dtype=np.bool_)
     flight = np.empty(b_count)
     alive = np.empty((n, b_count), dtype=np.bool_)  # at the start of the step
+    move_of, level_of = np.empty(7 * p, dtype=np.int64), np.empty(7 * p, dtype=np.int64)
+    for a in range(7 * p):  # tables, not two integer divisions per UAV and world
+        move_of[a], level_of[a] = a // p, a % p
     for b in range(b_count):  # the safety mask, the moves, their energy (world.py's _fly)
         extra = 0.0
         for i in range(n):
             alive[i, b] = uav[3, i, b] > 0
             a = actions[b, i]
             allowed = mask[b, i, a]
-            action = a if allowed else a % p
+            action = a if allowed else level_of[a]
             safe[b, i], masked[b, i] = action, not allowed
-            move, level = action // p, action % p
+            move, level = move_of[action], level_of[action]
             for axis in range(3):
                 uav[axis, i, b] = uav[axis, i, b] + MOVES[move, axis]
             extra += MOVES[move, 3]
@@ -465,64 +1014,40 @@ def step(F, K, MOVES, RULE, JAMMERS, power_levels, weights, uav, users, waypoint
     penalty, cooperation = np.empty(b_count), np.empty(b_count)
     global_terms, individual_terms = np.empty((b_count, 4)), np.empty((b_count, n, 3))
     global_reward, individual = np.empty(b_count), np.empty((b_count, n))
-    offsets, d2, gain, jam, row, order = _scratch(K)
-    ul, dl, score = np.empty((n, c)), np.empty((n, c)), np.empty((n, c))
-    ul_other, dl_heard, uav_rate = np.empty(n), np.empty(c), np.empty(n)
-    scratch_load, scratch_assignment = np.empty(n, dtype=np.int64), np.empty(c, dtype=np.int64)
-    scratch_up, scratch_down, scratch_rate = np.empty(c), np.empty(c), np.empty(c)
-    risk_range = F[F_RISK] - F[F_COLLISION]
-    users_at = 2 * c
-    for b in range(b_count):
-        any_alive[b] = _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2,
-                                      gain, jam, jammer_d2, obs, state, new_mask, row, order)
-        truncated[b] = step_count[b] >= K[K_EPISODE_LENGTH] and any_alive[b]
-        team = _radio(F, K, gain, jam, tx_power, alive, -1, b, load[b], assignment[b], ul,
-                      dl, score, ul_other, dl_heard, uplink[b], downlink[b], pair_rate[b],
-                      uav_rate)
-        throughput[b] = team
-        relaying = 0
+    weighted = np.empty((4, b_count))
+    out = (obs, state, new_mask, jammer_d2, any_alive, truncated, global_reward, individual,
+           global_terms, individual_terms, uplink, downlink, pair_rate, throughput,
+           uav_throughput, assignment, load, collision, penalty, cooperation, weighted)
+    wide = b_count // BLOCK * BLOCK  # full blocks, then the rest world by world
+    if wide:
+        scratch = _scratch(K, BLOCK)
+        for b0 in range(0, wide, BLOCK):
+            _step_block(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power,
+                        step_count, alive, flight, b0, BLOCK, scratch, out)
+    if wide < b_count:
+        world_scratch = _step_scratch(K)
+        for b in range(wide, b_count):
+            _step_world(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_count,
+                        alive, flight, b, world_scratch, out)
+    jammer_distance, energy = np.empty((b_count, n)), np.empty((b_count, n))
+    for b in range(b_count):  # info's jammer_distance_m and energy_j
         for i in range(n):
-            relaying += load[b, i] > 0
-            uav_throughput[b, i] = uav_rate[i] / 1e6
-        # P_col over UAV pairs i < j, any collision, the spacing part of R_coop.
-        hit, risk_sum = False, 0.0
-        for i in range(n):
-            for j in range(i + 1, n):
-                dist = math.sqrt(d2[i, users_at + j])
-                hit = hit or dist < F[F_COLLISION]
-                risk_sum += min(max((F[F_RISK] - dist) / risk_range, 0.0), 1.0)
-        spacing = 1.0
-        if n > 1:
-            spacing = 0.0
-            for i in range(n):
-                nearest = np.inf
-                for j in range(n):
-                    nearest = min(nearest, d2[i, users_at + j])
-                spacing += math.tanh(math.sqrt(nearest) / F[F_SPACING])
-            spacing /= n
-        coop = 0.5 * (relaying / min(n, c) + spacing)
-        collision[b], penalty[b], cooperation[b], flight_penalty = hit, risk_sum, coop, flight[b]
-        global_terms[b, 0], global_terms[b, 1] = team, coop
-        global_terms[b, 2], global_terms[b, 3] = risk_sum, flight_penalty
-        # reward_terms.weighted_rewards, the one formula of R_t and r_i, for one world.
-        global_reward[b] = (weights[0] * team + weights[1] * coop - weights[2] * risk_sum
-                            - weights[3] * flight_penalty)
-        for i in range(n):
-            if K[K_MARGINAL]:  # what the team would lose without UAV i
-                credit = team - _radio(F, K, gain, jam, tx_power, alive, i, b, scratch_load,
-                                       scratch_assignment, ul, dl, score, ul_other,
-                                       dl_heard, scratch_up, scratch_down, scratch_rate,
-                                       uav_rate)
-            else:
-                credit = uav_throughput[b, i]
-            bonus = min(load[b, i], F[F_FAIR]) / F[F_FAIR]
-            individual_terms[b, i, 0], individual_terms[b, i, 1] = credit, bonus
-            individual_terms[b, i, 2] = risk_sum
-            individual[b, i] = weights[4] * credit + weights[5] * bonus - weights[6] * risk_sum
+            jammer_distance[b, i] = math.sqrt(jammer_d2[b, i])
+            energy[b, i] = uav[3, i, b]
     return (obs, state, new_mask, jammer_d2, any_alive, truncated, global_reward, individual,
             global_terms, individual_terms, safe, masked, uplink, downlink, pair_rate,
             throughput, uav_throughput, assignment, load, collision, penalty, cooperation,
-            flight)
+            flight, weighted, jammer_distance, energy)
+
+
+@_jit
+def first_outside(actions, count):
+    """Return the flat index of the first action outside ``[0, count)``, or -1 if none is."""
+    flat = actions.reshape(-1)
+    for j in range(flat.size):
+        if flat[j] < 0 or flat[j] >= count:
+            return j
+    return -1
 
 
 def warm():
@@ -533,6 +1058,7 @@ def warm():
                                    user_mobility='convoy'), 2, kernel='numba')
     world.reset(0)
     world.step(np.zeros((2, world.num_uavs), dtype=np.int64))
+    first_outside(np.zeros((1, 1), dtype=np.int64), 1)
 
 
 if __name__ == '__main__':  # scripts/setup.sh: compile once, so no mission waits for it
