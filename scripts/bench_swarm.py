@@ -17,7 +17,8 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    first metrics window (0.5 s) and is reported beside, for information only.
 2. Beside each graph run, the in-process world of the same B and S: ``RelayWorld`` stepped
    with the same greedy actors (``GreedyActorPolicy``, each agent's own slice, as the agent
-   nodes fly them: numpy, no torch), env-steps/s.
+   nodes fly them: numpy, no torch), env-steps/s. ``--only graph`` runs 1 and 2 alone (set
+   ``UAV_WORLD_KERNEL=numba`` for both sides on the compiled world).
 3. Weight-push latency: one short ``uav_swarm train`` run; for each weight version >= 2,
    the time from the trainer's publish (``weights.csv``) to the first action flown with it
    (``summary.json``: ``version_first_seen``). That is the first of the N agents to fly it;
@@ -677,11 +678,28 @@ def report_baseline(args, result):
                        baseline_lines(result))
 
 
-def check_targets(result):
-    """Return each target with its value and whether it was met (None: not measured)."""
-    def target(text, value, good):
-        return {'target': text, 'value': value,
-                'met': None if value is None else bool(good(value))}
+def report_graph(args, result):
+    """Print and write what ``--only graph`` measured, with issue 14's tick targets."""
+    result['targets'] = graph_targets(result)
+    result['settings'] = {'quick': args.quick, 'checkpoint': str(args.checkpoint),
+                          'world_kernel': os.environ.get('UAV_WORLD_KERNEL', 'numpy')}
+    for value in result['targets'].values():
+        met = {None: 'not measured', True: 'met', False: 'MISSED'}[value['met']]
+        shown = '-' if value['value'] is None else f'{value["value"]:,.2f}'
+        print(f'bench_swarm: {value["target"]}: {shown}: {met}')
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result, indent=2) + '\n')
+    return 0
+
+
+def target(text, value, good):
+    """One target: its text, the value measured and whether it was met (None: not measured)."""
+    return {'target': text, 'value': value, 'met': None if value is None else bool(good(value))}
+
+
+def graph_targets(result):
+    """Return the targets of the graph's ticks (parts 1 and 2)."""
     ticks, p99 = result['ticks_per_s'].get('1'), result['tick_ms_p99'].get('1')
     env64 = result['env_steps_per_s'].get('64')
     env256 = result['env_steps_per_s'].get('256')
@@ -692,8 +710,6 @@ def check_targets(result):
         'b1_tick_ms_p99': target('B=1 p99 tick <= 10 ms', p99, lambda v: v <= 10),
         'b64_env_steps_per_s': target('B=64 >= 10,000 env-steps/s', env64,
                                       lambda v: v >= 10_000),
-        'training_ratio': target('online training wall <= 1.5x in-process',
-                                 result['training']['ratio'], lambda v: v <= 1.5),
         # Issue 14's, for this 2-core machine.
         'b1_ticks_per_s_14': target('B=1 >= 400 ticks/s', ticks, lambda v: v >= 400),
         'b1_tick_ms_p99_14': target('B=1 p99 tick <= 5 ms', p99, lambda v: v <= 5),
@@ -703,6 +719,15 @@ def check_targets(result):
                                           lambda v: v >= 60_000),
         'b256_graph_ratio_14': target('graph / in-process at B=256 >= 0.6', ratio256,
                                       lambda v: v >= 0.6),
+    }
+
+
+def check_targets(result):
+    """Return each target with its value and whether it was met (None: not measured)."""
+    return {
+        **graph_targets(result),
+        'training_ratio': target('online training wall <= 1.5x in-process',
+                                 result['training']['ratio'], lambda v: v <= 1.5),
         **auth_targets(result['auth']),
         **startup_targets(result['startup']),
         **(baseline_targets(result['baseline']) if 'baseline' in result else {}),
@@ -821,7 +846,7 @@ def main(argv=None):
                              'in a worktree beside this checkout')
     parser.add_argument('--baseline-pairs', type=int, default=2,
                         help='runs of each tree in the baseline comparison, alternated')
-    parser.add_argument('--only', choices=('auth', 'viz', 'startup', 'baseline'),
+    parser.add_argument('--only', choices=('graph', 'auth', 'viz', 'startup', 'baseline'),
                         help='run one part alone')
     parser.add_argument('--json', type=Path)
     args = parser.parse_args(argv)
@@ -881,6 +906,8 @@ def measure(args, root):
               f'launcher {graph["launcher_s"]:.1f} s, {graph["fallbacks"]} fallbacks); '
               f'in-process {inproc:,.0f} env-steps/s', flush=True)
 
+    if args.only == 'graph':  # parts 1 and 2 alone: the graph's tick targets
+        return report_graph(args, result)
     latencies, push_settings = weight_push(root, args.quick)
     push = {'count': len(latencies), 'settings': push_settings, 'all_ms': latencies}
     if latencies:
