@@ -233,14 +233,16 @@ BAD_ACTIONS = [
     (np.full((2, 5), np.nan), 'NaN'),
     (np.full((2, 5), 21), 'outside'),
     (np.full((2, 5), -1), 'outside'),
+    (np.full((2, 5), 2 ** 63 + 5, dtype=np.uint64), 'outside'),
     ([['a'] * 5] * 2, 'integers'),
 ]
 
 
+@pytest.mark.parametrize('kernel', ['numpy', 'numba'])
 @pytest.mark.parametrize('actions, message', BAD_ACTIONS)
-def test_bad_actions_are_rejected_and_change_nothing(actions, message):
-    """A ValueError naming the problem, and the world exactly as before."""
-    world = RelayWorld(config(), 2)
+def test_bad_actions_are_rejected_and_change_nothing(actions, message, kernel):
+    """A ValueError naming the problem, and the world exactly as before (either kernel)."""
+    world = RelayWorld(config(), 2, kernel=kernel)
     world.reset(4)
     before = world.snapshot()
     obs_before = world.current().observations
