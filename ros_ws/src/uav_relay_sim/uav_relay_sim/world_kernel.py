@@ -39,8 +39,9 @@ _jit = numba.njit(cache=True, nogil=True)
 _inline = numba.njit(cache=True, nogil=True, inline='always')  # hot helpers that take arrays:
 # inlined, a call does not pay for the reference counts of every array it is passed
 
-BLOCK = 32
-"""Worlds per block: the block's scratch (~80 kB at the default sizes) stays in L2."""
+BLOCK = 64
+"""Worlds per block: the block's scratch (~270 kB at the default sizes) stays in L2 (1 MB on
+issue 10's machine); 64 ran 1.07-1.09x 32 and as fast as 128 there (B = 256, 1024)."""
 
 # F: the float constants.
 (F_AREA, F_USER_TX, F_BANDWIDTH, F_NOISE, F_EXPONENT, F_MIN_D2, F_COLLISION, F_RISK,
@@ -788,7 +789,9 @@ def _radio(F, K, gain, jam, tx_power, alive, without, b0, w, radio):
 
 # --------------------------------------------------------------------------- step
 @_inline
-def _rewards(F, K, weights, d2, b, relaying, flight, out):
+def _rewards(F, K, weights, d2, b, relaying, flight, global_reward, global_terms,
+             individual_terms, throughput, uav_throughput, load, collision, penalty,
+             cooperation, weighted):
     """
     Write world b's P_col, collision, R_coop, global terms, R_t and individual terms.
 
@@ -796,9 +799,6 @@ def _rewards(F, K, weights, d2, b, relaying, flight, out):
 
     :param d2: world b's ``(N, 2C + N)`` squared distances; ``relaying`` how many UAVs relay.
     """
-    (global_reward, global_terms, individual_terms, throughput, uav_throughput, load,
-     collision, penalty, cooperation, weighted) = (out[6], out[8], out[9], out[13], out[14],
-                                                   out[16], out[17], out[18], out[19], out[20])
     n, c = K[K_UAVS], K[K_PAIRS]
     users_at = 2 * c
     risk_range = F[F_RISK] - F[F_COLLISION]
@@ -843,47 +843,6 @@ def _individual_rewards(K, weights, b, individual_terms, individual):
                             - weights[6] * individual_terms[b, i, 2])
 
 
-@_inline
-def _step_world(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_count, alive,
-                flight, b, scratch, out):
-    """``_step_block`` for world b alone, in compact per-world loops (no block overhead)."""
-    (obs, state, new_mask, jammer_d2, any_alive, truncated, global_reward, individual,
-     global_terms, individual_terms, uplink, downlink, pair_rate, throughput, uav_throughput,
-     assignment, load) = out[:17]
-    offsets, d2, gain, jam, row, order, ul, dl, score, ul_other, dl_heard, uav_rate, \
-        scratch_load, scratch_assignment, scratch_rates = scratch
-    n = K[K_UAVS]
-    any_alive[b] = _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2,
-                                  gain, jam, jammer_d2, obs, state, new_mask, row, order)
-    truncated[b] = step_count[b] >= K[K_EPISODE_LENGTH] and any_alive[b]
-    team = _radio_world(F, K, gain, jam, tx_power, alive, -1, b, load[b], assignment[b], ul,
-                        dl, score, ul_other, dl_heard, uplink[b], downlink[b], pair_rate[b],
-                        uav_rate)
-    throughput[b] = team
-    relaying = 0
-    for i in range(n):
-        relaying += load[b, i] > 0
-        uav_throughput[b, i] = uav_rate[i] / 1e6
-    _rewards(F, K, weights, d2, b, relaying, flight, out)
-    if K[K_MARGINAL]:  # what the team would lose without UAV i
-        for i in range(n):
-            individual_terms[b, i, 0] = team - _radio_world(
-                F, K, gain, jam, tx_power, alive, i, b, scratch_load, scratch_assignment, ul,
-                dl, score, ul_other, dl_heard, scratch_rates[0], scratch_rates[1],
-                scratch_rates[2], uav_rate)
-    _individual_rewards(K, weights, b, individual_terms, individual)
-
-
-@_inline
-def _step_scratch(K):
-    """Allocate the per-world scratch of ``_step_world``."""
-    n, c = K[K_UAVS], K[K_PAIRS]
-    return _world_scratch(K) + (np.empty((n, c)), np.empty((n, c)), np.empty((n, c)),
-                                np.empty(n), np.empty(c), np.empty(n),
-                                np.empty(n, dtype=np.int64), np.empty(c, dtype=np.int64),
-                                np.empty((3, c)))
-
-
 @_jit
 def _step_block(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_count, alive,
                 flight, b0, w, scratch, out):
@@ -919,7 +878,9 @@ def _step_block(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_
             load[b, i] = block_load[i, bb]
             relaying += block_load[i, bb] > 0
             uav_throughput[b, i] = uav_rate[i, bb] / 1e6
-        _rewards(F, K, weights, d2[:, :, bb], b, relaying, flight, out)
+        _rewards(F, K, weights, d2[:, :, bb], b, relaying, flight, global_reward,
+                 global_terms, individual_terms, throughput, uav_throughput, load,
+                 out[17], out[18], out[19], out[20])
     if K[K_MARGINAL]:  # what the team would lose without UAV i
         for i in range(n):
             _radio(F, K, gain, jam, tx_power, alive, i, b0, w, radio)
@@ -1025,10 +986,36 @@ def step(F, K, MOVES, RULE, JAMMERS, power_levels, weights, uav, users, waypoint
             _step_block(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power,
                         step_count, alive, flight, b0, BLOCK, scratch, out)
     if wide < b_count:
-        world_scratch = _step_scratch(K)
+        # World by world, written out here: passing the outputs to a function as a tuple
+        # cost ~0.3 us per world in reference counts (measured by hand at B = 16).
+        offsets, d2, gain, jam, row, order = _world_scratch(K)
+        ul, dl, score = np.empty((n, c)), np.empty((n, c)), np.empty((n, c))
+        ul_other, dl_heard, uav_rate = np.empty(n), np.empty(c), np.empty(n)
+        scratch_load = np.empty(n, dtype=np.int64)
+        scratch_assignment, scratch_rates = np.empty(c, dtype=np.int64), np.empty((3, c))
         for b in range(wide, b_count):
-            _step_world(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_count,
-                        alive, flight, b, world_scratch, out)
+            any_alive[b] = _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets,
+                                          d2, gain, jam, jammer_d2, obs, state, new_mask, row,
+                                          order)
+            truncated[b] = step_count[b] >= K[K_EPISODE_LENGTH] and any_alive[b]
+            team = _radio_world(F, K, gain, jam, tx_power, alive, -1, b, load[b],
+                                assignment[b], ul, dl, score, ul_other, dl_heard, uplink[b],
+                                downlink[b], pair_rate[b], uav_rate)
+            throughput[b] = team
+            relaying = 0
+            for i in range(n):
+                relaying += load[b, i] > 0
+                uav_throughput[b, i] = uav_rate[i] / 1e6
+            _rewards(F, K, weights, d2, b, relaying, flight, global_reward, global_terms,
+                     individual_terms, throughput, uav_throughput, load, collision, penalty,
+                     cooperation, weighted)
+            if K[K_MARGINAL]:  # what the team would lose without UAV i
+                for i in range(n):
+                    individual_terms[b, i, 0] = team - _radio_world(
+                        F, K, gain, jam, tx_power, alive, i, b, scratch_load,
+                        scratch_assignment, ul, dl, score, ul_other, dl_heard,
+                        scratch_rates[0], scratch_rates[1], scratch_rates[2], uav_rate)
+            _individual_rewards(K, weights, b, individual_terms, individual)
     jammer_distance, energy = np.empty((b_count, n)), np.empty((b_count, n))
     for b in range(b_count):  # info's jammer_distance_m and energy_j
         for i in range(n):
