@@ -64,6 +64,10 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    B = 1 and B = 64 execute missions, a recorded B = 64 mission, the weight-push run of 3.
    and the online training of 4.; medians and the ratios this / REF, with the recording's
    cost as recorded / unrecorded B = 64 tick rate. ``--only baseline`` runs this part alone.
+9. The compiled world's threads (``--only threads``): execute missions at B =
+   ``--threads-size`` (256) on the compiled world, its blocks shared by the default
+   threads (``RelayWorld.threads``) against one thread (``UAV_WORLD_THREADS=1``), alternated
+   ``--threads-pairs`` times (ABBA); ticks/s of each and the ratio of their medians.
 
 The targets (B = 1: >= 250 ticks/s and p99 <= 10 ms; B = 64: >= 10,000 env-steps/s; online
 training <= 1.5x in-process; authentication <= 5 % of the B = 1 tick rate and <= 2 ms per
@@ -182,14 +186,14 @@ def steady_ticks_per_s(metrics_path):
 NO_KEY = ('--set', "swarm.key_file=''")  # a mission without its key: for this comparison only
 
 
-def graph_mission(root, checkpoint, size, steps, extra=(), name=None, tree=None):
+def graph_mission(root, checkpoint, size, steps, extra=(), name=None, tree=None, env=None):
     """Fly ``steps`` ticks of ``size`` worlds through the graph; return its numbers."""
     name = name or f'execute_b{size}'
     run_dir = root / name
     started, seconds = run_logged(
         swarm_command('execute', run_dir, size, steps,
                       ['--checkpoint', str(checkpoint.resolve()), *extra], tree),
-        root / f'{name}.log', cwd=tree and tree.path)
+        root / f'{name}.log', cwd=tree and tree.path, env=env)
     summary = json.loads((run_dir / 'summary.json').read_text())
     connected = log_time(run_dir / 'logs' / 'sim.log', 'sim', 'graph connected')
     return {'ticks': summary['ticks'], 'ticks_per_s': summary['ticks_per_s'],
@@ -312,6 +316,44 @@ def auth_cost(root, checkpoint, actors, world_config, pairs, quick):
             'push_latency_ms_with_key': pushes['with'],
             'push_latency_ms_without_key': pushes['without'], 'tagging': tagging,
             'steps': steps, 'pairs': pairs}
+
+
+def threads_cost(root, checkpoint, size, pairs, quick):
+    """Fly the compiled world at B = ``size`` on its default threads and on one, alternated."""
+    steps = steps_for(size, quick)
+    compiled = {'UAV_WORLD_KERNEL': 'numba'}
+    variants = {'default': compiled, 'one': {**compiled, 'UAV_WORLD_THREADS': '1'}}
+    runs = {label: [] for label in variants}
+    for pair in range(pairs):
+        order = list(variants.items())
+        for label, env in (order if pair % 2 == 0 else order[::-1]):  # ABBA
+            mission = graph_mission(root, checkpoint, size, steps, name=f'threads_{label}_'
+                                    f'{pair}', env=env)
+            runs[label].append(mission['ticks_per_s'])
+            print(f'threads: B={size} {label} thread(s), run {pair + 1}/{pairs}: '
+                  f'{mission["ticks_per_s"]:,.0f} ticks/s, '
+                  f'{mission["env_steps_per_s"]:,.0f} env-steps/s', flush=True)
+    medians = {label: statistics.median(values) for label, values in runs.items()}
+    threads = RelayWorld(load_world_config(), size, kernel='numba').threads
+    return {'size': size, 'steps': steps, 'pairs': pairs, 'default_threads': threads,
+            'ticks_per_s_default': runs['default'], 'ticks_per_s_one_thread': runs['one'],
+            'env_steps_per_s_default_median': medians['default'] * size,
+            'env_steps_per_s_one_thread_median': medians['one'] * size,
+            'ratio_default_vs_one': medians['default'] / medians['one'],
+            'pair_ratios': [a / b for a, b in zip(runs['default'], runs['one'])]}
+
+
+def report_threads(args, result):
+    """Print and write what ``--only threads`` measured."""
+    print(f'bench_swarm: B={result["size"]} on {result["default_threads"]} world threads: '
+          f'{result["env_steps_per_s_default_median"]:,.0f} env-steps/s (median), on one: '
+          f'{result["env_steps_per_s_one_thread_median"]:,.0f}; ratio '
+          f'{result["ratio_default_vs_one"]:.2f}x (pairs '
+          + ', '.join(f'{r:.2f}' for r in result['pair_ratios']) + ')')
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({'threads': result}, indent=2) + '\n')
+    return 0
 
 
 VIZ_SUBSCRIBER = """
@@ -846,7 +888,12 @@ def main(argv=None):
                              'in a worktree beside this checkout')
     parser.add_argument('--baseline-pairs', type=int, default=2,
                         help='runs of each tree in the baseline comparison, alternated')
-    parser.add_argument('--only', choices=('graph', 'auth', 'viz', 'startup', 'baseline'),
+    parser.add_argument('--threads-pairs', type=int, default=3,
+                        help='compiled-world missions on its default threads and on one')
+    parser.add_argument('--threads-size', type=int, default=256,
+                        help='B of the --only threads missions')
+    parser.add_argument('--only', choices=('graph', 'auth', 'viz', 'startup', 'baseline',
+                                           'threads'),
                         help='run one part alone')
     parser.add_argument('--json', type=Path)
     args = parser.parse_args(argv)
@@ -885,6 +932,9 @@ def measure(args, root):
             raise BenchError('--only baseline needs --baseline REF')
         return report_baseline(args, baseline_cost(root, args.checkpoint, args.baseline,
                                                    args.baseline_pairs, args.quick))
+    if args.only == 'threads':
+        return report_threads(args, threads_cost(root, args.checkpoint, args.threads_size,
+                                                 args.threads_pairs, args.quick))
     if args.only == 'auth':
         return report_auth(args, auth_cost(root, args.checkpoint, actors, world_config,
                                            args.auth_pairs, args.quick))

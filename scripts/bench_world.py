@@ -6,8 +6,9 @@ Benchmark the batched world, compiled and numpy, against a naive per-world loop.
 
 For each B it measures, side by side in this run (interleaved, best of ``--repeats``),
 env-steps per second of one RelayWorld of B worlds with the compiled kernel
-(``kernel='numba'``, ``uav_relay_sim.world_kernel``), of the same with the numpy reference
-path (the previous implementation), and of a Python loop over B single-world numpy
+(``kernel='numba'``, ``uav_relay_sim.world_kernel``, its blocks shared by the default
+threads: ``RelayWorld.threads``, from B = 128 on), of the same on one thread, of the numpy
+reference path (the previous implementation), and of a Python loop over B single-world numpy
 RelayWorlds (the naive baseline); it prints the ratios and microseconds per step at B = 1,
 and checks issue 14's world targets (B = 1 <= 60 us, B = 256 >= 400,000 env-steps/s and
 >= 40x the naive loop). Actions are uniform random, episodes reset as they end; the three
@@ -37,9 +38,9 @@ from uav_relay_sim.world import RelayWorld
 KERNEL_PATH = 'ros_ws/src/uav_relay_sim/uav_relay_sim/world_kernel.py'
 
 
-def run_batched(config, num_worlds, actions, seed, kernel):
+def run_batched(config, num_worlds, actions, seed, kernel, threads=None):
     """Step one batched world through ``actions`` ``(T, B, N)``; return (seconds, rewards)."""
-    world = RelayWorld(config, num_worlds, kernel=kernel)
+    world = RelayWorld(config, num_worlds, kernel=kernel, threads=threads)
     world.reset(seed)
     rewards = []
     start = time.perf_counter()
@@ -160,10 +161,13 @@ def main(argv=None):
     rng = np.random.default_rng(0)
     run_batched(config, 2, rng.integers(0, config.num_actions, (5, 2, config.num_uavs)), 0,
                 'numba')  # compile (or load the cache) outside the timings
-    kernels = ('numba', 'numpy')
+    # The compiled world on its default threads, on one thread, and the numpy reference.
+    variants = {'numba': ('numba', None), 'numba_1': ('numba', 1), 'numpy': ('numpy', None)}
+    kernels = tuple(variants)
     per_s = {kernel: {} for kernel in kernels}
-    naive_per_s, ratio, speedup = {}, {}, {}
-    print(f'{"B":>6} {"compiled env-steps/s":>21} {"numpy env-steps/s":>18} '
+    naive_per_s, ratio, speedup, threads, thread_gain = {}, {}, {}, {}, {}
+    print(f'{"B":>6} {"compiled env-steps/s":>21} {"threads":>8} {"1 thread":>10} '
+          f'{"thr/1":>6} {"numpy env-steps/s":>18} '
           f'{"compiled/numpy":>15} {"naive env-steps/s":>18} {"compiled/naive":>15}')
     for size in args.sizes:
         steps = max(20, args.env_steps // size)
@@ -174,10 +178,15 @@ def main(argv=None):
         rewards = {}
         for _ in range(args.repeats):  # interleaved, so all see the same machine state
             for kernel in kernels:
-                seconds, rewards[kernel] = run_batched(config, size, actions, 1, kernel)
+                seconds, rewards[kernel] = run_batched(config, size, actions, 1,
+                                                       *variants[kernel])
                 best[kernel] = min(best[kernel], seconds / steps)
             seconds, naive_rewards = run_naive(config, size, actions[:naive_steps], seed=1)
             best_naive = min(best_naive, seconds / naive_steps)
+        if not np.array_equal(rewards['numba'], rewards['numba_1']):
+            print(f'bench_world: the compiled world on threads and on one thread differ at '
+                  f'B={size}', file=sys.stderr)
+            return 1
         for name, other in (('compiled', rewards['numba']),
                             ('naive', naive_rewards)):
             if not np.allclose(rewards['numpy'][:len(other)], other, rtol=1e-12, atol=1e-12):
@@ -190,12 +199,18 @@ def main(argv=None):
         naive_per_s[key] = size / best_naive
         ratio[key] = best_naive / best['numba']
         speedup[key] = best['numpy'] / best['numba']
-        print(f'{size:>6} {per_s["numba"][key]:>21,.0f} {per_s["numpy"][key]:>18,.0f} '
+        threads[key] = RelayWorld(config, size, kernel='numba').threads
+        thread_gain[key] = best['numba_1'] / best['numba']
+        print(f'{size:>6} {per_s["numba"][key]:>21,.0f} {threads[key]:>8} '
+              f'{per_s["numba_1"][key]:>10,.0f} {thread_gain[key]:>5.2f}x '
+              f'{per_s["numpy"][key]:>18,.0f} '
               f'{speedup[key]:>14.1f}x {naive_per_s[key]:>18,.0f} {ratio[key]:>14.1f}x')
         if size == 1:
             print(f'       B = 1: {best["numba"] * 1e6:.0f} us per step compiled, '
                   f'{best["numpy"] * 1e6:.0f} us numpy')
-    result = {'steps_per_s': per_s['numba'], 'numpy_steps_per_s': per_s['numpy'],
+    result = {'steps_per_s': per_s['numba'], 'threads': threads,
+              'one_thread_steps_per_s': per_s['numba_1'], 'threads_vs_one': thread_gain,
+              'numpy_steps_per_s': per_s['numpy'],
               'naive_steps_per_s': naive_per_s, 'ratio_vs_naive': ratio,
               'compiled_vs_numpy': speedup}
     if '1' in per_s['numba']:

@@ -132,3 +132,49 @@ def test_kernel_choice_is_checked(monkeypatch):
     assert RelayWorld(config(), 1).kernel == 'numba'
     monkeypatch.delenv('UAV_WORLD_KERNEL')  # the reference by default
     assert RelayWorld(config(), 1).kernel == 'numpy'
+
+
+@pytest.mark.parametrize('mode', ['extended', 'pairs'])
+def test_threads_sharing_the_blocks_give_the_same_bits(mode):
+    """
+    Blocks shared by threads give every field exactly as one thread does.
+
+    Two and three threads over three full blocks and two worlds alone, resets included.
+    """
+    c = config(episode_length=7, obs_mode=mode, credit='marginal')
+    worlds = 3 * BLOCK + 2
+    actions = np.random.default_rng(5).integers(0, 21, (16, worlds, 5))
+    runs = [RelayWorld(c, worlds, kernel='numba', threads=t) for t in (1, 2, 3)]
+    assert [world.threads for world in runs] == [1, 2, 3]
+    for world in runs:
+        world.reset(4)
+    for step_actions in actions:
+        one, *shared = [world.step(step_actions) for world in runs]
+        for other in shared:
+            for field in one._fields:
+                if field != 'info':
+                    np.testing.assert_array_equal(getattr(other, field), getattr(one, field),
+                                                  err_msg=field)
+            assert other.info.keys() == one.info.keys()
+            for key, value in one.info.items():
+                np.testing.assert_array_equal(other.info[key], value, err_msg=key)
+        done = one.terminated | one.truncated
+        if done.any():
+            for world in runs:
+                world.reset_worlds(done)
+
+
+def test_thread_count_is_checked(monkeypatch):
+    """A bad thread count names its source; below two full blocks one thread steps."""
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match='threads must be an integer >= 1'):
+            RelayWorld(config(), 1, threads=bad)
+    monkeypatch.setenv('UAV_WORLD_THREADS', 'many')
+    with pytest.raises(ValueError, match=r'\$UAV_WORLD_THREADS must be an integer >= 1, '
+                                         r'got .many.'):
+        RelayWorld(config(), 1)
+    monkeypatch.setenv('UAV_WORLD_THREADS', '4')
+    assert RelayWorld(config(), 4 * BLOCK, kernel='numba').threads == 4
+    assert RelayWorld(config(), 2 * BLOCK - 1, kernel='numba').threads == 1
+    monkeypatch.delenv('UAV_WORLD_THREADS')
+    assert RelayWorld(config(), 8 * BLOCK, kernel='numba').threads <= 2

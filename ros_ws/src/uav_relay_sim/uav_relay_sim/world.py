@@ -125,7 +125,7 @@ class RelayWorld:
     worlds: that layout is what makes one call over 256 worlds cost little more than one.
     """
 
-    def __init__(self, config, num_worlds=1, kernel=None):
+    def __init__(self, config, num_worlds=1, kernel=None, threads=None):
         """
         Create the worlds; call ``reset`` before ``step``.
 
@@ -137,10 +137,14 @@ class RelayWorld:
             rewards equal to 1e-12, see there) or ``'auto'`` (numba where it is installed).
             None takes ``$UAV_WORLD_KERNEL`` (which every node of a mission inherits, so the
             graph and an in-process run agree), else ``'numpy'``.
+        :param threads: threads that share a compiled step's blocks of worlds (from two
+            full blocks, ``2 * world_kernel.BLOCK`` worlds, on): the same bits with any
+            count. None takes ``$UAV_WORLD_THREADS``, else 2 where two CPUs are usable.
         """
         if not isinstance(num_worlds, int) or isinstance(num_worlds, bool) or num_worlds < 1:
             raise ValueError(f'num_worlds must be an integer >= 1, got {num_worlds!r}')
         self.kernel = choose_kernel(kernel)
+        self.threads = choose_threads(threads)
         self.config = config
         self.num_worlds = num_worlds
         c = config
@@ -172,10 +176,13 @@ class RelayWorld:
         self._init_indices(num_worlds)
         self._seed = None
         self._compiled = None
+        self._pool = None  # (pid, ThreadPoolExecutor) of the threads sharing the blocks
         if self.kernel == 'numba':
             from uav_relay_sim import world_kernel
             self._kernel_module = world_kernel
             self._compiled = world_kernel.pack_constants(self)
+            self._wide = num_worlds // world_kernel.BLOCK * world_kernel.BLOCK
+            self.threads = min(self.threads, self._wide // world_kernel.BLOCK) or 1
         self._weight_vector = np.array([self.reward_weights[k] for k in WEIGHT_NAMES])
 
     def _init_indices(self, b):
@@ -359,11 +366,12 @@ class RelayWorld:
     def _step_compiled(self, actions):
         """``step`` through ``world_kernel.step``: the same outcome, Step and info."""
         self.step_count = self.step_count + 1
+        kernel = self._kernel_module.step if self.threads == 1 else self._step_threads
         (self._obs, self._state, self._mask, self._jammer_d2, any_alive, truncated,
          global_reward, individual, global_terms, individual_terms, safe, masked, uplink,
          downlink, pair_rate, throughput, uav_throughput, assignment, load, collision,
          collision_penalty, cooperation, flight_penalty, weighted, jammer_distance,
-         energy) = self._kernel_module.step(
+         energy) = kernel(
             *self._compiled, self.power_levels, self._weight_vector, self._uav, self._users,
             self._waypoints, self._convoy_offset, self._tx_power, self._keys,
             self.step_count, actions, self._mask)
@@ -381,6 +389,40 @@ class RelayWorld:
         }
         return Step(self._obs, self._state, self._mask, global_reward, individual,
                     ~any_alive, truncated, info)
+
+    def _step_threads(self, F, K, MOVES, RULE, JAMMERS, power_levels, weights, uav, users,
+                      waypoints, convoy_offset, tx_power, keys, step_count, actions, mask):
+        """
+        ``world_kernel.step`` with its full blocks shared by ``self.threads`` threads.
+
+        The kernel releases the GIL, and each block writes only its own worlds, so the
+        threads' ranges of blocks give ``step``'s bits in any order.
+        """
+        k = self._kernel_module
+        safe, masked, flight, alive, out = k.step_start(
+            F, K, MOVES, power_levels, uav, users, waypoints, convoy_offset, tx_power, keys,
+            step_count, actions, mask)
+        common = (F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_count,
+                  alive, flight)
+        blocks = self._wide // k.BLOCK
+        bounds = [k.BLOCK * (blocks * t // self.threads) for t in range(self.threads + 1)]
+        pool = self._thread_pool()
+        others = [pool.submit(k.step_blocks, *common, first, stop, out)
+                  for first, stop in zip(bounds[1:-1], bounds[2:])]
+        k.step_blocks(*common, bounds[0], bounds[1], out)
+        for other in others:
+            other.result()
+        jammer_distance, energy = k.step_finish(*common, self._wide, out)
+        return (*out[:10], safe, masked, *out[10:20], flight, out[20], jammer_distance,
+                energy)
+
+    def _thread_pool(self):
+        """Return this process's pool of ``threads - 1`` helpers (a fork makes a new one)."""
+        if self._pool is None or self._pool[0] != os.getpid():
+            from concurrent.futures import ThreadPoolExecutor
+            self._pool = (os.getpid(), ThreadPoolExecutor(self.threads - 1,
+                                                          thread_name_prefix='world'))
+        return self._pool[1]
 
     def _fly(self, actions, alive):
         """
@@ -801,6 +843,29 @@ class RelayWorld:
 
 
 KERNELS = ('auto', 'numba', 'numpy')
+
+
+def choose_threads(threads):
+    """
+    Resolve ``RelayWorld``'s threads argument to a count.
+
+    None takes ``$UAV_WORLD_THREADS``, else 2 where two CPUs are usable, else 1.
+
+    :raises ValueError: for anything but an integer >= 1 (naming ``$UAV_WORLD_THREADS`` if
+        it came from there).
+    """
+    source = 'threads'
+    if threads is None:
+        threads, source = os.environ.get('UAV_WORLD_THREADS'), '$UAV_WORLD_THREADS'
+        if threads is None:
+            return min(2, len(os.sched_getaffinity(0)))
+        try:
+            threads = int(threads)
+        except ValueError:
+            raise ValueError(f'{source} must be an integer >= 1, got {threads!r}') from None
+    if not isinstance(threads, int) or isinstance(threads, bool) or threads < 1:
+        raise ValueError(f'{source} must be an integer >= 1, got {threads!r}')
+    return threads
 
 
 def choose_kernel(kernel):

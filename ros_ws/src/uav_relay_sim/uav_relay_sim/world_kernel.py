@@ -890,25 +890,14 @@ def _step_block(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_
         _individual_rewards(K, weights, b0 + bb, individual_terms, individual)
 
 
-@_jit
-def step(F, K, MOVES, RULE, JAMMERS, power_levels, weights, uav, users, waypoints,
-         convoy_offset, tx_power, keys, step_count, actions, mask):
+@_inline
+def _move(F, K, MOVES, power_levels, uav, users, waypoints, convoy_offset, tx_power, keys,
+          step_count, actions, mask):
     """
-    One step of every world: world.py's ``step`` after its argument checks.
+    Mask the actions and move the UAVs and the users (world.py's ``_fly``, ``_move_users``).
 
-    :param weights: the reward weights in ``reward_terms.WEIGHT_NAMES`` order.
-    :param step_count: ``(B,)`` the step counters, already advanced (as world.py does
-        before moving the users).
-    :param actions: ``(B, N)`` int64 actions in ``[0, A)`` (checked by the caller),
-        ``mask`` ``(B, N, A)`` the mask they meet.
-    :return: ``(obs, state, mask, jammer_d2,
-        any_alive, truncated, global_reward, individual, global_terms, individual_terms,
-        safe, masked, uplink, downlink, pair_rate, throughput, uav_throughput,
-        assignment, load, collision, collision_penalty, cooperation, flight_penalty,
-        weighted, jammer_distance, energy)``, batch-first but ``weighted`` ``(4, B)``: the
-        weighted global terms (info's ``reward_throughput`` ... ``reward_flight``), the
-        last two info's ``jammer_distance_m`` and ``energy_j``. Updates the state arrays in
-        place.
+    :return: ``(safe, masked, flight, alive)``: the applied actions and which of them were
+        masked ``(B, N)``, P_fly ``(B,)``, and which UAVs were alive at the start ``(N, B)``.
     """
     b_count, n, c, p = uav.shape[2], K[K_UAVS], K[K_PAIRS], K[K_LEVELS]
     safe = np.empty((b_count, n), dtype=np.int64)
@@ -960,6 +949,13 @@ def step(F, K, MOVES, RULE, JAMMERS, power_levels, weights, uav, users, waypoint
                     for axis in range(2):
                         value = users[axis, pair, b] + convoy_offset[axis, pair, b]
                         users[axis, c + pair, b] = min(max(value, 0.0), F[F_AREA])
+    return safe, masked, flight, alive
+
+
+@_inline
+def _outputs(K, b_count):
+    """Allocate ``step``'s outputs from ``obs`` to ``weighted`` (``_step_block``'s ``out``)."""
+    n, c, p = K[K_UAVS], K[K_PAIRS], K[K_LEVELS]
     obs = np.empty((b_count, n, K[K_OBS_DIM]), dtype=np.float32)
     state = np.empty((b_count, K[K_STATE_DIM]), dtype=np.float32)
     new_mask = np.empty((b_count, n, 7 * p), dtype=np.bool_)
@@ -976,18 +972,27 @@ def step(F, K, MOVES, RULE, JAMMERS, power_levels, weights, uav, users, waypoint
     global_terms, individual_terms = np.empty((b_count, 4)), np.empty((b_count, n, 3))
     global_reward, individual = np.empty(b_count), np.empty((b_count, n))
     weighted = np.empty((4, b_count))
-    out = (obs, state, new_mask, jammer_d2, any_alive, truncated, global_reward, individual,
-           global_terms, individual_terms, uplink, downlink, pair_rate, throughput,
-           uav_throughput, assignment, load, collision, penalty, cooperation, weighted)
-    wide = b_count // BLOCK * BLOCK  # full blocks, then the rest world by world
-    if wide:
-        scratch = _scratch(K, BLOCK)
-        for b0 in range(0, wide, BLOCK):
-            _step_block(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power,
-                        step_count, alive, flight, b0, BLOCK, scratch, out)
+    return (obs, state, new_mask, jammer_d2, any_alive, truncated, global_reward, individual,
+            global_terms, individual_terms, uplink, downlink, pair_rate, throughput,
+            uav_throughput, assignment, load, collision, penalty, cooperation, weighted)
+
+
+@_inline
+def _finish(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_count, alive,
+            flight, wide, out):
+    """
+    Step the worlds from ``wide`` on world by world (``step``'s tail after its blocks).
+
+    :return: ``(jammer_distance, energy)`` ``(B, N)`` of every world (info's
+        ``jammer_distance_m`` and ``energy_j``).
+    """
+    b_count, n, c = uav.shape[2], K[K_UAVS], K[K_PAIRS]
+    (obs, state, new_mask, jammer_d2, any_alive, truncated, global_reward, individual,
+     global_terms, individual_terms, uplink, downlink, pair_rate, throughput, uav_throughput,
+     assignment, load, collision, penalty, cooperation, weighted) = out
     if wide < b_count:
-        # World by world, written out here: passing the outputs to a function as a tuple
-        # cost ~0.3 us per world in reference counts (measured by hand at B = 16).
+        # World by world, inlined into its callers: passing the outputs to a compiled
+        # function as a tuple cost ~0.3 us per world in reference counts (by hand, B = 16).
         offsets, d2, gain, jam, row, order = _world_scratch(K)
         ul, dl, score = np.empty((n, c)), np.empty((n, c)), np.empty((n, c))
         ul_other, dl_heard, uav_rate = np.empty(n), np.empty(c), np.empty(n)
@@ -1021,10 +1026,77 @@ def step(F, K, MOVES, RULE, JAMMERS, power_levels, weights, uav, users, waypoint
         for i in range(n):
             jammer_distance[b, i] = math.sqrt(jammer_d2[b, i])
             energy[b, i] = uav[3, i, b]
-    return (obs, state, new_mask, jammer_d2, any_alive, truncated, global_reward, individual,
-            global_terms, individual_terms, safe, masked, uplink, downlink, pair_rate,
-            throughput, uav_throughput, assignment, load, collision, penalty, cooperation,
-            flight, weighted, jammer_distance, energy)
+    return jammer_distance, energy
+
+
+@_jit
+def step(F, K, MOVES, RULE, JAMMERS, power_levels, weights, uav, users, waypoints,
+         convoy_offset, tx_power, keys, step_count, actions, mask):
+    """
+    One step of every world: world.py's ``step`` after its argument checks.
+
+    :param weights: the reward weights in ``reward_terms.WEIGHT_NAMES`` order.
+    :param step_count: ``(B,)`` the step counters, already advanced (as world.py does
+        before moving the users).
+    :param actions: ``(B, N)`` int64 actions in ``[0, A)`` (checked by the caller),
+        ``mask`` ``(B, N, A)`` the mask they meet.
+    :return: ``(obs, state, mask, jammer_d2,
+        any_alive, truncated, global_reward, individual, global_terms, individual_terms,
+        safe, masked, uplink, downlink, pair_rate, throughput, uav_throughput,
+        assignment, load, collision, collision_penalty, cooperation, flight_penalty,
+        weighted, jammer_distance, energy)``, batch-first but ``weighted`` ``(4, B)``: the
+        weighted global terms (info's ``reward_throughput`` ... ``reward_flight``), the
+        last two info's ``jammer_distance_m`` and ``energy_j``. Updates the state arrays in
+        place.
+    """
+    safe, masked, flight, alive = _move(F, K, MOVES, power_levels, uav, users, waypoints,
+                                        convoy_offset, tx_power, keys, step_count, actions,
+                                        mask)
+    out = _outputs(K, uav.shape[2])
+    wide = uav.shape[2] // BLOCK * BLOCK  # full blocks, then the rest world by world
+    if wide:
+        scratch = _scratch(K, BLOCK)
+        for b0 in range(0, wide, BLOCK):
+            _step_block(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power,
+                        step_count, alive, flight, b0, BLOCK, scratch, out)
+    jammer_distance, energy = _finish(F, K, MOVES, RULE, JAMMERS, weights, uav, users,
+                                      tx_power, step_count, alive, flight, wide, out)
+    return (out[:10] + (safe, masked) + out[10:20]
+            + (flight, out[20], jammer_distance, energy))
+
+
+@_jit
+def step_start(F, K, MOVES, power_levels, uav, users, waypoints, convoy_offset, tx_power,
+               keys, step_count, actions, mask):
+    """
+    ``step`` in three calls, so that threads can share its blocks: the moves first.
+
+    ``step_start``, then ``step_blocks`` over disjoint ranges of full blocks (any order, any
+    threads: a block writes only its own worlds' rows), then ``step_finish`` give the very
+    bits ``step`` gives. Returns ``(safe, masked, flight, alive, out)``.
+    """
+    safe, masked, flight, alive = _move(F, K, MOVES, power_levels, uav, users, waypoints,
+                                        convoy_offset, tx_power, keys, step_count, actions,
+                                        mask)
+    return safe, masked, flight, alive, _outputs(K, uav.shape[2])
+
+
+@_jit
+def step_blocks(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_count, alive,
+                flight, first, stop, out):
+    """Step the full blocks of worlds ``first .. stop`` (multiples of BLOCK) into ``out``."""
+    scratch = _scratch(K, BLOCK)
+    for b0 in range(first, stop, BLOCK):
+        _step_block(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_count,
+                    alive, flight, b0, BLOCK, scratch, out)
+
+
+@_jit
+def step_finish(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_count, alive,
+                flight, wide, out):
+    """Step the worlds from ``wide`` on alone; return ``(jammer_distance, energy)``."""
+    return _finish(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_count,
+                   alive, flight, wide, out)
 
 
 @_jit
@@ -1045,6 +1117,9 @@ def warm():
                                    user_mobility='convoy'), 2, kernel='numba')
     world.reset(0)
     world.step(np.zeros((2, world.num_uavs), dtype=np.int64))
+    wide = RelayWorld(world.config, 2 * BLOCK + 1, kernel='numba', threads=2)  # step_blocks
+    wide.reset(0)
+    wide.step(np.zeros((2 * BLOCK + 1, world.num_uavs), dtype=np.int64))
     first_outside(np.zeros((1, 1), dtype=np.int64), 1)
 
 
