@@ -36,10 +36,11 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
 5. The cost of the authenticated control plane (``uav_common.auth``): B = 1 execute
    missions with and without the mission key (``--set swarm.key_file=''``), alternated
    ``--auth-pairs`` times (the order flipping every pair), their median ticks/s side by
-   side; the weight-push latency of 3. with and without the key; and, in this process, the
-   time to tag one agent's weights (the checkpoint's architecture) and to check them, and
-   to tag and check one Action and one Transition at B = 1. ``--only auth`` runs this part
-   alone.
+   side, the ratio of the medians with a 95 % bootstrap interval (the machine's
+   run-to-run spread) and each pair's ratio; the weight-push latency of 3. with and
+   without the key; and, in this process, the time to tag one agent's weights (the
+   checkpoint's architecture) and to check them, and to tag and check one Action and one
+   Transition at B = 1. ``--only auth`` runs this part alone.
 
 6. The cost of ``/viz/markers``: B = 1 execute missions with nobody subscribed to it and
    with a subscriber (a separate process taking the serialized markers, as a Foxglove/RViz
@@ -292,6 +293,22 @@ def tagging_ms(actors, world_config):
     return result
 
 
+def median_ratio_ci(a, b, resamples=10000, seed=0):
+    """
+    Return a 95 % bootstrap interval of median(a) / median(b) (runs resampled per side).
+
+    How far the machine's run-to-run spread leaves the ratio of medians; None for fewer
+    than 2 runs a side.
+    """
+    if min(len(a), len(b)) < 2:
+        return None
+    rng = np.random.default_rng(seed)
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    ratios = (np.median(rng.choice(a, (resamples, len(a))), axis=1)
+              / np.median(rng.choice(b, (resamples, len(b))), axis=1))
+    return [float(x) for x in np.percentile(ratios, [2.5, 97.5])]
+
+
 def auth_cost(root, checkpoint, actors, world_config, pairs, quick):
     """Measure B = 1 missions and weight pushes with and without the key, side by side."""
     steps = steps_for(1, quick)
@@ -313,6 +330,8 @@ def auth_cost(root, checkpoint, actors, world_config, pairs, quick):
     tagging = tagging_ms(actors, world_config)
     return {'b1_ticks_per_s_with_key': runs['with'], 'b1_ticks_per_s_without_key':
             runs['without'], 'b1_tick_rate_ratio': with_key / without,
+            'b1_pair_ratios': [a / b for a, b in zip(runs['with'], runs['without'])],
+            'b1_tick_rate_ratio_ci95': median_ratio_ci(runs['with'], runs['without']),
             'push_latency_ms_with_key': pushes['with'],
             'push_latency_ms_without_key': pushes['without'], 'tagging': tagging,
             'steps': steps, 'pairs': pairs}
@@ -793,6 +812,10 @@ def auth_lines(auth):
     lines = [f'auth: B=1 ticks/s with the key {auth["b1_ticks_per_s_with_key"]}, without '
              f'{auth["b1_ticks_per_s_without_key"]}: median ratio '
              f'{auth["b1_tick_rate_ratio"]:.3f}']
+    if auth.get('b1_tick_rate_ratio_ci95'):
+        low, high = auth['b1_tick_rate_ratio_ci95']
+        lines.append(f'auth: 95 % bootstrap interval of the ratio {low:.3f}-{high:.3f}; per '
+                     'pair ' + ', '.join(f'{r:.3f}' for r in auth['b1_pair_ratios']))
     if auth['push_latency_ms_with_key'] and auth['push_latency_ms_without_key']:
         lines.append(f'auth: weight push latency median {auth["push_latency_ms_with_key"]:.1f}'
                      f' ms with the key, {auth["push_latency_ms_without_key"]:.1f} ms without')
