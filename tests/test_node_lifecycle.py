@@ -1,4 +1,6 @@
 """A stop (the context shut down by a signal) seen from a node's spinning threads."""
+import functools
+import gc
 import os
 import subprocess
 import sys
@@ -7,6 +9,8 @@ import threading
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+from uav_common.node_lifecycle import executor_for
 from uav_trainer import trainer_node
 
 
@@ -110,3 +114,45 @@ def test_a_stop_while_a_node_is_built_is_quiet_a_bug_is_not(cls, status, text):
     assert result.returncode == status, result.stderr
     assert 'not reached' not in result.stdout
     assert ('Traceback' in result.stderr) == (status != 0) and text in result.stderr
+
+
+@pytest.mark.parametrize('executor_class', [SingleThreadedExecutor, EventsExecutor])
+def test_a_stop_before_the_executor_gives_none_quietly(executor_class, capfd):
+    """
+    A stop between start_node and the executor is a stop, with nothing on stderr.
+
+    Building an executor on the shut-down context raises; the half-built one's __del__
+    would then print an ignored AttributeError with a traceback (rclpy 7.1.6), which
+    tests/test_faults.py's stop test once found in the monitor's log.
+    """
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=0)
+    node = rclpy.create_node('lifecycle_probe', context=context,
+                             enable_rosout=False, start_parameter_services=False)
+    rclpy.shutdown(context=context)  # what a SIGTERM's handler does
+    seen = []
+    hook, sys.unraisablehook = sys.unraisablehook, seen.append
+    try:
+        assert executor_for(node, functools.partial(executor_class, context=context)) is None
+        gc.collect()
+    finally:
+        sys.unraisablehook = hook
+    node.destroy_node()
+    assert seen == []
+    assert 'Traceback' not in capfd.readouterr().err
+
+
+def test_an_executor_for_a_live_node_spins_it():
+    """Without a stop, executor_for returns the executor with the node in it."""
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=0)
+    node = rclpy.create_node('lifecycle_probe', context=context,
+                             enable_rosout=False, start_parameter_services=False)
+    try:
+        executor = executor_for(node, functools.partial(SingleThreadedExecutor,
+                                                        context=context))
+        assert node in executor.get_nodes()
+        executor.shutdown(timeout_sec=0.1)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)

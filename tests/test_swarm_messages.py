@@ -10,7 +10,8 @@ from uav_agent.policy_weights import check_weights, read_weights_message, weight
 from uav_agent.policy_weights import WeightsRejected
 from uav_common.params import ConfigError, sections_from_parameters
 from uav_common.swarm_config import SwarmConfig
-from uav_common.swarm_messages import (action_message, MessageError, observation_bytes,
+from uav_common.swarm_messages import (action_bytes, action_message, MessageError,
+                                       observation_bytes,
                                        observation_message, read, read_action,
                                        read_observation, read_transition, read_world_state,
                                        transition_message, world_state_message)
@@ -59,6 +60,35 @@ def test_observation_bytes_are_the_message_rclpy_reads_and_writes(num_worlds, ob
         assert len(data) == len(serialize_message(expected))
     got, got_mask = read_observation(deserialize_message(data, Observation), 4, obs_dim, 21)
     assert np.array_equal(got, obs) and np.array_equal(got_mask, mask)
+
+
+@pytest.mark.parametrize('num_worlds', [1, 3, 256, 0])
+def test_action_bytes_are_the_message_rclpy_reads_and_writes(num_worlds):
+    """An agent's hand-written Action decodes to action_message's, at its length, tagged."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from uav_common.auth import MissionKey, open_message, sign_serialized
+    from uav_msgs.msg import Action
+    actions = np.random.default_rng(num_worlds).integers(0, 21, num_worlds)
+    key = MissionKey(bytes(range(32)), 'mission-7')
+    for tick, version, epsilon, name, sim_time, dropped in (
+            (0, 0, 0.0, 'ctde', 0.0, 0), (9, 3, 0.25, '', 4.5, 2),
+            (2**40 + 1, 2**33, 1.0, 'spacing_coop_p1', 1e5 + 0.1, 2**31)):
+        arguments = (tick, 3, actions, version, epsilon, name, sim_time)
+        expected = action_message(*arguments, dropped_messages=dropped)
+        data = action_bytes(*arguments, dropped_messages=dropped)
+        # rclpy leaves its padding bytes uninitialised: compare the decoded messages.
+        assert deserialize_message(data, Action) == expected
+        assert len(data) == len(serialize_message(expected))
+        assert sign_serialized(None, data, Action) is data
+        signed = sign_serialized(key, data, Action)
+        opened = open_message(key, signed, Action)  # the tag checks
+        assert read_action(opened, num_worlds, 21).tolist() == actions.tolist()
+        assert (opened.tick, opened.policy_version, opened.policy_name) == (tick, version, name)
+        assert signed[36:] == data[36:] and signed[4:36] != data[4:36]
+    with pytest.raises(ValueError, match=r'actions must fit uint8, got -1 \.\. 3'):
+        action_bytes(0, 0, np.array([3, -1]), 0, 0.0, 'ctde', 0.0)
+    with pytest.raises(ValueError, match='got 0 .. 256'):
+        action_bytes(0, 0, np.array([0, 256]), 0, 0.0, 'ctde', 0.0)
 
 
 def test_bad_observations_and_actions_are_named(stepped):

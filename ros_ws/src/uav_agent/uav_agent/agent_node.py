@@ -43,13 +43,14 @@ from uav_agent.baselines import BASELINES, make_baseline
 from uav_agent.policy_weights import check_weights, read_weights_message, WeightsRejected
 from uav_agent.schedules import linear_schedule
 from uav_common import cdr, graph
-from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
-from uav_common.node_lifecycle import (publish, QoSWatch, spin_until_stopped, start_node,
-                                       stop_node)
+from uav_common.auth import (AuthError, DropCounter, mission_key, open_message,
+                             sign_serialized)
+from uav_common.node_lifecycle import (executor_for, publish, QoSWatch, spin_until_stopped,
+                                       start_node, stop_node)
 from uav_common.params import check, ConfigError
 from uav_common.policy_interface import PolicyView
 from uav_common.registry import node_parameters, node_sections
-from uav_common.swarm_messages import (action_message, MessageError, read_observation,
+from uav_common.swarm_messages import (action_bytes, MessageError, read_observation,
                                        read_world_state)
 from uav_common.world_config import load_world_config
 from uav_msgs.msg import Action, Observation, PolicyWeights, WorldState
@@ -238,10 +239,11 @@ class AgentNode(Node):
             epsilon = self.epsilon(message.tick, message.num_worlds)
             actions = self.actor.explore(observations, mask, epsilon, self.rng)
         self.pending_obs = None
-        publish(self, self.action_pub, sign_message(self.key, action_message(
+        # CDR written from the array, then tagged: no rclpy message is built for it.
+        publish(self, self.action_pub, sign_serialized(self.key, action_bytes(
             message.tick, self.agent_id, actions, self.version, epsilon, self.policy_name,
             message.header.stamp.sec + message.header.stamp.nanosec * 1e-9,
-            dropped_messages=self.drops.total())))
+            dropped_messages=self.drops.total()), Action))
 
     def _baseline_actions(self, snapshot, observations, mask):
         b, n = snapshot['uav_positions'].shape[:2]
@@ -263,10 +265,10 @@ def main(args=None):
     # The lock-step processes (sim, agents) spin rclpy's EventsExecutor: it dispatches each
     # message from C++ instead of rebuilding a wait set in Python on every spin, which was
     # most of a tick's CPU (scripts/bench_swarm.py measures the result).
-    executor = EventsExecutor()
-    executor.add_node(node)
+    executor = executor_for(node, EventsExecutor)
     try:  # spin_once in a loop: its spin() never dispatched a callback here (rclpy 7.1.6)
-        spin_until_stopped(node, executor)
+        if executor is not None:  # None: stopped already
+            spin_until_stopped(node, executor)
     finally:
         stop_node(node, executor)
     return 0

@@ -21,7 +21,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from uav_common import graph
 from uav_common.auth import DropCounter
-from uav_common.node_lifecycle import spin_until_stopped, start_node, stop_node
+from uav_common.node_lifecycle import (executor_for, spin_until_stopped, start_node,
+                                       stop_node)
 from uav_common.registry import node_parameters
 from uav_common.swarm_messages import MessageError, read_metrics
 from uav_msgs.msg import Metrics
@@ -126,10 +127,10 @@ def main(args=None):
     node = start_node(MonitorNode, 'monitor_node', args=args)
     if node is None:
         return 2
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
+    executor = executor_for(node, SingleThreadedExecutor)
     try:
-        spin_until_stopped(node, executor)
+        if executor is not None:  # None: stopped already
+            spin_until_stopped(node, executor)
     finally:
         node.close()
         stop_node(node, executor)

@@ -118,8 +118,11 @@ class MissionKey:
     def sign(self, message):
         """Return ``message`` serialized with its tag set (bytes for ``publish``)."""
         from rclpy.serialization import serialize_message
-        serialized = serialize_message(message)
-        tag = self.tag(type_name(type(message)), serialized)
+        return self.sign_serialized(serialize_message(message), type(message))
+
+    def sign_serialized(self, serialized, msg_type):
+        """Return the serialized ``msg_type`` message ``serialized`` with its tag set."""
+        tag = self.tag(type_name(msg_type), serialized)
         return b''.join((serialized[:_TAG.start], tag, serialized[_TAG.stop:]))
 
     def check(self, serialized, msg_type):
@@ -166,6 +169,11 @@ def deserialize(serialized, msg_type):
 def sign_message(key, message):
     """Return what to publish: the signed bytes, or the message itself without a key."""
     return message if key is None else key.sign(message)
+
+
+def sign_serialized(key, serialized, msg_type):
+    """Return what to publish of serialized bytes: tagged, or as they are without a key."""
+    return serialized if key is None else key.sign_serialized(serialized, msg_type)
 
 
 def open_message(key, serialized, msg_type):

@@ -3,8 +3,9 @@ Start and stop a node process the same way in every executable.
 
 ``start_node`` initialises rclpy and builds the node; a bad config (or checkpoint, or bag)
 prints ``<executable>: error: ...`` and gives None, so ``main`` returns 2 without a
-traceback. ``stop_node`` takes the node out of its executor, destroys it and shuts rclpy
-down (idempotently). rclpy is imported only when they are called.
+traceback. ``executor_for`` gives the node its executor, or None if a stop came first.
+``stop_node`` takes the node out of its executor, destroys it and shuts rclpy down
+(idempotently). rclpy is imported only when they are called.
 """
 
 import sys
@@ -41,6 +42,37 @@ def start_node(node_class, executable, errors=(ConfigError, ValueError, OSError)
     # The launcher reads this line's time as the node's "ready" phase (READY_TEXT).
     node.get_logger().info(READY_TEXT)
     return node
+
+
+def executor_for(node, executor_class):
+    """
+    Return ``executor_class()`` with ``node`` added, or None if a stop has come.
+
+    A SIGINT/SIGTERM between ``start_node`` and here shuts the context down, and building an
+    executor on it raises an RCLError: that is the stop, not a bug. The half-built executor's
+    ``__del__`` then fails too (rclpy 7.1.6: ``no attribute '_sigint_gc'``), which Python
+    would print as an ignored exception with a traceback; that one is swallowed here.
+    """
+    hook = sys.unraisablehook
+
+    def quiet(unraisable):
+        if getattr(unraisable.object, '__qualname__', '') != 'Executor.__del__':
+            hook(unraisable)
+
+    sys.unraisablehook = quiet
+    try:
+        try:
+            executor = executor_class()
+            executor.add_node(node)
+        except BaseException as error:  # noqa: B902  (a stop, or raised again)
+            if not stopped(error, node):
+                raise
+            executor = None
+        if not node.context.ok():  # some executors build on a shut-down context
+            executor = None
+    finally:  # after the except clause: the half-built executor is gone by now
+        sys.unraisablehook = hook
+    return executor
 
 
 def stop_node(node, executor=None):

@@ -161,6 +161,39 @@ def action_message(tick, agent_id, actions, policy_version, epsilon, policy_name
     return message
 
 
+_ACTION_HEAD = struct.Struct('<QI')  # tick, agent_id (after the header's padding to 8)
+_ACTION_TAIL = struct.Struct('<Qf')  # policy_version, epsilon (after padding to 8)
+_NO_TAG = bytes(32)  # Action.auth_tag, all zero: MissionKey.sign_serialized sets it
+
+
+def action_bytes(tick, agent_id, actions, policy_version, epsilon, policy_name, sim_time_s,
+                 dropped_messages=0):
+    """
+    Return ``action_message(...)`` of the same arguments, serialized (CDR bytes).
+
+    Every agent sends one each tick: written from the array directly, it skips building
+    the message in Python and rclpy's conversion of it. Its tag is zero (unsigned).
+
+    :raises ValueError: for an action outside ``[0, 255]`` (``uint8[]`` on the wire).
+    """
+    values = np.asarray(actions)
+    if values.size and (values.min() < 0 or values.max() > 255):
+        raise ValueError(f'actions must fit uint8, got {values.min()} .. {values.max()}')
+    buffer = bytearray(cdr.ENCAPSULATION)
+    buffer += _NO_TAG
+    buffer += cdr.stamp(sim_time_s)
+    buffer += _EMPTY_FRAME
+    cdr.pad(buffer, 8)
+    buffer += _ACTION_HEAD.pack(int(tick), int(agent_id))
+    cdr.sequence(buffer, np.ascontiguousarray(values, np.uint8))
+    cdr.pad(buffer, 8)
+    buffer += _ACTION_TAIL.pack(int(policy_version), float(epsilon))
+    buffer += cdr.string(policy_name)
+    cdr.pad(buffer, 4)
+    buffer += struct.pack('<I', int(dropped_messages))
+    return bytes(buffer)
+
+
 def read_action(message, num_worlds, num_actions):
     """
     Return the ``(B,)`` int64 actions of an Action.

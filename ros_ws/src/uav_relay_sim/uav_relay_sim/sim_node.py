@@ -39,7 +39,8 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from uav_common import graph
 from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
-from uav_common.node_lifecycle import publish, QoSWatch, start_node, stop_node, stopped
+from uav_common.node_lifecycle import (executor_for, publish, QoSWatch, start_node,
+                                       stop_node, stopped)
 from uav_common.params import check, ConfigError
 from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import (MessageError, metrics_message, observation_bytes,
@@ -469,10 +470,11 @@ def main(args=None):
     # The lock-step processes (sim, agents) spin rclpy's EventsExecutor: it dispatches each
     # message from C++ instead of rebuilding a wait set in Python on every spin, which was
     # most of a tick's CPU (scripts/bench_swarm.py measures the result).
-    executor = EventsExecutor()
-    executor.add_node(node)
+    executor = executor_for(node, EventsExecutor)
     status = 0
     try:
+        if executor is None:  # stopped already
+            raise KeyboardInterrupt
         wall = node.run(executor)
         node.write_results(wall)
     except (TimeoutError, GraphIncompatible) as error:

@@ -45,7 +45,7 @@ from uav_agent.policy_file import save_policy
 from uav_agent.policy_weights import weights_message
 from uav_common import graph
 from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
-from uav_common.node_lifecycle import publish, start_node, stop_node, stopped
+from uav_common.node_lifecycle import executor_for, publish, start_node, stop_node, stopped
 from uav_common.params import config_to_params
 from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import MessageError, metrics_message, read_transition
@@ -393,12 +393,13 @@ def main(args=None):
     node = start_node(TrainerNode, 'trainer_node', args=args)
     if node is None:
         return 2
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
+    executor = executor_for(node, SingleThreadedExecutor)
     receiver = threading.Thread(target=spin, args=(executor, node), name='receiver', daemon=True)
-    receiver.start()
     status = 0
     try:
+        if executor is None:  # stopped already
+            raise KeyboardInterrupt
+        receiver.start()
         if node.learn(keep_going=lambda: rclpy.ok() and receiver.is_alive()):
             node.get_logger().info(f'training done: {node.env_steps} env steps, '
                                    f'{node.learner.updates} updates, weights v{node.version}')
@@ -411,8 +412,9 @@ def main(args=None):
         node.get_logger().error(f'learner failed: {type(error).__name__}: {error}')
         status = 1
     finally:
-        executor.shutdown(timeout_sec=1.0)  # nothing changes the learner while it is saved
-        receiver.join(timeout=2.0)
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)  # nothing changes the learner while it is saved
+            receiver.join(timeout=2.0)
         node.finish()
         time.sleep(0.2)  # let the last weights and metrics leave
         stop_node(node)
