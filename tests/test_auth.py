@@ -1,5 +1,6 @@
 """The mission key and the HMAC tags of weights, actions and transitions (uav_common.auth)."""
 
+import hmac
 import os
 
 import numpy as np
@@ -26,6 +27,22 @@ def test_signed_messages_open_with_the_same_key_and_mission():
     assert opened.tick == 7 and list(opened.actions) == [1, 2, 3]
     assert bytes(opened.auth_tag) == key.tag('uav_msgs/msg/Action', signed)
     assert any(opened.auth_tag)
+
+
+@pytest.mark.parametrize('size', [36, 104, 50_000])
+def test_the_tag_is_the_documented_hmac(size):
+    """
+    HMAC-SHA256 over domain, mission id, type name and the bytes around the tag.
+
+    The module docstring's formula, written out with one-shot hmac.digest: tags made before
+    the key's HMAC state was kept between messages (bags recorded then) still verify.
+    """
+    key, data = MissionKey(SECRET, 'sortie-3'), os.urandom(size)
+    expected = hmac.digest(SECRET, b'uav-relay-marl/auth/1\0sortie-3\0uav_msgs/msg/Action\0'
+                           + data[:4] + data[36:], 'sha256')
+    assert key.tag('uav_msgs/msg/Action', data) == expected
+    assert key.tag('uav_msgs/msg/Action', bytearray(data)) == expected  # any bytes-like
+    assert key.tag('uav_msgs/msg/Transition', data) != expected
 
 
 @pytest.mark.parametrize('other', [

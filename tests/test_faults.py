@@ -82,10 +82,12 @@ def test_a_killed_trainer_resumes_from_its_checkpoint(ros_domain, tmp_path):
 
     It resumes from the mission's latest checkpoint (written every second of new data
     here), new versions reach every agent, and every tick is accounted for: received and
-    learned from, or counted as lost (sent while it was down or after its last checkpoint).
+    learned from, counted as lost (sent while it was down or after its last checkpoint), or
+    unreceived (after the last one it got: the mission flew past its end while it was down,
+    which 2000 ticks did on a fast machine, ~7 s).
     """
     run_dir = tmp_path / 'run'
-    ticks, worlds = 2000, 4
+    ticks, worlds = 4000, 4
     launcher = start(['train', '--worlds', worlds, '--steps', ticks, *TRAIN,
                       '--set', 'swarm.checkpoint_period_s=1.0'], run_dir, ros_domain)
     try:
@@ -103,8 +105,9 @@ def test_a_killed_trainer_resumes_from_its_checkpoint(ros_domain, tmp_path):
     summary = json.loads((run_dir / 'summary.json').read_text())
     assert summary['restarts'] == {'trainer': 1} and summary['ticks'] == ticks, summary
     trainer = json.loads((run_dir / 'trainer_summary.json').read_text())
-    assert trainer['received_ticks'] + trainer['lost_ticks'] == ticks, trainer
-    assert trainer['received_ticks'] > 0 and trainer['last_tick'] == ticks - 1, trainer
+    accounted = trainer['received_ticks'] + trainer['lost_ticks'] + trainer['unreceived_ticks']
+    assert accounted == ticks and trainer['received_ticks'] > 0, trainer
+    assert trainer['last_tick'] + 1 + trainer['unreceived_ticks'] == ticks, trainer
     # The version sequence went on from the checkpoint, and the new trainer's weights
     # (a newer epoch) reached every agent.
     pushed = [int(line.split(',')[0]) for line in

@@ -25,6 +25,7 @@ imported when they are called); the tag itself is pure ``hmac``. Without a key (
 the mode of nodes started by hand without ``swarm.key_file``, which they log as a warning.
 """
 
+import functools
 import hmac
 import os
 from pathlib import Path
@@ -94,7 +95,8 @@ class MissionKey:
         self._secret = bytes(secret)
         self.mission_id = str(mission_id)
         self._prefix = _DOMAIN + self.mission_id.encode() + b'\0'
-        self._prefixes = {}  # type name -> what precedes the message's bytes in the MAC
+        # type name -> an HMAC that has taken the key and what precedes the message's bytes
+        self._bases = {}
 
     @classmethod
     def from_file(cls, path, mission_id):
@@ -107,13 +109,18 @@ class MissionKey:
 
     def tag(self, type_name, serialized):
         """Return the 32-byte tag of a serialized message (its tag bytes are skipped)."""
-        prefix = self._prefixes.get(type_name)
-        if prefix is None:
-            prefix = self._prefixes[type_name] = self._prefix + type_name.encode() + b'\0'
-        # One-shot HMAC (OpenSSL's C path): several times faster than hmac.new + update on
-        # the small messages of every tick; the copy of the body costs less than that.
-        return hmac.digest(self._secret, b''.join((prefix, serialized[:_TAG.start],
-                                                   serialized[_TAG.stop:])), 'sha256')
+        base = self._bases.get(type_name)
+        if base is None:
+            base = self._bases[type_name] = hmac.new(
+                self._secret, self._prefix + type_name.encode() + b'\0', 'sha256')
+        # A copy of an HMAC that has taken the key and the prefix: the key's pads and the
+        # prefix are not hashed again for every message of every tick (~1.5x faster than
+        # one-shot hmac.digest on an Action, by hand).
+        mac = base.copy()
+        body = memoryview(serialized)
+        mac.update(body[:_TAG.start])
+        mac.update(body[_TAG.stop:])
+        return mac.digest()
 
     def sign(self, message):
         """Return ``message`` serialized with its tag set (bytes for ``publish``)."""
@@ -130,7 +137,7 @@ class MissionKey:
         if len(serialized) < _TAG.stop:
             raise AuthError(f'{len(serialized)} bytes: too short for a tagged message')
         expected = self.tag(type_name(msg_type), serialized)
-        if not hmac.compare_digest(expected, bytes(serialized[_TAG])):
+        if not hmac.compare_digest(expected, serialized[_TAG]):
             raise AuthError('bad authentication tag (another key, another mission or '
                             'altered bytes)')
 
@@ -140,6 +147,7 @@ class MissionKey:
         return deserialize(serialized, msg_type)
 
 
+@functools.lru_cache(maxsize=None)
 def type_name(msg_type):
     """Return ``package/msg/Name`` of a generated message class."""
     module = msg_type.__module__.split('.')

@@ -261,7 +261,8 @@ class TrainerNode(Node):
                     return True
                 if self._simulator_left():
                     self.get_logger().warning(
-                        f'the simulator left after tick {self.last_tick}; finishing')
+                        f'the simulator left after tick {self.last_tick}; finishing '
+                        f'({self.unreceived_ticks} ticks of the mission never received)')
                     self.finished.set()
                     continue
                 self._checkpoint_if_due()  # ticks stored before learning starts count too
@@ -347,11 +348,23 @@ class TrainerNode(Node):
         self.get_logger().info(f'checkpoint {path}')
         return path
 
+    @property
+    def unreceived_ticks(self):
+        """
+        Return the mission's ticks after the last one received (``training.mission_ticks``).
+
+        Missed while this trainer was down if the mission flew them (a trainer respawned
+        after the mission's end, or while its last ticks went out), never flown if the
+        mission was cut short: the simulator's ``summary.json`` says which. 0 normally.
+        """
+        return max(0, self.config.mission_ticks - 1 - self.last_tick)
+
     def write_summary(self):
         """Write trainer_summary.json: what was received, lost, dropped and learned."""
         if self.run_dir is None:
             return
         payload = {'received_ticks': self.received_ticks, 'lost_ticks': self.lost_ticks,
+                   'unreceived_ticks': self.unreceived_ticks,
                    'last_tick': self.last_tick, 'env_steps': self.env_steps,
                    'updates': self.learner.updates, 'weights_version': self.version,
                    'epoch': self.epoch, 'dropped_messages': self.drops.counts,
