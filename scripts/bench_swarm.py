@@ -286,6 +286,22 @@ def tagging_ms(actors, world_config):
         result[f'{name}_sign_ms'] = per_call_ms(lambda m=message: key.sign(m), 200)
         result[f'{name}_check_ms'] = per_call_ms(lambda s=signed, t=msg_type: key.check(s, t),
                                                  200)
+    # An agent's action as it is sent now (CDR from numpy, tagged) against the message built
+    # and serialized by rclpy first; the tag now against the one-shot HMAC it used to be.
+    import hmac
+    from uav_common.auth import sign_serialized
+    from uav_common.swarm_messages import action_bytes
+    chosen = np.zeros(1, np.int64)
+    result['action_message_sign_ms'] = per_call_ms(
+        lambda: key.sign(action_message(0, 0, chosen, 2, 0.0, 'ctde', 0.0)), 2000)
+    result['action_bytes_sign_ms'] = per_call_ms(
+        lambda: sign_serialized(key, action_bytes(0, 0, chosen, 2, 0.0, 'ctde', 0.0), Action),
+        2000)
+    signed, prefix = key.sign(action), key._prefix + b'uav_msgs/msg/Action\0'
+    result['action_tag_ms'] = per_call_ms(lambda: key.tag('uav_msgs/msg/Action', signed), 2000)
+    result['action_one_shot_tag_ms'] = per_call_ms(
+        lambda: hmac.digest(key._secret, b''.join((prefix, signed[:4], signed[36:])),
+                            'sha256'), 2000)
     # A push: the trainer tags N agents' weights, each agent checks its own.
     result['push_ms'] = (wc.num_uavs * (result['weights_sign_ms']
                                         - result['weights_serialize_ms'])
@@ -826,6 +842,11 @@ def auth_lines(auth):
                      f'{tagging[name + "_check_ms"]:.3f} ms')
     lines.append(f'auth: one push (tag {auth["tagging"]["push_ms"]:.3f} ms of work: N agents\' '
                  'tags + one check)')
+    if 'action_bytes_sign_ms' in tagging:
+        lines.append(f'auth: an agent\'s tagged action: {tagging["action_bytes_sign_ms"]:.4f} ms '
+                     f'written from numpy, {tagging["action_message_sign_ms"]:.4f} ms as an '
+                     f'rclpy message; its tag {tagging["action_tag_ms"]:.4f} ms, one-shot HMAC '
+                     f'{tagging["action_one_shot_tag_ms"]:.4f} ms')
     return lines
 
 

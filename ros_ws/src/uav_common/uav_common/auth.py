@@ -114,8 +114,9 @@ class MissionKey:
             base = self._bases[type_name] = hmac.new(
                 self._secret, self._prefix + type_name.encode() + b'\0', 'sha256')
         # A copy of an HMAC that has taken the key and the prefix: the key's pads and the
-        # prefix are not hashed again for every message of every tick (~1.5x faster than
-        # one-shot hmac.digest on an Action, by hand).
+        # prefix are not hashed again for every message of every tick (1.1x one-shot
+        # hmac.digest on an Action: scripts/bench_swarm.py --only auth), and no joined copy
+        # of a large message's body is made.
         mac = base.copy()
         body = memoryview(serialized)
         mac.update(body[:_TAG.start])

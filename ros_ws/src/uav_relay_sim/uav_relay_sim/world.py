@@ -412,9 +412,7 @@ class RelayWorld:
         k.step_blocks(*common, bounds[0], bounds[1], out)
         for other in others:
             other.result()
-        jammer_distance, energy = k.step_finish(*common, self._wide, out)
-        return (*out[:10], safe, masked, *out[10:20], flight, out[20], jammer_distance,
-                energy)
+        return k.step_finish(*common, self._wide, out, safe, masked)
 
     def _thread_pool(self):
         """Return this process's pool of ``threads - 1`` helpers (a fork makes a new one)."""

@@ -1029,6 +1029,13 @@ def _finish(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_coun
     return jammer_distance, energy
 
 
+@_inline
+def _ordered(out, safe, masked, flight, jammer_distance, energy):
+    """Return ``step``'s outputs in its documented order."""
+    return (out[:10] + (safe, masked) + out[10:20]
+            + (flight, out[20], jammer_distance, energy))
+
+
 @_jit
 def step(F, K, MOVES, RULE, JAMMERS, power_levels, weights, uav, users, waypoints,
          convoy_offset, tx_power, keys, step_count, actions, mask):
@@ -1061,8 +1068,7 @@ def step(F, K, MOVES, RULE, JAMMERS, power_levels, weights, uav, users, waypoint
                         step_count, alive, flight, b0, BLOCK, scratch, out)
     jammer_distance, energy = _finish(F, K, MOVES, RULE, JAMMERS, weights, uav, users,
                                       tx_power, step_count, alive, flight, wide, out)
-    return (out[:10] + (safe, masked) + out[10:20]
-            + (flight, out[20], jammer_distance, energy))
+    return _ordered(out, safe, masked, flight, jammer_distance, energy)
 
 
 @_jit
@@ -1093,10 +1099,11 @@ def step_blocks(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_
 
 @_jit
 def step_finish(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_count, alive,
-                flight, wide, out):
-    """Step the worlds from ``wide`` on alone; return ``(jammer_distance, energy)``."""
-    return _finish(F, K, MOVES, RULE, JAMMERS, weights, uav, users, tx_power, step_count,
-                   alive, flight, wide, out)
+                flight, wide, out, safe, masked):
+    """Step the worlds from ``wide`` on alone; return what ``step`` returns."""
+    jammer_distance, energy = _finish(F, K, MOVES, RULE, JAMMERS, weights, uav, users,
+                                      tx_power, step_count, alive, flight, wide, out)
+    return _ordered(out, safe, masked, flight, jammer_distance, energy)
 
 
 @_jit
