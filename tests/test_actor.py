@@ -221,3 +221,19 @@ def test_q_values_do_not_depend_on_the_blas_thread_count():
                                                         'OPENBLAS_NUM_THREADS': threads}
                               ).stdout for threads in ('1', '2')}
     assert len(digests) == 1
+
+
+def test_stacked_blocks_give_the_bits_of_one_block_at_a_time():
+    """The whole blocks go through a layer as one stack: each row's Q as its block alone."""
+    actor = load_agent_actor(MODEL, 1)[0]
+    rows = actor._block_rows
+    assert 1 < rows < 256
+    rng = np.random.default_rng(3)
+    for b in (1, rows - 1, rows, rows + 1, 3 * rows, 8 * rows + 5):
+        x = (rng.normal(size=(b, actor.obs_dim)) * 30).astype(np.float32)
+        normalised = np.clip((x - actor.obs_mean) / actor.obs_scale, -10.0, 10.0)
+        one_by_one = np.concatenate([actor._forward(normalised[start:start + rows])
+                                     for start in range(0, b, rows)])
+        ours = actor.q_values(x)
+        assert ours.shape == (b, actor.num_actions) and ours.dtype == np.float32
+        assert np.array_equal(ours, one_by_one), b

@@ -17,6 +17,7 @@ import time
 
 from conftest import REPO_ROOT, ros_environment
 import pytest
+from test_fastdds_shm import assert_no_segment_left
 from test_swarm import alive, children_of, node_logs, node_pid, wait_for_line
 
 TRAIN = ['--set', 'training.learning_starts=400', '--set', 'learner.batch_size=32',
@@ -74,6 +75,10 @@ def test_a_killed_agent_is_respawned_and_flies_the_current_weights(ros_domain, t
     assert versions and versions[0] >= 2, lives[2][-2000:]
     assert summary['policy_versions'][2] == max(summary['policy_versions']), summary
     assert_clean_logs(run_dir)
+    # The killed life's shared-memory segment was removed by the launcher; the rest ended
+    # with their nodes.
+    record = assert_no_segment_left(run_dir, killed=['agent_2'])
+    assert summary['shm_segments_removed'] == len(record['removed']) >= 1, record
 
 
 def test_a_killed_trainer_resumes_from_its_checkpoint(ros_domain, tmp_path):
@@ -119,6 +124,7 @@ def test_a_killed_trainer_resumes_from_its_checkpoint(ros_domain, tmp_path):
         assert int(flown[-1]) > pushed_before, (agent, flown, pushed_before)
     assert (run_dir / 'policy.pt').is_file()
     assert_clean_logs(run_dir)
+    assert_no_segment_left(run_dir, killed=['trainer'])
 
 
 def test_no_respawn_fails_the_run_loudly(ros_domain, tmp_path):
@@ -134,6 +140,7 @@ def test_no_respawn_fails_the_run_loudly(ros_domain, tmp_path):
     assert launcher.returncode == 1, output
     assert 'agent_1 exited with status -9;' in output and 'starting it again' not in output
     assert (run_dir / 'FAILED').is_file()
+    assert_no_segment_left(run_dir, killed=['agent_1'])
 
 
 @pytest.mark.parametrize('moment', ['starting', 'flying', 'after_a_death'])
@@ -165,6 +172,8 @@ def test_a_stop_at_any_moment_is_clean(ros_domain, tmp_path, moment):
     assert [pid for pid in children if alive(pid)] == []
     assert (run_dir / 'FAILED').is_file()
     assert_clean_logs(run_dir)
+    killed = {'starting': None, 'flying': [], 'after_a_death': ['agent_3']}[moment]
+    assert_no_segment_left(run_dir, killed=killed)
 
 
 def test_garbage_on_every_topic_crashes_nothing_and_is_not_kept(processes, ros_domain,

@@ -17,6 +17,7 @@ import time
 from conftest import REPO_ROOT, ros_environment
 import numpy as np
 import pytest
+from test_fastdds_shm import assert_no_segment_left
 import torch
 from uav_agent.baselines import make_baseline
 from uav_agent.policy_file import load_actors
@@ -58,6 +59,10 @@ def test_default_mission_flies_the_policy_beside_safe_greedy(ros_domain, tmp_pat
         summary = json.loads((tmp_path / 'run' / name / 'summary.json').read_text())
         assert summary['num_worlds'] == 16, name
         assert summary['ticks'] == 5, name
+        # Every node destroyed its own shared-memory segment on its way out.
+        record = assert_no_segment_left(tmp_path / 'run' / name, killed=[])
+        assert {e['node'] for e in record['segments']} == {
+            'sim', 'monitor', *(f'agent_{i}' for i in range(5))}, record
         # Both missions' figures (the first one's drawn while the second flew) are there.
         for figure in ('trajectories.png', 'throughput.png', 'mission.gif'):
             assert (tmp_path / 'run' / name / figure).stat().st_size > 1000, (name, figure)

@@ -55,6 +55,7 @@ import time
 
 import uav_agent.one_blas_thread  # noqa: F401,I100  (before numpy: forked agents inherit it)
 from uav_agent.baselines import BASELINES  # noqa: I100
+from uav_bringup import fastdds_shm
 from uav_bringup.node_spawn import (fork_call, spawn_exec, spawn_fork, SPAWN_MODES,
                                     stop_signals_held)
 from uav_common.auth import create_key_file, read_key_file
@@ -206,6 +207,7 @@ def mission_sections(args, mode, checkpoint, key_file=None, mission_id=None):
 
 
 PIDS_FILE = Path('logs') / 'pids.json'
+SHM_FILE = Path('logs') / 'shm_segments.json'
 
 
 def node_pids(run_dir):
@@ -223,6 +225,10 @@ class Swarm:
         self.env = env
         self.spawn = {'fork': spawn_fork, 'exec': spawn_exec}[spawn]
         self.processes = {}
+        # Fast DDS shared-memory segments ({node, pid, segment}) of every life of a node,
+        # and those a dead one left behind that were removed here (fastdds_shm).
+        self.segments, self.removed_segments = [], []
+        self._unseen = {}  # pid -> name: started, its segment not read yet
         (self.run_dir / 'logs').mkdir(parents=True, exist_ok=True)
 
     def start(self, name, module, ros_args, show_output=False):
@@ -236,6 +242,7 @@ class Swarm:
             process = self.spawn(name, module, ros_args, self.env, log, show_output)
             process.log = log
             self.processes[name] = process
+            self._unseen[process.pid] = name
         pids = self.run_dir / PIDS_FILE  # which process is which node
         pids.with_suffix('.tmp').write_text(json.dumps(
             {n: p.pid for n, p in self.processes.items()}, indent=2) + '\n')
@@ -253,6 +260,28 @@ class Swarm:
         return {name: process.returncode for name, process in self.processes.items()
                 if process.poll() is not None
                 and not (process.returncode == 0 and name in allowed_exits)}
+
+    def note_segments(self):
+        """Read which shared-memory segment each running node made (once per process)."""
+        for pid, name in list(self._unseen.items()):
+            owned = fastdds_shm.owned_segments(pid)
+            self.segments += [{'node': name, 'pid': pid, 'segment': segment}
+                              for segment in sorted(owned)]
+            if owned or self.processes[name].pid != pid or self.processes[name].poll() is not None:
+                del self._unseen[pid]  # read, or gone before its participant was made
+
+    def remove_left_segments(self):
+        """Remove the segments of exited nodes that they left (SIGKILL); write the record."""
+        for entry in self.segments:
+            process = self.processes[entry['node']]
+            exited = process.pid != entry['pid'] or process.poll() is not None
+            if (exited and entry not in self.removed_segments
+                    and fastdds_shm.remove_left_behind(entry['segment'])):
+                self.removed_segments.append(entry)
+        path = self.run_dir / SHM_FILE
+        path.with_suffix('.tmp').write_text(json.dumps(
+            {'segments': self.segments, 'removed': self.removed_segments}, indent=2) + '\n')
+        path.with_suffix('.tmp').replace(path)
 
     def failure(self, name, status, why=''):
         """Return the RunFailed of a dead node: its status and its log's tail."""
@@ -272,6 +301,7 @@ class Swarm:
                 signal.signal(number, handler)
 
     def _stop(self, chosen):
+        self.note_segments()
         for process in chosen.values():
             if process.poll() is None:
                 with contextlib.suppress(ProcessLookupError):
@@ -287,6 +317,7 @@ class Swarm:
                     os.killpg(process.pid, signal.SIGKILL)
                 process.wait()
             process.log.close()
+        self.remove_left_segments()
 
 
 def node_arguments(config_path, run_dir, mode, sections, args, checkpoint, baseline):
@@ -367,6 +398,7 @@ def watch(swarm, nodes, respawn):
     restartable = {n for n in nodes if n.startswith('agent_') or n == 'trainer'}
     restarts, due = {}, {}
     while True:
+        swarm.note_segments()
         for name, status in swarm.died(allowed_exits=finishing).items():
             if name in due:
                 continue
@@ -378,6 +410,7 @@ def watch(swarm, nodes, respawn):
             print(f'run_swarm: {name} exited with status {status}; starting it again in '
                   f'{wait:.1f} s (restart {used + 1} of {respawn})', flush=True)
             due[name] = time.monotonic() + wait
+            swarm.remove_left_segments()  # a respawn loop must not pile them up
         for name in [n for n, at in due.items() if at <= time.monotonic()]:
             del due[name]
             module, ros_args = nodes[name]
@@ -475,6 +508,7 @@ def fly(args, mode, run_dir, env, checkpoint=None, baseline=None, plotter=None,
         return None
     summary = json.loads((run_dir / 'summary.json').read_text())
     summary['restarts'] = restarts
+    summary['shm_segments_removed'] = len(swarm.removed_segments)
     summary['phases_s'] = mission_phases(run_dir / 'logs', launched, started,
                                          summary.get('phases', {}), exited)
     print(format_phases(summary['phases_s']), flush=True)

@@ -76,12 +76,21 @@ def executor_for(node, executor_class):
 
 
 def stop_node(node, executor=None):
-    """Remove ``node`` from ``executor`` (if any), destroy it and shut rclpy down."""
+    """
+    Remove ``node`` from ``executor`` (if any), destroy it, shut rclpy and the executor down.
+
+    The executor's shutdown matters: an EventsExecutor keeps the node's entities, and with
+    them its DDS participant, alive until it is shut down; a node stopped by a signal then
+    ended (the launcher's forked nodes leave by ``os._exit``) without destroying its
+    participant, which left its 0.5 MB shared-memory segment in /dev/shm for good.
+    """
     import rclpy
     if executor is not None:
         executor.remove_node(node)
     node.destroy_node()
     rclpy.try_shutdown()
+    if executor is not None:
+        executor.shutdown()
 
 
 def publish(node, publisher, message):
