@@ -14,7 +14,9 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    simulator's "graph connected") and the plots drawn after the mission are excluded; the
    first tick (which waits for the agents' first actions) and the warm-up are included.
    ``steady_ticks_per_s`` (from the simulator's metrics in ``metrics.csv``) leaves out its
-   first metrics window (0.5 s) and is reported beside, for information only.
+   first metrics window (0.5 s) and is reported beside, for information only. Beside them,
+   where the simulator's ticks went: the median wall and CPU ms of each phase of a tick
+   (``summary.json``'s ``tick_phases_ms``, ``uav_relay_sim.tick_phases``).
 2. Beside each graph run, the in-process world of the same B and S: ``RelayWorld`` stepped
    with the same greedy actors (``GreedyActorPolicy``, each agent's own slice, as the agent
    nodes fly them: numpy, no torch), env-steps/s. ``--only graph`` runs 1 and 2 alone (set
@@ -203,7 +205,8 @@ def graph_mission(root, checkpoint, size, steps, extra=(), name=None, tree=None,
             'wall_s': summary['wall_s'], 'launcher_s': seconds,
             'startup_s': connected - started if connected else None,
             'steady_ticks_per_s': steady_ticks_per_s(run_dir / 'metrics.csv'),
-            'fallbacks': summary['fallbacks'], 'late_actions': summary['late_actions']}
+            'fallbacks': summary['fallbacks'], 'late_actions': summary['late_actions'],
+            'tick_phases_ms': summary.get('tick_phases_ms')}
 
 
 def inprocess_world(policy, world_config, size, steps, seed=0, warmup=5):
@@ -237,6 +240,14 @@ def weight_push(root, quick, extra=(), name='weights', tree=None):
                  if v >= 2 and str(v) in seen]
     return latencies, {'worlds': size, 'steps': steps, **settings,
                        'published': len(published), 'flown': len(latencies)}
+
+
+def format_phases(phases):
+    """Return ``actions 0.61 / 0.40, world ...``: a summary's ``tick_phases_ms`` medians."""
+    if not phases:
+        return '(not in this summary.json)'
+    return ', '.join(f'{name} {value["wall_ms_p50"]:.2f} / {value["cpu_ms_p50"]:.2f}'
+                     for name, value in phases.items())
 
 
 def per_call_ms(function, repeats):
@@ -964,7 +975,7 @@ def measure(args, root):
     result = {name: {} for name in ('ticks_per_s', 'env_steps_per_s', 'tick_ms_p50',
                                     'tick_ms_p99', 'inprocess_env_steps_per_s', 'steps',
                                     'wall_s', 'startup_s', 'launcher_s', 'fallbacks',
-                                    'steady_ticks_per_s')}
+                                    'steady_ticks_per_s', 'tick_phases_ms')}
     print(f'bench_swarm: runs in {root}', flush=True)
     if args.only == 'viz':
         return report_viz(args, viz_cost(root, args.checkpoint, world_config, args.viz_pairs,
@@ -988,7 +999,8 @@ def measure(args, root):
         inproc = inprocess_world(policy, world_config, size, steps)
         key = str(size)
         for name in ('ticks_per_s', 'env_steps_per_s', 'tick_ms_p50', 'tick_ms_p99', 'wall_s',
-                     'startup_s', 'launcher_s', 'fallbacks', 'steady_ticks_per_s'):
+                     'startup_s', 'launcher_s', 'fallbacks', 'steady_ticks_per_s',
+                     'tick_phases_ms'):
             result[name][key] = graph[name]
         result['inprocess_env_steps_per_s'][key] = inproc
         result['steps'][key] = steps
@@ -999,6 +1011,8 @@ def measure(args, root):
               + f' ticks/s after the first window, '
               f'launcher {graph["launcher_s"]:.1f} s, {graph["fallbacks"]} fallbacks); '
               f'in-process {inproc:,.0f} env-steps/s', flush=True)
+        print("  where its simulator's tick went (median ms, wall / CPU): "
+              + format_phases(graph['tick_phases_ms']), flush=True)
 
     if args.only == 'graph':  # parts 1 and 2 alone: the graph's tick targets
         return report_graph(args, result)

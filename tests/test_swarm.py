@@ -134,6 +134,12 @@ def test_execute_from_checkpoint_equals_uav_evaluate(ros_domain, tmp_path):
     assert (summary['episodes'], summary['fallbacks']) == (4, 0), node_logs(tmp_path / 'run')
     assert summary['policy_versions'] == [0] * 5  # flown from the file, no trainer
     assert_same_metrics(summary, reference)
+    # Where the ticks went: every phase timed, and the phases make up the whole tick.
+    phases = summary['tick_phases_ms']
+    assert set(phases) == {'actions', 'world', 'observations', 'bookkeeping', 'tick'}
+    assert all(value['wall_ms_p50'] > 0 for value in phases.values()), phases
+    assert 0.8 < phases['tick']['wall_ms_p50'] / summary['tick_ms_p50'] < 1.25, (
+        phases, summary['tick_ms_p50'])
 
 
 def agent_topics(node, agent):

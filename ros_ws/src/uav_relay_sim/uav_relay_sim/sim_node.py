@@ -48,6 +48,7 @@ from uav_common.swarm_messages import (MessageError, metrics_message, observatio
                                        world_state_message)
 from uav_msgs.msg import Action, Metrics, Observation, Transition, WorldState
 from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS, summarize
+from uav_relay_sim.tick_phases import TickPhases
 from uav_relay_sim.viz_markers import dominance_radius_m, markers_message
 from uav_relay_sim.world import RelayWorld
 from visualization_msgs.msg import MarkerArray
@@ -172,6 +173,7 @@ class SimNode(Node):
         self.links = {'assignment': full((ticks, wc.num_pairs), -1, np.int16),
                       'pair_rate_mbps': full((ticks, wc.num_pairs), 0.0, np.float32)}
         self.tick_ms = full(ticks, 0.0)
+        self.tick_phases = TickPhases(ticks)  # where each tick's wall and CPU time went
         self.episode_ends = full(ticks, False, bool)  # world 0: its episode ended there
         self.version_first_seen = {}  # weight version -> wall time (s) of its first action
         self.phases = {}  # wall time (s since the epoch) of each phase of the mission
@@ -330,10 +332,12 @@ class SimNode(Node):
         self.current = self.world.reset_worlds(done) if done.any() else step
         self.episode_start = done
         self.tick += 1
+        self.tick_phases.lap('world')
         # The links of this step belong to where it ended; a world just reset has none yet.
         self.last_info = None if done[self.viz_world] else step.info
         if self.tick < self.mission_ticks:
             self.publish_tick()
+        self.tick_phases.lap('observations')
         applied = step.info['applied_actions']
         self.last_power_level = applied % len(self.world_config.power_levels_w)
         if self.transition_pub.get_subscription_count():
@@ -366,6 +370,7 @@ class SimNode(Node):
             clock.clock.sec = int(self.sim_time())
             clock.clock.nanosec = int(round((self.sim_time() % 1) * 1e9))
             publish(self, self.clock_pub, clock)
+        self.tick_phases.lap('bookkeeping')
         return step
 
     def publish_metrics(self, window):
@@ -395,10 +400,14 @@ class SimNode(Node):
         self.phases['first_tick'] = time.time()  # tick 0's observations go out
         self.publish_tick()
         began = time.monotonic()
+        self.tick_phases.start()
         for _ in range(self.mission_ticks):
             timeout = (self.swarm.startup_timeout_s if self.tick == 0
                        else self.swarm.action_timeout_s)
-            step = self.step(self.collect_actions(executor, timeout))
+            self.tick_phases.row = self.tick
+            actions = self.collect_actions(executor, timeout)
+            self.tick_phases.lap('actions')
+            step = self.step(actions)
             now = time.monotonic()  # a tick: from its observations out to the next ones out
             self.tick_ms[self.tick - 1] = (now - began) * 1e3
             began = now
@@ -409,6 +418,7 @@ class SimNode(Node):
                 self.publish_metrics(window)
                 window = {'ticks': 0, 'throughput': 0.0, 'collisions': 0,
                           'start': time.monotonic()}
+            self.tick_phases.lap('bookkeeping')
         self.phases['last_tick'] = time.time()  # the last step done
         self.publish_metrics(window)
         wall = time.monotonic() - start
@@ -440,6 +450,7 @@ class SimNode(Node):
                    'tick_ms_p50': float(np.percentile(tick_ms, 50)),
                    'tick_ms_p99': float(np.percentile(tick_ms, 99)),
                    'tick_ms_max': float(np.max(tick_ms)),
+                   'tick_phases_ms': self.tick_phases.summary(done),
                    'policy_versions': [int(v) for v in self.versions],
                    'fallbacks_by_agent': self.fallbacks_by_agent,
                    'dropped_messages': self.drops.counts,
