@@ -36,7 +36,7 @@ class TickPhases:
         self._wall, self._cpu = time.perf_counter(), time.process_time()
 
     def lap(self, phase):
-        """Add the time since the previous lap (or ``start``) to the current row's phase."""
+        """Add the time since the previous call, or ``start``, to the current row's phase."""
         wall, cpu = time.perf_counter(), time.process_time()
         column = self.column[phase]
         if self.row < len(self.wall_ms):
