@@ -39,7 +39,11 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    missions with and without the mission key (``--set swarm.key_file=''``), alternated
    ``--auth-pairs`` times (the order flipping every pair), their median ticks/s side by
    side, the ratio of the medians with a 95 % bootstrap interval (the machine's
-   run-to-run spread) and each pair's ratio; the weight-push latency of 3. with and
+   run-to-run spread) and each pair's ratio; the same for the simulator's CPU per tick
+   (the median of ``tick_phases_ms``' whole tick in each mission: less exposed to the
+   scheduling of seven processes on two cores than the wall time, but the simulator's
+   share of the key's work only, its checks of the actions; the agents' tags are not in
+   it); the weight-push latency of 3. with and
    without the key; and, in this process, the time to tag one agent's weights (the
    checkpoint's architecture) and to check them, and to tag and check one Action and one
    Transition at B = 1. ``--only auth`` runs this part alone.
@@ -340,6 +344,7 @@ def auth_cost(root, checkpoint, actors, world_config, pairs, quick):
     """Measure B = 1 missions and weight pushes with and without the key, side by side."""
     steps = steps_for(1, quick)
     runs = {'with': [], 'without': []}
+    sim_cpu = {'with': [], 'without': []}  # the simulator's CPU ms per tick (median)
     for pair in range(pairs):
         # ABBA: the order flips every pair, so that neither side always runs first.
         order = (('with', ()), ('without', NO_KEY))
@@ -347,6 +352,7 @@ def auth_cost(root, checkpoint, actors, world_config, pairs, quick):
             mission = graph_mission(root, checkpoint, 1, steps, extra,
                                     name=f'auth_{label}_{pair}')
             runs[label].append(mission['ticks_per_s'])
+            sim_cpu[label].append(mission['tick_phases_ms']['tick']['cpu_ms_p50'])
             print(f'auth: B=1 {label} key, run {pair + 1}/{pairs}: '
                   f'{mission["ticks_per_s"]:,.0f} ticks/s', flush=True)
     pushes = {}
@@ -361,6 +367,11 @@ def auth_cost(root, checkpoint, actors, world_config, pairs, quick):
             'b1_tick_rate_ratio_ci95': median_ratio_ci(runs['with'], runs['without']),
             'push_latency_ms_with_key': pushes['with'],
             'push_latency_ms_without_key': pushes['without'], 'tagging': tagging,
+            'b1_sim_cpu_ms_per_tick_with_key': sim_cpu['with'],
+            'b1_sim_cpu_ms_per_tick_without_key': sim_cpu['without'],
+            'b1_sim_cpu_ratio': statistics.median(sim_cpu['with'])
+            / statistics.median(sim_cpu['without']),
+            'b1_sim_cpu_ratio_ci95': median_ratio_ci(sim_cpu['with'], sim_cpu['without']),
             'steps': steps, 'pairs': pairs}
 
 
@@ -843,6 +854,14 @@ def auth_lines(auth):
         low, high = auth['b1_tick_rate_ratio_ci95']
         lines.append(f'auth: 95 % bootstrap interval of the ratio {low:.3f}-{high:.3f}; per '
                      'pair ' + ', '.join(f'{r:.3f}' for r in auth['b1_pair_ratios']))
+    if auth.get('b1_sim_cpu_ratio'):
+        low, high = auth['b1_sim_cpu_ratio_ci95'] or (float('nan'), float('nan'))
+        per_tick = ', '.join(f'{v:.3f}' for v in auth['b1_sim_cpu_ms_per_tick_with_key'])
+        lines.append("auth: the simulator's CPU per tick (median ms of each mission) with the "
+                     f'key {per_tick}, without '
+                     + ', '.join(f'{v:.3f}' for v in auth['b1_sim_cpu_ms_per_tick_without_key'])
+                     + f': ratio of the medians '
+                     f'{auth["b1_sim_cpu_ratio"]:.3f} (95 % interval {low:.3f}-{high:.3f})')
     if auth['push_latency_ms_with_key'] and auth['push_latency_ms_without_key']:
         lines.append(f'auth: weight push latency median {auth["push_latency_ms_with_key"]:.1f}'
                      f' ms with the key, {auth["push_latency_ms_without_key"]:.1f} ms without')
