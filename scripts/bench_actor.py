@@ -77,7 +77,9 @@ def main(argv=None):
     today.load_tensors(tensors)
     previous.load_tensors(tensors)  # each keeps the weights in its own layout
     rng = np.random.default_rng(0)
-    result = {'previous': args.previous, 'checkpoint': str(args.checkpoint),
+    checkpoint = args.checkpoint.resolve()
+    shown = checkpoint.relative_to(REPO) if checkpoint.is_relative_to(REPO) else checkpoint
+    result = {'previous': args.previous, 'checkpoint': str(shown),
               'agent': args.agent, 'architecture': today.architecture,
               'blas_threads': args.blas_threads, 'us_per_call': {}, 'previous_us_per_call': {},
               'ratio': {}}

@@ -40,13 +40,13 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    ``--auth-pairs`` times (the order flipping every pair), their median ticks/s side by
    side, the ratio of the medians with a 95 % bootstrap interval (the machine's
    run-to-run spread) and each pair's ratio; the same for the simulator's CPU per tick
-   (the median of ``tick_phases_ms``' whole tick in each mission: less exposed to the
-   scheduling of seven processes on two cores than the wall time, but the simulator's
-   share of the key's work only, its checks of the actions; the agents' tags are not in
-   it); the weight-push latency of 3. with and
-   without the key; and, in this process, the time to tag one agent's weights (the
-   checkpoint's architecture) and to check them, and to tag and check one Action and one
-   Transition at B = 1. ``--only auth`` runs this part alone.
+   (the median of ``tick_phases_ms``' whole tick in each mission: tried in the hope that
+   it was less exposed than the wall time to the scheduling of seven processes on two
+   cores, which bench_auth_9 did not bear out; it is also the simulator's share of the
+   key's work only, its checks of the actions; the agents' tags are not in it); the
+   weight-push latency of 3. with and without the key; and, in this process, the time to
+   tag one agent's weights (the checkpoint's architecture) and to check them, and to tag
+   and check one Action and one Transition at B = 1. ``--only auth`` runs this part alone.
 
 6. The cost of ``/viz/markers``: B = 1 execute missions with nobody subscribed to it and
    with a subscriber (a separate process taking the serialized markers, as a Foxglove/RViz
@@ -103,6 +103,7 @@ import torch
 from uav_agent.policy_file import GreedyActorPolicy, load_actors
 from uav_common.policy_interface import PolicyView
 from uav_common.world_config import load_world_config
+from uav_relay_sim.tick_phases import format_summary
 from uav_relay_sim.world import RelayWorld
 
 SIZES = (1, 16, 64, 256)
@@ -246,14 +247,6 @@ def weight_push(root, quick, extra=(), name='weights', tree=None):
                        'published': len(published), 'flown': len(latencies)}
 
 
-def format_phases(phases):
-    """Return ``actions 0.61 / 0.40, world ...``: a summary's ``tick_phases_ms`` medians."""
-    if not phases:
-        return '(not in this summary.json)'
-    return ', '.join(f'{name} {value["wall_ms_p50"]:.2f} / {value["cpu_ms_p50"]:.2f}'
-                     for name, value in phases.items())
-
-
 def per_call_ms(function, repeats):
     """Return the median wall time of ``function()`` over ``repeats`` calls, in ms."""
     times = []
@@ -352,7 +345,9 @@ def auth_cost(root, checkpoint, actors, world_config, pairs, quick):
             mission = graph_mission(root, checkpoint, 1, steps, extra,
                                     name=f'auth_{label}_{pair}')
             runs[label].append(mission['ticks_per_s'])
-            sim_cpu[label].append(mission['tick_phases_ms']['tick']['cpu_ms_p50'])
+            phases = mission['tick_phases_ms'] or {}  # None: a mission too short to time
+            if 'tick' in phases:
+                sim_cpu[label].append(phases['tick']['cpu_ms_p50'])
             print(f'auth: B=1 {label} key, run {pair + 1}/{pairs}: '
                   f'{mission["ticks_per_s"]:,.0f} ticks/s', flush=True)
     pushes = {}
@@ -369,8 +364,9 @@ def auth_cost(root, checkpoint, actors, world_config, pairs, quick):
             'push_latency_ms_without_key': pushes['without'], 'tagging': tagging,
             'b1_sim_cpu_ms_per_tick_with_key': sim_cpu['with'],
             'b1_sim_cpu_ms_per_tick_without_key': sim_cpu['without'],
-            'b1_sim_cpu_ratio': statistics.median(sim_cpu['with'])
-            / statistics.median(sim_cpu['without']),
+            'b1_sim_cpu_ratio': (statistics.median(sim_cpu['with'])
+                                 / statistics.median(sim_cpu['without'])
+                                 if sim_cpu['with'] and sim_cpu['without'] else None),
             'b1_sim_cpu_ratio_ci95': median_ratio_ci(sim_cpu['with'], sim_cpu['without']),
             'steps': steps, 'pairs': pairs}
 
@@ -1031,7 +1027,7 @@ def measure(args, root):
               f'launcher {graph["launcher_s"]:.1f} s, {graph["fallbacks"]} fallbacks); '
               f'in-process {inproc:,.0f} env-steps/s', flush=True)
         print("  where its simulator's tick went (median ms, wall / CPU): "
-              + format_phases(graph['tick_phases_ms']), flush=True)
+              + format_summary(graph['tick_phases_ms']), flush=True)
 
     if args.only == 'graph':  # parts 1 and 2 alone: the graph's tick targets
         return report_graph(args, result)

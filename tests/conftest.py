@@ -5,7 +5,9 @@ Tests that need the graph start real processes with the venv's interpreter on a
 ``ROS_DOMAIN_ID`` reserved for that test alone (``domain_coordinator``, the reservation
 ROS's own launch_testing uses) and with localhost-only discovery, so test runs side by side
 never see each other's topics. Every process started here is stopped at teardown, its
-whole process group, and its output is shown when a test fails.
+whole process group, and its output is shown when a test fails; one the test kills (or
+teardown has to) leaves no Fast DDS shared memory behind (``ProcessGroup.kill``, the
+launcher's ``uav_bringup.fastdds_shm`` check).
 """
 
 import os
@@ -17,6 +19,7 @@ import time
 
 import domain_coordinator
 import pytest
+from uav_bringup import fastdds_shm
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 GRAPH_FIXTURES = {'ros_domain', 'processes', 'ros_node'}
@@ -76,6 +79,21 @@ class ProcessGroup:
         """Start a Python script of this repo with the venv's interpreter."""
         return self.start([sys.executable, REPO_ROOT / script, *args], domain_id, name)
 
+    def kill(self, process, timeout=10.0):
+        """
+        SIGKILL ``process``'s group; remove the Fast DDS segment it leaves; return its name.
+
+        A killed node cannot destroy its shared-memory segment (0.5 MB of /dev/shm, kept
+        for good): it is read from ``/proc`` first and removed once the process is gone,
+        if nobody holds its lock.
+        """
+        owned = fastdds_shm.owned_segments(process.pid) if process.poll() is None else set()
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait(timeout)
+        for name in owned:
+            fastdds_shm.remove_left_behind(name)
+        return owned
+
     def stop(self, timeout=60.0):
         """SIGINT every group, then SIGKILL what is left after ``timeout`` seconds."""
         for process in self.processes:
@@ -86,8 +104,7 @@ class ProcessGroup:
             try:
                 process.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                os.killpg(process.pid, signal.SIGKILL)
-                process.wait()
+                self.kill(process)
 
     def logs(self):
         """Return the output of every process, for a failure report."""

@@ -18,6 +18,7 @@ from conftest import REPO_ROOT, ros_environment
 import domain_coordinator
 import numpy as np
 import pytest
+from uav_bringup import fastdds_shm
 from uav_common.bags import BagError, read_metadata, recover, SplitBagWriter, typestore
 import yaml
 
@@ -285,8 +286,9 @@ def test_sigkill_then_recover_keeps_every_flushed_message(processes, ros_domain,
         assert time.monotonic() < deadline, processes.logs()
         time.sleep(0.1)
     recorder = processes.processes[0]
-    recorder.send_signal(signal.SIGKILL)
-    recorder.wait(10)
+    segments = processes.kill(recorder)  # its shared memory removed as the launcher does
+    assert len(segments) == 1, segments
+    assert not any((fastdds_shm.SHM_DIR / name).exists() for name in segments)
     assert not (bag / 'metadata.yaml').exists()
     with pytest.raises(BagError, match='uav_bag recover'):
         read_metadata(bag)

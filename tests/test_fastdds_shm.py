@@ -122,9 +122,12 @@ def assert_no_segment_left(run_dir, killed=None):
 
     :param killed: the nodes killed in the run (SIGKILL), whose segments the launcher must
         have removed; ``[]``: no node may have needed it (each destroyed its own on a stop).
-        After a death a peer may still need it (seen once: the monitor, in a train mission
-        whose agent was killed), so only the killed ones are required then. None: no check
-        of what was removed (a stop while nodes were still being built).
+        With a kill, the removed ones must include the killed ones but may hold more: once
+        the monitor's segment was left as well (a train mission whose agent was killed; the
+        run's logs were not kept, and eight later runs of that test and of the no-respawn
+        one removed only the killed agent's), so why is not known, and what the launcher
+        removed is what this checks (nothing of the run is left in /dev/shm, below). None:
+        no check of what was removed (a stop while nodes were still being built).
     """
     record = json.loads((Path(run_dir) / 'logs' / 'shm_segments.json').read_text())
     for entry in record['segments']:
@@ -136,8 +139,8 @@ def assert_no_segment_left(run_dir, killed=None):
     return record
 
 
-def test_owned_segments_of_a_process_being_made():
-    """A process without a participant yet (or gone) owns nothing; reading it is safe."""
+def test_a_process_without_a_participant_or_gone_owns_no_segment():
+    """Reading ``/proc`` of a process with no Fast DDS participant, or of no process, is safe."""
     assert fastdds_shm.owned_segments(2 ** 22 + 12345) == set()  # no such pid
     child = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(30)'])
     try:

@@ -68,12 +68,15 @@ def test_a_killed_agent_is_respawned_and_flies_the_current_weights(ros_domain, t
     by_agent = summary['fallbacks_by_agent']
     assert by_agent[2] > 0 and by_agent[2] == max(by_agent), summary
     # After its restart the agent took the current weights at once (transient_local) and
-    # its actions carried the version every other agent flew at the end.
+    # its last actions carried a version as new as the other agents' (a push in the last
+    # ticks reaches the five agents at slightly different ticks: seen ending 12, 12, 11, 11,
+    # 11, so "as new as the oldest of the others", not "the newest").
     lives = agent_log.read_text().split('agent 2 ready')
     assert len(lives) == 3, 'the log should show two starts of agent 2'
     versions = [int(v) for v in re.findall(r'flying weights v(\d+)$', lives[2], re.M)]
     assert versions and versions[0] >= 2, lives[2][-2000:]
-    assert summary['policy_versions'][2] == max(summary['policy_versions']), summary
+    flown = summary['policy_versions']
+    assert flown[2] >= min(flown[:2] + flown[3:]) > versions[0], summary
     assert_clean_logs(run_dir)
     # The killed life's shared-memory segment was removed by the launcher; the rest ended
     # with their nodes.

@@ -110,13 +110,13 @@ class Actor:
         x = np.clip((x - self.obs_mean) / self.obs_scale, -OBS_CLIP, OBS_CLIP)
         rows = self._block_rows
         whole = len(x) // rows * rows
-        if whole == len(x) and whole <= rows:
+        if len(x) <= rows:
             return self._forward(x)
         parts = []
         if whole:
             # The whole blocks as one stack (blocks, rows, in): numpy's matmul multiplies
             # each block by its own BLAS call, the same call as for a block alone, without
-            # a Python loop over the blocks (2.4x faster at B = 256 than one call each).
+            # a Python loop over the blocks (greedy 1.55x at B = 256: docs/runs/bench_actor.log).
             parts.append(self._forward(x[:whole].reshape(-1, rows, self.obs_dim))
                          .reshape(whole, self.num_actions))
         if whole < len(x):

@@ -4,10 +4,13 @@ The Fast DDS shared-memory segments of the launcher's node processes, removed af
 On one host Fast DDS carries the graph's data through shared memory: each participant (one
 per node process) makes a segment ``/dev/shm/fastrtps_<16 hex digits>`` (0.5 MB) and holds
 an exclusive ``flock`` on its ``_el`` file for as long as it is alive. The participant
-unlinks both when it is destroyed; a process that ends without that (SIGKILL, an OOM kill,
-a crash) leaves them behind in ``/dev/shm``, which is memory, for good. Fast DDS never
-removes them itself (its ``fastdds shm clean`` tool sweeps every unlocked segment of the
-host, which races with participants being created by other programs).
+unlinks both when it is destroyed. When a process ends without that (SIGKILL, an OOM kill,
+a crash), a peer participant that has the segment open (it received data from it) finds
+the lock free and unlinks both within seconds (tried by hand with two nodes publishing to
+each other, one killed); a segment no live peer had open (a node that only subscribes, the
+whole graph stopping together) stays in ``/dev/shm``, which is memory, for good. Fast DDS's
+``fastdds shm clean`` tool sweeps every unlocked segment of the host, which races with
+participants being created by other programs.
 
 Here only segments known to belong to one of this launcher's children are touched: the
 launcher reads each child's open ``_el`` file from ``/proc/<pid>/fd`` while it runs
@@ -51,7 +54,7 @@ def owned_segments(pid, shm_dir=SHM_DIR):
 def locked(lock_path):
     """Return True if some process holds ``lock_path`` (a segment's ``_el`` file) locked."""
     try:
-        fd = os.open(lock_path, os.O_RDWR)
+        fd = os.open(lock_path, os.O_RDONLY)  # flock needs no write access
     except FileNotFoundError:
         return False
     try:

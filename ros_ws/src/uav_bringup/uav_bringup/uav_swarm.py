@@ -63,6 +63,7 @@ from uav_common.node_lifecycle import READY_TEXT
 from uav_common.params import ConfigError, dump_params
 from uav_common.registry import resolve_sections
 from uav_relay_sim.episode_metrics import METRIC_KEYS
+from uav_relay_sim.tick_phases import format_summary
 import yaml
 
 NODES = ('sim', 'agents', 'trainer', 'monitor')
@@ -264,20 +265,29 @@ class Swarm:
     def note_segments(self):
         """Read which shared-memory segment each running node made (once per process)."""
         for pid, name in list(self._unseen.items()):
-            owned = fastdds_shm.owned_segments(pid)
+            process = self.processes[name]
+            if process.pid != pid or process.poll() is not None:
+                del self._unseen[pid]  # gone before it was read: the pid may be another's
+                continue
+            owned = fastdds_shm.owned_segments(pid)  # alive and unreaped: the pid is its own
             self.segments += [{'node': name, 'pid': pid, 'segment': segment}
                               for segment in sorted(owned)]
-            if owned or self.processes[name].pid != pid or self.processes[name].poll() is not None:
-                del self._unseen[pid]  # read, or gone before its participant was made
+            if owned:
+                del self._unseen[pid]
 
     def remove_left_segments(self):
         """Remove the segments of exited nodes that they left (SIGKILL); write the record."""
         for entry in self.segments:
             process = self.processes[entry['node']]
             exited = process.pid != entry['pid'] or process.poll() is not None
-            if (exited and entry not in self.removed_segments
-                    and fastdds_shm.remove_left_behind(entry['segment'])):
-                self.removed_segments.append(entry)
+            if not exited or entry in self.removed_segments:
+                continue
+            try:
+                if fastdds_shm.remove_left_behind(entry['segment']):
+                    self.removed_segments.append(entry)
+            except OSError as error:  # one unreadable segment must not stop the others
+                print(f'run_swarm: could not remove {entry["node"]}\'s shared-memory '
+                      f'segment {entry["segment"]}: {error}', file=sys.stderr, flush=True)
         path = self.run_dir / SHM_FILE
         path.with_suffix('.tmp').write_text(json.dumps(
             {'segments': self.segments, 'removed': self.removed_segments}, indent=2) + '\n')
@@ -512,6 +522,9 @@ def fly(args, mode, run_dir, env, checkpoint=None, baseline=None, plotter=None,
     summary['phases_s'] = mission_phases(run_dir / 'logs', launched, started,
                                          summary.get('phases', {}), exited)
     print(format_phases(summary['phases_s']), flush=True)
+    if summary.get('tick_phases_ms'):
+        print("run_swarm: a tick's phases (medians, the simulator's wall / CPU ms): "
+              + format_summary(summary['tick_phases_ms']), flush=True)
     (run_dir / 'summary.json.tmp').write_text(json.dumps(summary, indent=2) + '\n')
     (run_dir / 'summary.json.tmp').replace(run_dir / 'summary.json')
     (plotter or Plotter()).draw(run_dir, background=background_plots)

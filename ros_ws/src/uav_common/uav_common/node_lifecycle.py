@@ -4,8 +4,10 @@ Start and stop a node process the same way in every executable.
 ``start_node`` initialises rclpy and builds the node; a bad config (or checkpoint, or bag)
 prints ``<executable>: error: ...`` and gives None, so ``main`` returns 2 without a
 traceback. ``executor_for`` gives the node its executor, or None if a stop came first.
-``stop_node`` takes the node out of its executor, destroys it and shuts rclpy down
-(idempotently). rclpy is imported only when they are called.
+``stop_node`` takes the node out of its executor, destroys it, shuts rclpy down
+(idempotently) and then the executor (which is what destroys the DDS participant, and with
+it the node's Fast DDS shared memory, under an EventsExecutor). rclpy is imported only when
+they are called.
 """
 
 import sys

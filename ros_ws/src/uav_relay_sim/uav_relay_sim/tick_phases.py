@@ -6,11 +6,12 @@ A lock-step tick of the simulator is, in order: waiting for and taking the agent
 publishing the next observations (``observations``: the agents compute from here), and the
 tick's records and transition (``bookkeeping``). ``lap(phase)`` closes the current phase
 of the current tick; ``summary`` gives medians and means per phase, which the simulator
-writes into ``summary.json`` (``tick_phases_ms``) and ``scripts/bench_swarm.py`` prints.
+writes into ``summary.json`` (``tick_phases_ms``) and the launcher and
+``scripts/bench_swarm.py`` print (``format_summary``).
 
 CPU time is the simulator process's (``time.process_time``), all its threads: Fast DDS's
 receive and event threads included, so it can exceed the wall time of a phase. Two clock
-reads per phase (about 1 us each) are the whole cost.
+reads per phase are the whole cost.
 """
 
 import time
@@ -25,8 +26,9 @@ class TickPhases:
 
     def __init__(self, ticks):
         """Hold ``ticks`` rows of every phase."""
-        self.wall_ms = np.zeros((ticks, len(PHASES)))
-        self.cpu_ms = np.zeros((ticks, len(PHASES)))
+        # np.full writes every page now (np.zeros's are mapped at the first lap, mid-mission)
+        self.wall_ms = np.full((ticks, len(PHASES)), 0.0)
+        self.cpu_ms = np.full((ticks, len(PHASES)), 0.0)
         self.column = {phase: index for index, phase in enumerate(PHASES)}
         self.row = 0
         self.start()
@@ -67,3 +69,11 @@ class TickPhases:
                              'cpu_ms_p50': float(np.median(cpu)),
                              'cpu_ms_mean': float(cpu.mean())}
         return result
+
+
+def format_summary(summary):
+    """Return ``actions 0.61 / 0.40, world ...``: the wall / CPU medians of a ``summary``."""
+    if not summary:
+        return '(none recorded)'
+    return ', '.join(f'{name} {value["wall_ms_p50"]:.2f} / {value["cpu_ms_p50"]:.2f}'
+                     for name, value in summary.items())
