@@ -333,6 +333,24 @@ def median_ratio_ci(a, b, resamples=10000, seed=0):
     return [float(x) for x in np.percentile(ratios, [2.5, 97.5])]
 
 
+def paired_ratio_ci(a, b, resamples=10000, seed=0):
+    """
+    Return the median of the pair ratios a[i] / b[i] and a 95 % bootstrap interval of it.
+
+    The pairs are resampled whole: each pair's two missions ran back to back, so a drift of
+    the machine's speed between pairs (which the per-side interval of ``median_ratio_ci``
+    takes as spread) largely cancels in its ratio. The interval is None for fewer than 3
+    pairs.
+    """
+    ratios = np.asarray(a, float) / np.asarray(b, float)
+    median = float(np.median(ratios))
+    if len(ratios) < 3:
+        return median, None
+    rng = np.random.default_rng(seed)
+    samples = np.median(rng.choice(ratios, (resamples, len(ratios))), axis=1)
+    return median, [float(x) for x in np.percentile(samples, [2.5, 97.5])]
+
+
 def auth_cost(root, checkpoint, actors, world_config, pairs, quick):
     """Measure B = 1 missions and weight pushes with and without the key, side by side."""
     steps = steps_for(1, quick)
@@ -356,10 +374,12 @@ def auth_cost(root, checkpoint, actors, world_config, pairs, quick):
         pushes[label] = statistics.median(latencies) if latencies else None
     with_key, without = statistics.median(runs['with']), statistics.median(runs['without'])
     tagging = tagging_ms(actors, world_config)
+    pair_median, pair_ci = paired_ratio_ci(runs['with'], runs['without'])
     return {'b1_ticks_per_s_with_key': runs['with'], 'b1_ticks_per_s_without_key':
             runs['without'], 'b1_tick_rate_ratio': with_key / without,
             'b1_pair_ratios': [a / b for a, b in zip(runs['with'], runs['without'])],
             'b1_tick_rate_ratio_ci95': median_ratio_ci(runs['with'], runs['without']),
+            'b1_pair_ratio_median': pair_median, 'b1_pair_ratio_ci95': pair_ci,
             'push_latency_ms_with_key': pushes['with'],
             'push_latency_ms_without_key': pushes['without'], 'tagging': tagging,
             'b1_sim_cpu_ms_per_tick_with_key': sim_cpu['with'],
@@ -850,6 +870,14 @@ def auth_lines(auth):
         low, high = auth['b1_tick_rate_ratio_ci95']
         lines.append(f'auth: 95 % bootstrap interval of the ratio {low:.3f}-{high:.3f}; per '
                      'pair ' + ', '.join(f'{r:.3f}' for r in auth['b1_pair_ratios']))
+    if auth.get('b1_pair_ratio_ci95'):
+        low, high = auth['b1_pair_ratio_ci95']
+        lines.append(f'auth: median of the {len(auth["b1_pair_ratios"])} pair ratios '
+                     f'{auth["b1_pair_ratio_median"]:.3f} (95 % bootstrap interval over the '
+                     f'pairs {low:.3f}-{high:.3f}): 0.95 '
+                     + ('is below the interval: the <= 5 % cost is shown beyond the noise'
+                        if low >= 0.95 else 'is inside the interval: not shown beyond the '
+                        'noise'))
     if auth.get('b1_sim_cpu_ratio'):
         low, high = auth['b1_sim_cpu_ratio_ci95'] or (float('nan'), float('nan'))
         per_tick = ', '.join(f'{v:.3f}' for v in auth['b1_sim_cpu_ms_per_tick_with_key'])
