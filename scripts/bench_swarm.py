@@ -247,10 +247,12 @@ def weight_push(root, quick, extra=(), name='weights', tree=None):
                        'published': len(published), 'flown': len(latencies)}
 
 
-def per_call_ms(function, repeats):
+def per_call_ms(function, repeats, before=None):
     """Return the median wall time of ``function()`` over ``repeats`` calls, in ms."""
     times = []
     for _ in range(repeats):
+        if before is not None:
+            before()  # not timed
         begin = time.perf_counter()
         function()
         times.append((time.perf_counter() - begin) * 1e3)
@@ -310,6 +312,23 @@ def tagging_ms(actors, world_config):
     result['action_one_shot_tag_ms'] = per_call_ms(
         lambda: hmac.digest(key._secret, b''.join((prefix, signed[:4], signed[36:])),
                             'sha256'), 2000)
+    # The tag as it was before the two sha256 states: a copy of an hmac.HMAC that had taken
+    # the key and the prefix (the same bytes).
+    base = hmac.new(key._secret, prefix, 'sha256')
+
+    def hmac_copy_tag():
+        mac = base.copy()
+        mac.update(signed[:4])
+        mac.update(signed[36:])
+        return mac.digest()
+    assert hmac_copy_tag() == key.tag('uav_msgs/msg/Action', signed)
+    result['action_hmac_copy_tag_ms'] = per_call_ms(hmac_copy_tag, 2000)
+    # Both again with the caches flushed before each call (a 32 MB array summed): an agent
+    # tags one action a tick, after six other processes have had the two cores.
+    flush = np.ones(4 << 20).sum
+    result['action_tag_cold_ms'] = per_call_ms(
+        lambda: key.tag('uav_msgs/msg/Action', signed), 300, before=flush)
+    result['action_hmac_copy_tag_cold_ms'] = per_call_ms(hmac_copy_tag, 300, before=flush)
     # A push: the trainer tags N agents' weights, each agent checks its own.
     result['push_ms'] = (wc.num_uavs * (result['weights_sign_ms']
                                         - result['weights_serialize_ms'])
@@ -900,7 +919,13 @@ def auth_lines(auth):
         lines.append(f'auth: an agent\'s tagged action: {tagging["action_bytes_sign_ms"]:.4f} ms '
                      f'written from numpy, {tagging["action_message_sign_ms"]:.4f} ms as an '
                      f'rclpy message; its tag {tagging["action_tag_ms"]:.4f} ms, one-shot HMAC '
-                     f'{tagging["action_one_shot_tag_ms"]:.4f} ms')
+                     f'{tagging["action_one_shot_tag_ms"]:.4f} ms'
+                     + (f', a copy of an hmac.HMAC {tagging["action_hmac_copy_tag_ms"]:.4f} ms'
+                        if 'action_hmac_copy_tag_ms' in tagging else ''))
+    if 'action_tag_cold_ms' in tagging:
+        lines.append(f'auth: with the caches flushed before each call: the tag '
+                     f'{tagging["action_tag_cold_ms"]:.4f} ms, a copy of an hmac.HMAC '
+                     f'{tagging["action_hmac_copy_tag_cold_ms"]:.4f} ms')
     return lines
 
 

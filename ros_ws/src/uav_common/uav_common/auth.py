@@ -26,6 +26,7 @@ the mode of nodes started by hand without ``swarm.key_file``, which they log as 
 """
 
 import functools
+import hashlib
 import hmac
 import os
 from pathlib import Path
@@ -37,6 +38,7 @@ KEY_BYTES = 32
 TAG_BYTES = 32
 _TAG = slice(4, 4 + TAG_BYTES)  # after the CDR encapsulation header
 _DOMAIN = b'uav-relay-marl/auth/1\0'
+_SHA256_BLOCK = 64  # bytes: HMAC pads the key to the hash's block
 
 
 class AuthError(ValueError):
@@ -95,7 +97,8 @@ class MissionKey:
         self._secret = bytes(secret)
         self.mission_id = str(mission_id)
         self._prefix = _DOMAIN + self.mission_id.encode() + b'\0'
-        # type name -> an HMAC that has taken the key and what precedes the message's bytes
+        # type name -> the inner and outer sha256 states of HMAC, after the padded key (and,
+        # inner, what precedes the message's bytes)
         self._bases = {}
 
     @classmethod
@@ -109,19 +112,28 @@ class MissionKey:
 
     def tag(self, type_name, serialized):
         """Return the 32-byte tag of a serialized message (its tag bytes are skipped)."""
-        base = self._bases.get(type_name)
-        if base is None:
-            base = self._bases[type_name] = hmac.new(
-                self._secret, self._prefix + type_name.encode() + b'\0', 'sha256')
-        # A copy of an HMAC that has taken the key and the prefix: the key's pads and the
-        # prefix are not hashed again for every message of every tick (1.1x one-shot
-        # hmac.digest on an Action: scripts/bench_swarm.py --only auth), and no joined copy
-        # of a large message's body is made.
-        mac = base.copy()
-        body = memoryview(serialized)
-        mac.update(body[:_TAG.start])
-        mac.update(body[_TAG.stop:])
-        return mac.digest()
+        states = self._bases.get(type_name) or self._hash_states(type_name)
+        # HMAC-SHA256 written out (RFC 2104) from two sha256 states that have taken the
+        # padded key and the prefix: a message costs two copies, three updates and two
+        # digests, about half of hmac.HMAC.copy's path and fewer cold cache lines
+        # (scripts/bench_swarm.py --only auth prints both). The body is sliced, a copy: on
+        # the small messages of every tick cheaper than a memoryview, and a push's copy of
+        # its weights is microseconds of a push's milliseconds.
+        inner = states[0].copy()
+        inner.update(serialized[:_TAG.start])
+        inner.update(serialized[_TAG.stop:])
+        outer = states[1].copy()
+        outer.update(inner.digest())
+        return outer.digest()
+
+    def _hash_states(self, type_name):
+        """Return (and keep) the inner and outer sha256 states of ``type_name``'s tags."""
+        padded = self._secret.ljust(_SHA256_BLOCK, b'\0')  # a key shorter than the block
+        inner = hashlib.sha256(bytes(b ^ 0x36 for b in padded))
+        inner.update(self._prefix + type_name.encode() + b'\0')
+        outer = hashlib.sha256(bytes(b ^ 0x5C for b in padded))
+        self._bases[type_name] = inner, outer
+        return inner, outer
 
     def sign(self, message):
         """Return ``message`` serialized with its tag set (bytes for ``publish``)."""
