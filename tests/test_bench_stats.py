@@ -1,6 +1,7 @@
 """The intervals ``scripts/bench_swarm.py`` puts on a with/without ratio."""
 
 import importlib.util
+import json
 
 from conftest import REPO_ROOT
 import numpy as np
@@ -33,3 +34,31 @@ def test_too_few_pairs_have_no_interval():
     assert bench.paired_ratio_ci([2.0, 3.0], [2.0, 2.0]) == (1.25, None)
     median, interval = bench.paired_ratio_ci([1.0, 2.0, 4.0], [1.0, 2.0, 2.0])
     assert median == 1.0 and interval[0] <= 1.0 <= interval[1]
+
+
+def auth_table():
+    """Load ``scripts/auth_table.py`` as a module."""
+    spec = importlib.util.spec_from_file_location('auth_table',
+                                                  REPO_ROOT / 'scripts' / 'auth_table.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_auth_table_recomputes_the_ratios_and_names_a_bad_run(tmp_path, capsys):
+    run = {'b1_ticks_per_s_with_key': [90.0, 200.0, 300.0, 95.0],
+           'b1_ticks_per_s_without_key': [100.0, 200.0, 310.0, 100.0],
+           'tagging': {'push_ms': 0.25}}
+    good = tmp_path / 'bench_auth_2.json'
+    good.write_text(json.dumps({'auth': run}))  # as a whole bench_swarm run keeps it
+    assert auth_table().main([str(good)]) == 0
+    cells = capsys.readouterr().out.splitlines()[2].split(' | ')
+    assert cells[1:3] == ['4', '100-310']
+    assert cells[3] == f'{(95 + 200) / (100 + 200):.3f}'  # medians of even-length sides
+    assert cells[5] == f'{(0.95 + 300 / 310) / 2:.3f}'  # the pair ratios' median
+    assert cells[-1] == '0.25 |'
+    bad = tmp_path / 'bench_auth_3.json'
+    bad.write_text(json.dumps({'b1_ticks_per_s_with_key': [1.0],
+                               'b1_ticks_per_s_without_key': [], 'tagging': {}}))
+    assert auth_table().main([str(good), str(bad)]) == 1
+    assert 'bench_auth_3.json' in capsys.readouterr().err

@@ -1,0 +1,83 @@
+#!/usr/bin/env python3
+"""
+Tabulate every recorded run of ``bench_swarm.py --only auth`` (the key's cost at B = 1).
+
+    python scripts/auth_table.py [docs/runs/bench_auth*.json ...]
+
+One Markdown row per run, in the runs' order: pairs, the B = 1 tick rates without the key,
+the ratio of the medians with its per-side bootstrap interval, the median of the pair ratios
+with its interval over the pairs (both recomputed here from the runs' ticks/s, with
+``bench_swarm``'s own functions, for runs made before the script printed them) and the
+in-process work of one weight push. The README's Trust section is drawn from it.
+"""
+
+import argparse
+import importlib.util
+import json
+from pathlib import Path
+import re
+import statistics
+import sys
+
+RUNS = Path(__file__).resolve().parent.parent / 'docs' / 'runs'
+
+
+def bench_swarm():
+    """Load ``bench_swarm.py`` beside this script as a module (it is not a package)."""
+    spec = importlib.util.spec_from_file_location(
+        'bench_swarm', Path(__file__).resolve().parent / 'bench_swarm.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def run_order(path):
+    """Sort key: ``bench_auth.json`` first, then by its number (``_2`` < ``_10``)."""
+    match = re.fullmatch(r'bench_auth(?:_(\d+))?', path.stem)
+    return (0, int(match.group(1) or 1)) if match else (1, path.stem)
+
+
+def interval(values):
+    """Format a 95 % interval, or a dash when there is none."""
+    return f'{values[0]:.3f}-{values[1]:.3f}' if values else '-'
+
+
+def row(bench, path):
+    """Return the table row of one run's JSON (``--json`` of ``--only auth``)."""
+    auth = json.loads(path.read_text())
+    auth = auth.get('auth', auth)  # a whole bench_swarm run keeps the part under 'auth'
+    with_key = auth['b1_ticks_per_s_with_key']
+    without = auth['b1_ticks_per_s_without_key']
+    if not (isinstance(with_key, list) and len(with_key) == len(without) > 0):
+        raise ValueError(f'{path}: no paired B = 1 runs (b1_ticks_per_s_with_key/without_key)')
+    ratio = statistics.median(with_key) / statistics.median(without)
+    pair_median, pair_ci = bench.paired_ratio_ci(with_key, without)
+    return (f'| `{path.stem}` | {len(with_key)} | {min(without):.0f}-{max(without):.0f} | '
+            f'{ratio:.3f} | {interval(bench.median_ratio_ci(with_key, without))} | '
+            f'{pair_median:.3f} | {interval(pair_ci)} | {auth["tagging"]["push_ms"]:.2f} |')
+
+
+def main(argv=None):
+    """Print the table of the runs given (default: every ``docs/runs/bench_auth*.json``)."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('runs', nargs='*', type=Path)
+    args = parser.parse_args(argv)
+    paths = args.runs or sorted((p for p in RUNS.glob('bench_auth*.json')
+                                 if 'tagging' not in p.stem), key=run_order)
+    if not paths:
+        parser.error(f'no runs given and none in {RUNS}')
+    bench = bench_swarm()
+    print('| run | pairs | ticks/s without the key | ratio of the medians | per-side 95 % '
+          'interval | median pair ratio | 95 % interval over the pairs | push work (ms) |')
+    print('|---|---|---|---|---|---|---|---|')
+    for path in paths:
+        try:
+            print(row(bench, path))
+        except (OSError, ValueError, KeyError) as error:
+            print(f'auth_table: error: {path}: {error!r}', file=sys.stderr)
+            return 1
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
