@@ -7,7 +7,7 @@ ROS's own launch_testing uses) and with localhost-only discovery, so test runs s
 never see each other's topics. Every process started here is stopped at teardown, its
 whole process group, and its output is shown when a test fails; one the test kills (or
 teardown has to) leaves no Fast DDS shared memory behind (``ProcessGroup.kill``, the
-launcher's ``uav_bringup.fastdds_shm`` check).
+launcher's ``uav_common.fastdds_shm`` check).
 """
 
 import os
@@ -19,7 +19,7 @@ import time
 
 import domain_coordinator
 import pytest
-from uav_bringup import fastdds_shm
+from uav_common import fastdds_shm
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 GRAPH_FIXTURES = {'ros_domain', 'processes', 'ros_node'}

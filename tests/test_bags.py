@@ -18,7 +18,7 @@ from conftest import REPO_ROOT, ros_environment
 import domain_coordinator
 import numpy as np
 import pytest
-from uav_bringup import fastdds_shm
+from uav_common import fastdds_shm
 from uav_common.bags import BagError, read_metadata, recover, SplitBagWriter, typestore
 import yaml
 

@@ -17,7 +17,7 @@ import sys
 import time
 
 from conftest import REPO_ROOT, ros_environment
-from uav_bringup import fastdds_shm
+from uav_common import fastdds_shm
 
 # A node as the launcher's forked ones end: spun by the EventsExecutor, stopped by a
 # signal, then os._exit (no interpreter teardown that could destroy the participant).
@@ -74,6 +74,16 @@ def test_a_segment_whose_owner_lives_is_kept_and_read_as_its(tmp_path):
     assert not fastdds_shm.remove_left_behind(name, shm_dir=tmp_path)  # gone already
 
 
+def test_a_stopping_process_removes_its_own_segments_even_locked(tmp_path):
+    name, other = fake_segment(tmp_path), fake_segment(tmp_path)
+    with open(tmp_path / f'{name}_el', 'ab') as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # its own lock, as a participant not yet destroyed
+        gone = f'fastrtps_{secrets.token_hex(8)}'  # destroyed by its participant already
+        assert fastdds_shm.remove_own({name, gone}, shm_dir=tmp_path) == {name}
+    assert not (tmp_path / name).exists() and not (tmp_path / f'{name}_el').exists()
+    assert (tmp_path / other).exists() and (tmp_path / f'{other}_el').exists()  # not named
+
+
 def test_only_lock_files_of_segments_count(tmp_path):
     name = fake_segment(tmp_path)
     (tmp_path / 'fastrtps_port7000_el').write_bytes(b'')  # a port's lock, not a segment's
@@ -121,21 +131,25 @@ def assert_no_segment_left(run_dir, killed=None):
     No segment of the run's node processes (as the launcher read them) is left in /dev/shm.
 
     :param killed: the nodes killed in the run (SIGKILL), whose segments the launcher must
-        have removed; ``[]``: no node may have needed it (each destroyed its own on a stop).
-        With a kill, the removed ones must include the killed ones but may hold more: once
-        the monitor's segment was left as well (a train mission whose agent was killed; the
-        run's logs were not kept, and eight later runs of that test and of the no-respawn
-        one removed only the killed agent's), so why is not known, and what the launcher
-        removed is what this checks (nothing of the run is left in /dev/shm, below). None:
-        no check of what was removed (a stop while nodes were still being built).
+        have known (read while they ran) and which must be gone; ``[]``: no node may have
+        needed removing (each destroyed its own on a stop). With a kill, who removed the
+        killed node's segment is not fixed: a live peer that had it open unlinks it within
+        seconds, which on a slow minute (a fresh clone's test run) came before the launcher,
+        so that it removed none. And the removed ones may hold more than the killed: once the
+        monitor's segment was left as well (a train mission whose agent was killed; the run's
+        logs were not kept, and eight later runs removed only the killed agent's), so why is
+        not known. None: no check of what was removed (a stop while nodes were still being
+        built).
     """
     record = json.loads((Path(run_dir) / 'logs' / 'shm_segments.json').read_text())
     for entry in record['segments']:
         assert not (fastdds_shm.SHM_DIR / entry['segment']).exists(), entry
     if killed is not None:
         assert record['segments'], record
+        known = {e['node'] for e in record['segments']}
         removed = {e['node'] for e in record['removed']}
-        assert removed >= set(killed) if killed else removed == set(), record
+        assert known >= set(killed) and known >= removed if killed else removed == set(), \
+            record
     return record
 
 

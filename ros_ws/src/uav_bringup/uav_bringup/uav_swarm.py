@@ -55,9 +55,9 @@ import time
 
 import uav_agent.one_blas_thread  # noqa: F401,I100  (before numpy: forked agents inherit it)
 from uav_agent.baselines import BASELINES  # noqa: I100
-from uav_bringup import fastdds_shm
 from uav_bringup.node_spawn import (fork_call, spawn_exec, spawn_fork, SPAWN_MODES,
                                     stop_signals_held)
+from uav_common import fastdds_shm
 from uav_common.auth import create_key_file, read_key_file
 from uav_common.node_lifecycle import READY_TEXT
 from uav_common.params import ConfigError, dump_params

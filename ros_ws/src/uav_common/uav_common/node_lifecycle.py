@@ -85,14 +85,29 @@ def stop_node(node, executor=None):
     them its DDS participant, alive until it is shut down; a node stopped by a signal then
     ended (the launcher's forked nodes leave by ``os._exit``) without destroying its
     participant, which left its 0.5 MB shared-memory segment in /dev/shm for good.
+
+    Its segments are read first; one still in /dev/shm once everything is down is removed
+    here, with a line on stderr (every caller's process ends right after). A fresh clone's
+    test run once found the segment of a probe node stopped this way left behind; 11 reruns
+    of that test and 10 of its probe by hand left none, so why is not known. The launcher
+    would remove such a segment after the node's exit as well, but as a dead node's, and a
+    node started without the launcher has nobody to do it.
     """
+    import os
+
     import rclpy
+    from uav_common import fastdds_shm
+    segments = fastdds_shm.owned_segments(os.getpid())
     if executor is not None:
         executor.remove_node(node)
     node.destroy_node()
     rclpy.try_shutdown()
     if executor is not None:
         executor.shutdown()
+    left = fastdds_shm.remove_own(segments)
+    if left:
+        print(f'stop_node: removed Fast DDS segment(s) {", ".join(sorted(left))} that this '
+              "process's participant left in /dev/shm", file=sys.stderr, flush=True)
 
 
 def publish(node, publisher, message):

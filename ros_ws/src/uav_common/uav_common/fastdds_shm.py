@@ -85,3 +85,23 @@ def remove_left_behind(name, shm_dir=SHM_DIR):
         except FileNotFoundError:
             pass
     return removed
+
+
+def remove_own(names, shm_dir=SHM_DIR):
+    """
+    Remove this process's segments ``names`` (and lock files) still in ``shm_dir``.
+
+    For a process whose participant is destroyed and that is about to end: the lock is its
+    own, so it is not checked. Return the names of the segments that were still there.
+    """
+    left = set()
+    for name in names:
+        for path in (shm_dir / name, shm_dir / f'{name}_el'):
+            try:
+                path.unlink()
+                left.add(name)
+            except FileNotFoundError:
+                pass
+            except OSError:  # e.g. another user's /dev/shm entry: not this process's to fix
+                pass
+    return left
