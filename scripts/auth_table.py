@@ -9,6 +9,12 @@ the ratio of the medians with its per-side bootstrap interval, the median of the
 with its interval over the pairs (both recomputed here from the runs' ticks/s, with
 ``bench_swarm``'s own functions, for runs made before the script printed them) and the
 in-process work of one weight push. The README's Trust section is drawn from it.
+
+    python scripts/auth_table.py --pool bench_auth_11 bench_auth_12
+
+adds one row of those runs' pairs taken together (runs of the same code: a pair's ratio is
+its own, so pairs of different runs, days or machines pool; the ratio of the medians does
+not, and is left out of that row).
 """
 
 import argparse
@@ -42,14 +48,20 @@ def interval(values):
     return f'{values[0]:.3f}-{values[1]:.3f}' if values else '-'
 
 
-def row(bench, path):
-    """Return the table row of one run's JSON (``--json`` of ``--only auth``)."""
+def read_run(path):
+    """Return ``(ticks/s with the key, without, its auth part)`` of one run's JSON."""
     auth = json.loads(path.read_text())
     auth = auth.get('auth', auth)  # a whole bench_swarm run keeps the part under 'auth'
     with_key = auth['b1_ticks_per_s_with_key']
     without = auth['b1_ticks_per_s_without_key']
     if not (isinstance(with_key, list) and len(with_key) == len(without) > 0):
         raise ValueError(f'{path}: no paired B = 1 runs (b1_ticks_per_s_with_key/without_key)')
+    return with_key, without, auth
+
+
+def row(bench, path):
+    """Return the table row of one run's JSON (``--json`` of ``--only auth``)."""
+    with_key, without, auth = read_run(path)
     ratio = statistics.median(with_key) / statistics.median(without)
     pair_median, pair_ci = bench.paired_ratio_ci(with_key, without)
     return (f'| `{path.stem}` | {len(with_key)} | {min(without):.0f}-{max(without):.0f} | '
@@ -57,11 +69,27 @@ def row(bench, path):
             f'{pair_median:.3f} | {interval(pair_ci)} | {auth["tagging"]["push_ms"]:.2f} |')
 
 
+def pooled_row(bench, paths):
+    """Return the row of the pairs of ``paths`` taken together (no ratio of the medians)."""
+    runs = [read_run(path) for path in paths]
+    with_key = [value for run in runs for value in run[0]]
+    without = [value for run in runs for value in run[1]]
+    pair_median, pair_ci = bench.paired_ratio_ci(with_key, without)
+    names = ' + '.join(f'`{path.stem}`' for path in paths)
+    return (f'| {names} | {len(with_key)} | {min(without):.0f}-{max(without):.0f} | - | - | '
+            f'{pair_median:.3f} | {interval(pair_ci)} | - |')
+
+
 def main(argv=None):
     """Print the table of the runs given (default: every ``docs/runs/bench_auth*.json``)."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('runs', nargs='*', type=Path)
+    parser.add_argument('--pool', nargs='+', metavar='RUN', default=[],
+                        help="also one row of these runs' pairs together (names in "
+                             f'{RUNS} without .json, or paths)')
     args = parser.parse_args(argv)
+    pool = [Path(name) if Path(name).suffix == '.json' else RUNS / f'{name}.json'
+            for name in args.pool]
     paths = args.runs or sorted((p for p in RUNS.glob('bench_auth*.json')
                                  if 'tagging' not in p.stem), key=run_order)
     if not paths:
@@ -76,6 +104,14 @@ def main(argv=None):
         except (OSError, ValueError, KeyError) as error:
             print(f'auth_table: error: {path}: {error!r}', file=sys.stderr)
             return 1
+    for path in pool:
+        try:
+            read_run(path)
+        except (OSError, ValueError, KeyError) as error:
+            print(f'auth_table: error: --pool {path}: {error!r}', file=sys.stderr)
+            return 1
+    if pool:
+        print(pooled_row(bench, pool))
     return 0
 
 

@@ -62,3 +62,20 @@ def test_auth_table_recomputes_the_ratios_and_names_a_bad_run(tmp_path, capsys):
                                'b1_ticks_per_s_without_key': [], 'tagging': {}}))
     assert auth_table().main([str(good), str(bad)]) == 1
     assert 'bench_auth_3.json' in capsys.readouterr().err
+
+
+def test_auth_table_pools_the_pairs_of_several_runs(tmp_path, capsys):
+    first, second = tmp_path / 'bench_auth_5.json', tmp_path / 'bench_auth_6.json'
+    first.write_text(json.dumps({'b1_ticks_per_s_with_key': [90.0, 180.0],
+                                 'b1_ticks_per_s_without_key': [100.0, 200.0],
+                                 'tagging': {'push_ms': 0.2}}))
+    second.write_text(json.dumps({'b1_ticks_per_s_with_key': [400.0],  # a faster machine
+                                  'b1_ticks_per_s_without_key': [400.0],
+                                  'tagging': {'push_ms': 0.3}}))
+    assert auth_table().main([str(first), '--pool', str(first), str(second)]) == 0
+    cells = capsys.readouterr().out.splitlines()[-1].split(' | ')
+    assert cells[0] == '| `bench_auth_5` + `bench_auth_6`'
+    assert cells[1:5] == ['3', '100-400', '-', '-']
+    assert cells[5] == '0.900'  # the median of 0.9, 0.9 and 1.0, whatever each run's speed
+    assert auth_table().main([str(first), '--pool', str(tmp_path / 'missing.json')]) == 1
+    assert 'missing.json' in capsys.readouterr().err
