@@ -12,6 +12,7 @@ they are called.
 
 import sys
 
+from uav_common import fastdds_shm  # at import, not at the stop: see stop_node
 from uav_common.params import ConfigError
 
 
@@ -91,12 +92,14 @@ def stop_node(node, executor=None):
     test run once found the segment of a probe node stopped this way left behind; 11 reruns
     of that test and 10 of its probe by hand left none, so why is not known. The launcher
     would remove such a segment after the node's exit as well, but as a dead node's, and a
-    node started without the launcher has nobody to do it.
+    node started without the launcher has nobody to do it. (``fastdds_shm`` is imported with
+    this module: a KeyboardInterrupt of the stop's SIGINT can land on any Python line after
+    the spin returns, and an import here, many lines of importlib, caught one in
+    scripts/bench_dds.py's echo process.)
     """
     import os
 
     import rclpy
-    from uav_common import fastdds_shm
     segments = fastdds_shm.owned_segments(os.getpid())
     if executor is not None:
         executor.remove_node(node)
