@@ -40,6 +40,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 TOPICS = ('/bench_dds/observation', '/bench_dds/action')
+ANSWER_TIMEOUT_S = 10.0
 
 
 def encoded(size, obs_dim, num_actions):
@@ -163,7 +164,7 @@ def through_graph(sides, size, rounds, gap_s, env):
         deadline = time.monotonic() + 30
         while not (writer.get_subscription_count() and node.count_publishers(TOPICS[1])):
             if time.monotonic() > deadline or peer.poll() is not None:
-                raise RuntimeError('bench_dds: the echo process did not join the graph')
+                raise RuntimeError('the echo process did not join the graph')
             executor.spin_once(timeout_sec=0.05)
         arrays = encoded(size, sides.obs_dim, sides.num_actions)
         walls, cpus = [], []
@@ -171,12 +172,14 @@ def through_graph(sides, size, rounds, gap_s, env):
         for tick in range(warmup + rounds):
             begin, cpu = time.perf_counter(), time.process_time()
             writer.publish(sides.observation(tick, arrays))
+            waited = time.monotonic() + ANSWER_TIMEOUT_S
             while not answers:
                 executor.spin_once(timeout_sec=1.0)
-                if not answers and peer.poll() is not None:
-                    raise RuntimeError('bench_dds: the echo process died')
+                if not answers and (peer.poll() is not None or time.monotonic() > waited):
+                    raise RuntimeError(f'no answer to round {tick} from the echo '
+                                       f'process (exit code {peer.poll()})')
             if sides.take(answers.pop(), size) != tick:
-                raise RuntimeError(f'bench_dds: an answer out of order at round {tick}')
+                raise RuntimeError(f'an answer out of order at round {tick}')
             if tick >= warmup:
                 walls.append(time.perf_counter() - begin)
                 cpus.append(time.process_time() - cpu)
@@ -191,10 +194,10 @@ def through_graph(sides, size, rounds, gap_s, env):
             out, _ = peer.communicate(timeout=30)
         except subprocess.TimeoutExpired:
             peer.kill()
-            raise RuntimeError('bench_dds: the echo process did not stop on SIGINT') from None
+            raise RuntimeError('the echo process did not stop on SIGINT') from None
     reported = json.loads(out.strip().splitlines()[-1])
     if peer.returncode != 0 or reported['answers'] != warmup + rounds:
-        raise RuntimeError(f'bench_dds: the echo process exited {peer.returncode} after '
+        raise RuntimeError(f'the echo process exited {peer.returncode} after '
                            f'{reported["answers"]} answers of {warmup + rounds}')
     walls = sorted(walls)
     return (1e3 * statistics.median(walls), 1e3 * walls[int(0.99 * (len(walls) - 1))],
@@ -221,10 +224,24 @@ def main(argv=None):
     if args.rounds < 10 or args.repeats < 1 or args.gap_ms < 0 or min(args.sizes) < 1:
         parser.error('--rounds >= 10, --repeats >= 1, --gap-ms >= 0 and sizes >= 1')
     from uav_agent.actor_file import read_actors
-    import domain_coordinator
-    meta = read_actors(args.checkpoint)[0]
+    try:
+        meta = read_actors(args.checkpoint)[0]
+    except (OSError, ValueError) as error:
+        parser.error(f'--checkpoint {args.checkpoint}: {error}')
     key = os.urandom(32)  # the echo's copy goes through its environment (BENCH_DDS_KEY)
     sides = Sides(meta['obs_dim'], meta['num_actions'], key)
+    try:
+        results = measure(args, sides, key)
+    except RuntimeError as error:
+        print(f'bench_dds: error: {error}', file=sys.stderr)
+        return 1
+    report(args, results)
+    return 0
+
+
+def measure(args, sides, key):
+    """Return the results of every B (through the graph and in-process, alternated)."""
+    import domain_coordinator
     gap_s = args.gap_ms / 1e3
     results = {}
     with domain_coordinator.domain_id() as domain:
@@ -262,6 +279,11 @@ def main(argv=None):
                     run[name] for run in runs['inprocess_parts_ms'])
                     for name in runs['inprocess_parts_ms'][0]},
                 'graph_cpu_over_inprocess': (cpu + peer) / local, 'runs': runs}
+    return results
+
+
+def report(args, results):
+    """Print the table; write the JSON if asked."""
     print(f'\n{"B":>4} {"obs bytes":>10} {"round p50 ms":>13} {"p99 ms":>8} '
           f'{"CPU sim side":>13} {"CPU agent side":>15} {"in-process CPU":>15} {"ratio":>7}')
     for size, r in results.items():
@@ -274,7 +296,6 @@ def main(argv=None):
         args.json.write_text(json.dumps({'rounds': args.rounds, 'gap_ms': args.gap_ms,
                                          'repeats': args.repeats, 'sizes': results},
                                         indent=2) + '\n')
-    return 0
 
 
 if __name__ == '__main__':

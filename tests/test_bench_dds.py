@@ -34,3 +34,10 @@ def test_out_of_range_arguments_are_named():
     run = subprocess.run([sys.executable, SCRIPT, '--rounds', '5'], cwd=REPO_ROOT,
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 2 and '--rounds >= 10' in run.stderr
+
+
+def test_a_missing_checkpoint_is_named(tmp_path):
+    missing = tmp_path / 'none.pt'
+    run = subprocess.run([sys.executable, SCRIPT, '--checkpoint', missing], cwd=REPO_ROOT,
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2 and str(missing) in run.stderr and 'Traceback' not in run.stderr
