@@ -18,7 +18,6 @@ not, and is left out of that row).
 """
 
 import argparse
-import importlib.util
 import json
 from pathlib import Path
 import re
@@ -26,15 +25,6 @@ import statistics
 import sys
 
 RUNS = Path(__file__).resolve().parent.parent / 'docs' / 'runs'
-
-
-def bench_swarm():
-    """Load ``bench_swarm.py`` beside this script as a module (it is not a package)."""
-    spec = importlib.util.spec_from_file_location(
-        'bench_swarm', Path(__file__).resolve().parent / 'bench_swarm.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def run_order(path):
@@ -94,7 +84,7 @@ def main(argv=None):
                                  if 'tagging' not in p.stem), key=run_order)
     if not paths:
         parser.error(f'no runs given and none in {RUNS}')
-    bench = bench_swarm()
+    import bench_swarm as bench  # beside this script (it imports torch: only when used)
     print('| run | pairs | ticks/s without the key | ratio of the medians | per-side 95 % '
           'interval | median pair ratio | 95 % interval over the pairs | push work (ms) |')
     print('|---|---|---|---|---|---|---|---|')

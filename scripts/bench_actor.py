@@ -14,15 +14,15 @@ node (``--blas-threads``: it must be set before numpy loads, so it is read here 
 """
 
 import argparse
-import importlib.util
 import json
 import os
 from pathlib import Path
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
+
+import previous_revision  # beside this script
 
 ACTOR_PATH = 'ros_ws/src/uav_agent/uav_agent/actor.py'
 REPO = Path(__file__).resolve().parent.parent
@@ -30,17 +30,7 @@ REPO = Path(__file__).resolve().parent.parent
 
 def load_previous(revision, folder):
     """Import ``actor.py`` as it was at git ``revision`` (a module of its own)."""
-    source = subprocess.run(['git', 'show', f'{revision}:{ACTOR_PATH}'], cwd=REPO,
-                            capture_output=True, text=True)
-    if source.returncode != 0:
-        raise SystemExit(f'bench_actor: no {ACTOR_PATH} at {revision!r}: '
-                         f'{source.stderr.strip()}')
-    path = Path(folder) / 'previous_actor.py'
-    path.write_text(source.stdout)
-    spec = importlib.util.spec_from_file_location('previous_actor', path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return previous_revision.load_previous('bench_actor', ACTOR_PATH, revision, folder)
 
 
 def per_call_us(function, calls):

@@ -22,15 +22,14 @@ prints the ratio: the side-by-side figure for a change to the kernel.
 """
 
 import argparse
-import importlib.util
 import json
 from pathlib import Path
-import subprocess
 import sys
 import tempfile
 import time
 
 import numpy as np
+import previous_revision  # beside this script
 from uav_common.world_config import WorldConfig
 from uav_relay_sim import world_kernel
 from uav_relay_sim.world import RelayWorld
@@ -72,18 +71,7 @@ def run_naive(config, num_worlds, actions, seed):
 
 def load_previous(revision, folder):
     """Import ``world_kernel.py`` as it was at git ``revision`` (a module of its own)."""
-    root = Path(__file__).resolve().parents[1]
-    source = subprocess.run(['git', 'show', f'{revision}:{KERNEL_PATH}'], cwd=root,
-                            capture_output=True, text=True)
-    if source.returncode != 0:
-        raise SystemExit(f'bench_world: no {KERNEL_PATH} at {revision!r}: '
-                         f'{source.stderr.strip()}')
-    path = Path(folder) / 'previous_world_kernel.py'
-    path.write_text(source.stdout)
-    spec = importlib.util.spec_from_file_location('previous_world_kernel', path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return previous_revision.load_previous('bench_world', KERNEL_PATH, revision, folder)
 
 
 def run_kernel(module, config, num_worlds, actions, seed):

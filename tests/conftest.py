@@ -22,6 +22,8 @@ import pytest
 from uav_common import fastdds_shm
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
+# The scripts import as modules, as each does its neighbours when run (``import soak``).
+sys.path.insert(0, str(REPO_ROOT / 'scripts'))
 GRAPH_FIXTURES = {'ros_domain', 'processes', 'ros_node'}
 
 

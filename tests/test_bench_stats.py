@@ -1,23 +1,14 @@
 """The intervals ``scripts/bench_swarm.py`` puts on a with/without ratio."""
 
-import importlib.util
 import json
 
-from conftest import REPO_ROOT
+import auth_table  # scripts/, on sys.path by conftest
+import bench_swarm
 import numpy as np
 
 
-def bench_swarm():
-    """Load ``scripts/bench_swarm.py`` as a module (it is a script, not a package)."""
-    spec = importlib.util.spec_from_file_location('bench_swarm',
-                                                  REPO_ROOT / 'scripts' / 'bench_swarm.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_pairs_cancel_a_drift_that_widens_the_per_side_interval():
-    bench = bench_swarm()
+    bench = bench_swarm
     rng = np.random.default_rng(1)
     speed = 300 * np.exp(rng.normal(0, 0.25, 40))  # the machine's speed, pair by pair
     without = speed * np.exp(rng.normal(0, 0.02, 40))
@@ -30,19 +21,10 @@ def test_pairs_cancel_a_drift_that_widens_the_per_side_interval():
 
 
 def test_too_few_pairs_have_no_interval():
-    bench = bench_swarm()
+    bench = bench_swarm
     assert bench.paired_ratio_ci([2.0, 3.0], [2.0, 2.0]) == (1.25, None)
     median, interval = bench.paired_ratio_ci([1.0, 2.0, 4.0], [1.0, 2.0, 2.0])
     assert median == 1.0 and interval[0] <= 1.0 <= interval[1]
-
-
-def auth_table():
-    """Load ``scripts/auth_table.py`` as a module."""
-    spec = importlib.util.spec_from_file_location('auth_table',
-                                                  REPO_ROOT / 'scripts' / 'auth_table.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_auth_table_recomputes_the_ratios_and_names_a_bad_run(tmp_path, capsys):
@@ -51,7 +33,7 @@ def test_auth_table_recomputes_the_ratios_and_names_a_bad_run(tmp_path, capsys):
            'tagging': {'push_ms': 0.25}}
     good = tmp_path / 'bench_auth_2.json'
     good.write_text(json.dumps({'auth': run}))  # as a whole bench_swarm run keeps it
-    assert auth_table().main([str(good)]) == 0
+    assert auth_table.main([str(good)]) == 0
     cells = capsys.readouterr().out.splitlines()[2].split(' | ')
     assert cells[1:3] == ['4', '100-310']
     assert cells[3] == f'{(95 + 200) / (100 + 200):.3f}'  # medians of even-length sides
@@ -60,7 +42,7 @@ def test_auth_table_recomputes_the_ratios_and_names_a_bad_run(tmp_path, capsys):
     bad = tmp_path / 'bench_auth_3.json'
     bad.write_text(json.dumps({'b1_ticks_per_s_with_key': [1.0],
                                'b1_ticks_per_s_without_key': [], 'tagging': {}}))
-    assert auth_table().main([str(good), str(bad)]) == 1
+    assert auth_table.main([str(good), str(bad)]) == 1
     assert 'bench_auth_3.json' in capsys.readouterr().err
 
 
@@ -72,10 +54,10 @@ def test_auth_table_pools_the_pairs_of_several_runs(tmp_path, capsys):
     second.write_text(json.dumps({'b1_ticks_per_s_with_key': [400.0],  # a faster machine
                                   'b1_ticks_per_s_without_key': [400.0],
                                   'tagging': {'push_ms': 0.3}}))
-    assert auth_table().main([str(first), '--pool', str(first), str(second)]) == 0
+    assert auth_table.main([str(first), '--pool', str(first), str(second)]) == 0
     cells = capsys.readouterr().out.splitlines()[-1].split(' | ')
     assert cells[0] == '| `bench_auth_5` + `bench_auth_6`'
     assert cells[1:5] == ['3', '100-400', '-', '-']
     assert cells[5] == '0.900'  # the median of 0.9, 0.9 and 1.0, whatever each run's speed
-    assert auth_table().main([str(first), '--pool', str(tmp_path / 'missing.json')]) == 1
+    assert auth_table.main([str(first), '--pool', str(tmp_path / 'missing.json')]) == 1
     assert 'missing.json' in capsys.readouterr().err

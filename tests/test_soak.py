@@ -6,6 +6,7 @@ import sys
 
 from conftest import REPO_ROOT, ros_environment
 import pytest
+import soak
 
 
 @pytest.mark.graph
@@ -38,10 +39,6 @@ def test_a_short_soak_passes_its_checks(ros_domain, tmp_path):
 
 def test_growth_is_measured_from_the_warm_up_to_the_last_tick():
     """RSS allocated after the last tick (summaries, the bag's close) is not growth."""
-    import importlib.util
-    spec = importlib.util.spec_from_file_location('soak', REPO_ROOT / 'scripts' / 'soak.py')
-    soak = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(soak)
     flat_then_shutdown = {'sim': [(0, 50.0), (10, 100.0), (20, 100.0), (30, 101.0),
                                   (40, 101.0), (50, 120.0), (51, 125.0)]}
     sim = soak.growth(flat_then_shutdown, since=10, until=50)['sim']
@@ -56,10 +53,6 @@ def test_growth_is_measured_from_the_warm_up_to_the_last_tick():
 
 def test_the_json_keeps_one_sample_per_ten_seconds():
     """RSS samples (one a second) are thinned to one per 10 s; missing readings skipped."""
-    import importlib.util
-    spec = importlib.util.spec_from_file_location('soak', REPO_ROOT / 'scripts' / 'soak.py')
-    soak = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(soak)
     series = {'sim': [(t, None if t == 0 else 100.0 + t) for t in range(0, 35)]}
     kept = soak.thinned(series)['sim']
     assert [t for t, _ in kept] == [1, 11, 21, 31]
