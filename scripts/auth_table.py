@@ -59,9 +59,8 @@ def row(bench, path):
             f'{pair_median:.3f} | {interval(pair_ci)} | {auth["tagging"]["push_ms"]:.2f} |')
 
 
-def pooled_row(bench, paths):
-    """Return the row of the pairs of ``paths`` taken together (no ratio of the medians)."""
-    runs = [read_run(path) for path in paths]
+def pooled_row(bench, paths, runs):
+    """Return the row of the pairs of ``runs`` (``read_run`` of ``paths``) taken together."""
     with_key = [value for run in runs for value in run[0]]
     without = [value for run in runs for value in run[1]]
     pair_median, pair_ci = bench.paired_ratio_ci(with_key, without)
@@ -94,14 +93,15 @@ def main(argv=None):
         except (OSError, ValueError, KeyError) as error:
             print(f'auth_table: error: {path}: {error!r}', file=sys.stderr)
             return 1
+    pooled = []
     for path in pool:
         try:
-            read_run(path)
+            pooled.append(read_run(path))
         except (OSError, ValueError, KeyError) as error:
             print(f'auth_table: error: --pool {path}: {error!r}', file=sys.stderr)
             return 1
     if pool:
-        print(pooled_row(bench, pool))
+        print(pooled_row(bench, pool, pooled))
     return 0
 
 

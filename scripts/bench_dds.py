@@ -37,6 +37,11 @@ import sys
 import time
 
 import numpy as np
+from uav_common import cdr
+from uav_common.auth import MissionKey, open_message, sign_serialized
+from uav_common.swarm_messages import (action_bytes, observation_bytes, read_action,
+                                       read_observation)
+from uav_msgs.msg import Action, Observation
 
 REPO = Path(__file__).resolve().parent.parent
 TOPICS = ('/bench_dds/observation', '/bench_dds/action')
@@ -55,22 +60,16 @@ class Sides:
     """The simulator's and the agent's handling of one exchange, as the nodes do it."""
 
     def __init__(self, obs_dim, num_actions, secret):
-        from uav_common.auth import MissionKey
         self.obs_dim, self.num_actions = obs_dim, num_actions
         self.key = MissionKey(secret, 'bench_dds')
 
     def observation(self, tick, arrays):
         """Return the bytes of one Observation, as the simulator builds them."""
-        from uav_common.swarm_messages import observation_bytes
         observations, mask, start = arrays
         return observation_bytes(tick, 0, observations, mask, start, tick * 0.1)
 
     def answer(self, serialized):
         """Decode and check an Observation and return a tagged Action, as an agent does."""
-        from uav_common import cdr
-        from uav_common.auth import sign_serialized
-        from uav_common.swarm_messages import action_bytes, read_observation
-        from uav_msgs.msg import Action, Observation
         message = cdr.decode(serialized, Observation)
         observations, mask = read_observation(message, 0, self.obs_dim, self.num_actions)
         actions = np.argmax(mask, axis=1)  # no forward pass: the exchange alone
@@ -79,9 +78,6 @@ class Sides:
 
     def take(self, serialized, size):
         """Check an Action's tag and read it, as the simulator does; return its tick."""
-        from uav_common.auth import open_message
-        from uav_common.swarm_messages import read_action
-        from uav_msgs.msg import Action
         message = open_message(self.key, serialized, Action)
         read_action(message, size, self.num_actions)
         return message.tick
@@ -115,7 +111,6 @@ def echo(args):
     from rclpy.experimental import EventsExecutor
     from uav_common import graph
     from uav_common.node_lifecycle import spin_until_stopped, stop_node
-    from uav_msgs.msg import Action, Observation
     sides = Sides(args.obs_dim, args.num_actions, bytes.fromhex(os.environ['BENCH_DDS_KEY']))
     rclpy.init()
     node = rclpy.create_node('bench_dds_echo')
@@ -146,7 +141,6 @@ def through_graph(sides, size, rounds, gap_s, env):
     import rclpy
     from rclpy.experimental import EventsExecutor
     from uav_common import graph
-    from uav_msgs.msg import Action, Observation
     peer = subprocess.Popen([sys.executable, __file__, '--echo', '--obs-dim',
                              str(sides.obs_dim), '--num-actions', str(sides.num_actions)],
                             env=env, stdout=subprocess.PIPE, text=True)

@@ -100,8 +100,6 @@ def remove_own(names, shm_dir=SHM_DIR):
             try:
                 path.unlink()
                 left.add(name)
-            except FileNotFoundError:
-                pass
-            except OSError:  # e.g. another user's /dev/shm entry: not this process's to fix
+            except OSError:  # gone already, or (another user's entry) not this process's
                 pass
     return left
