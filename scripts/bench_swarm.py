@@ -75,6 +75,11 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    ``--threads-size`` (256) on the compiled world, its blocks shared by the default
    threads (``RelayWorld.threads``) against one thread (``UAV_WORLD_THREADS=1``), alternated
    ``--threads-pairs`` times (ABBA); ticks/s of each and the ratio of their medians.
+10. The agents' scheduling policy (``--only sched``): execute missions on the compiled world
+   at each of ``--sched-sizes`` (1, 64, 256) with ``swarm.agent_scheduling=batch`` (the
+   default) against ``normal``, alternated ``--sched-pairs`` times (ABBA); per B the
+   median of the pair ratios with its interval and the simulator's median tick phases;
+   then the online training of 4. and the weight push of 3. under each policy, alternated.
 
 The targets (B = 1: >= 250 ticks/s and p99 <= 10 ms; B = 64: >= 10,000 env-steps/s; online
 training <= 1.5x in-process; authentication <= 5 % of the B = 1 tick rate and <= 2 ms per
@@ -410,29 +415,125 @@ def auth_cost(root, checkpoint, actors, world_config, pairs, quick):
             'steps': steps, 'pairs': pairs}
 
 
-def threads_cost(root, checkpoint, size, pairs, quick):
-    """Fly the compiled world at B = ``size`` on its default threads and on one, alternated."""
+def alternated(root, checkpoint, size, pairs, quick, variants, part):
+    """
+    Fly B = ``size`` execute missions of every variant, alternated ``pairs`` times (ABBA).
+
+    :param variants: ``{label: (environment variables, extra uav_swarm arguments)}``.
+    :returns: ``{label: [graph_mission's numbers, one per pair]}``.
+    """
     steps = steps_for(size, quick)
-    compiled = {'UAV_WORLD_KERNEL': 'numba'}
-    variants = {'default': compiled, 'one': {**compiled, 'UAV_WORLD_THREADS': '1'}}
     runs = {label: [] for label in variants}
     for pair in range(pairs):
         order = list(variants.items())
-        for label, env in (order if pair % 2 == 0 else order[::-1]):  # ABBA
-            mission = graph_mission(root, checkpoint, size, steps, name=f'threads_{label}_'
-                                    f'{pair}', env=env)
-            runs[label].append(mission['ticks_per_s'])
-            print(f'threads: B={size} {label} thread(s), run {pair + 1}/{pairs}: '
+        for label, (env, extra) in (order if pair % 2 == 0 else order[::-1]):
+            mission = graph_mission(root, checkpoint, size, steps, extra=extra, env=env,
+                                    name=f'{part}_b{size}_{label}_{pair}')
+            runs[label].append(mission)
+            print(f'{part}: B={size} {label}, run {pair + 1}/{pairs}: '
                   f'{mission["ticks_per_s"]:,.0f} ticks/s, '
                   f'{mission["env_steps_per_s"]:,.0f} env-steps/s', flush=True)
+    return runs
+
+
+def threads_cost(root, checkpoint, size, pairs, quick):
+    """Fly the compiled world at B = ``size`` on its default threads and on one, alternated."""
+    compiled = {'UAV_WORLD_KERNEL': 'numba'}
+    missions = alternated(root, checkpoint, size, pairs, quick, {
+        'default': (compiled, ()), 'one': ({**compiled, 'UAV_WORLD_THREADS': '1'}, ())},
+        'threads')
+    runs = {label: [m['ticks_per_s'] for m in values] for label, values in missions.items()}
     medians = {label: statistics.median(values) for label, values in runs.items()}
     threads = RelayWorld(load_world_config(), size, kernel='numba').threads
-    return {'size': size, 'steps': steps, 'pairs': pairs, 'default_threads': threads,
+    return {'size': size, 'steps': steps_for(size, quick), 'pairs': pairs,
+            'default_threads': threads,
             'ticks_per_s_default': runs['default'], 'ticks_per_s_one_thread': runs['one'],
             'env_steps_per_s_default_median': medians['default'] * size,
             'env_steps_per_s_one_thread_median': medians['one'] * size,
             'ratio_default_vs_one': medians['default'] / medians['one'],
             'pair_ratios': [a / b for a, b in zip(runs['default'], runs['one'])]}
+
+
+def sched_cost(root, checkpoint, sizes, pairs, quick, train_worlds):
+    """
+    Fly the agents under SCHED_BATCH and under the default policy, alternated, per B.
+
+    Both on the compiled world (as the graph part's figures are quoted); per B the ticks/s
+    of every run, the median of the pair ratios batch / normal with its interval over whole
+    pairs, and the simulator's median phases (the observations' wall time is where a
+    preempted simulator shows).
+    """
+    compiled = {'UAV_WORLD_KERNEL': 'numba'}
+    result = {'pairs': pairs, 'sizes': {}}
+    for size in sizes:
+        missions = alternated(root, checkpoint, size, pairs, quick, {
+            policy: (compiled, ('--set', f'swarm.agent_scheduling={policy}'))
+            for policy in ('batch', 'normal')}, 'sched')
+        rates = {label: [m['ticks_per_s'] for m in values] for label, values in missions.items()}
+        median, interval = paired_ratio_ci(rates['batch'], rates['normal'])
+        phases = {label: {phase: statistics.median(m['tick_phases_ms'][phase]['wall_ms_p50']
+                                                   for m in values)
+                          for phase in values[0]['tick_phases_ms']}
+                  for label, values in missions.items() if values[0].get('tick_phases_ms')}
+        result['sizes'][str(size)] = {
+            'steps': steps_for(size, quick),
+            'ticks_per_s_batch': rates['batch'], 'ticks_per_s_normal': rates['normal'],
+            'env_steps_per_s_batch_median': statistics.median(rates['batch']) * size,
+            'env_steps_per_s_normal_median': statistics.median(rates['normal']) * size,
+            'pair_ratio_median': median, 'pair_ratio_ci95': interval,
+            'phase_wall_ms_p50': phases}
+    # What else the agents' policy could slow: online training and the weight push.
+    steps, settings = training_budget(train_worlds, quick)
+    training = {'batch': [], 'normal': []}
+    push = {'batch': [], 'normal': []}
+    for pair in range(pairs):
+        for policy in (('batch', 'normal') if pair % 2 == 0 else ('normal', 'batch')):
+            run = graph_training(root, train_worlds, steps,
+                                 {**settings, 'swarm.agent_scheduling': policy},
+                                 name=f'sched_train_{policy}_{pair}')
+            training[policy].append(run['wall_s'])
+            latencies, _ = weight_push(root, quick, name=f'sched_weights_{policy}_{pair}',
+                                       extra=('--set', f'swarm.agent_scheduling={policy}'))
+            push[policy].append(statistics.median(latencies) if latencies else None)
+            print(f'sched: training B={train_worlds} {policy}, run {pair + 1}/{pairs}: '
+                  f'{run["wall_s"] or float("nan"):.1f} s connected -> last update; weight push '
+                  f'{push[policy][-1] or float("nan"):.0f} ms', flush=True)
+    timed = [(a, b) for a, b in zip(training['batch'], training['normal']) if a and b]
+    result['training'] = {
+        'num_worlds': train_worlds, 'mission_steps': steps,
+        'wall_s_batch': training['batch'], 'wall_s_normal': training['normal'],
+        'pair_ratio': paired_ratio_ci(*zip(*timed)) if timed else (None, None),
+        'weight_push_ms_batch': push['batch'], 'weight_push_ms_normal': push['normal']}
+    return result
+
+
+def report_sched(args, result):
+    """Print and write what ``--only sched`` measured."""
+    for size, row in result['sizes'].items():
+        interval = row['pair_ratio_ci95']
+        phases = row['phase_wall_ms_p50']
+        print(f'bench_swarm: B={size} agents SCHED_BATCH '
+              f'{row["env_steps_per_s_batch_median"]:,.0f} env-steps/s (median), default '
+              f'policy {row["env_steps_per_s_normal_median"]:,.0f}; pair ratio '
+              f'{row["pair_ratio_median"]:.2f}x'
+              + (f' (95 % {interval[0]:.2f}-{interval[1]:.2f})' if interval else '')
+              + ''.join(f'; {label} phases '
+                        + ', '.join(f'{k} {v:.2f}' for k, v in values.items())
+                        for label, values in phases.items()))
+    training = result['training']
+    ratio, interval = training['pair_ratio']
+    print(f'bench_swarm: online training B={training["num_worlds"]} connected -> last update, '
+          f'SCHED_BATCH / default policy: pair ratio '
+          + (f'{ratio:.2f}x' if ratio is not None else '? (a run without its timing)')
+          + (f' (95 % {interval[0]:.2f}-{interval[1]:.2f})' if interval else '')
+          + '; weight push median ms batch '
+          + ', '.join(f'{v:.0f}' for v in training['weight_push_ms_batch'] if v is not None)
+          + ', default ' + ', '.join(f'{v:.0f}' for v in training['weight_push_ms_normal']
+                                     if v is not None))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({'sched': result}, indent=2) + '\n')
+    return 0
 
 
 def report_threads(args, result):
@@ -658,6 +759,18 @@ def graph_training(root, size, steps, settings, name='train_graph', tree=None):
             'ticks_s': summary['wall_s'], 'total_s': seconds,
             'updates': int(match.group(2)) if match else None,
             'env_steps': summary['env_steps']}
+
+
+def training_budget(size, quick):
+    """
+    Return (mission ticks, --set settings) of the online-training comparison at B = size.
+
+    The same learning settings on both sides; no checkpoint before the end on either.
+    """
+    steps = (TRAIN_ENV_STEPS // 4 if quick else TRAIN_ENV_STEPS) // size
+    return steps, {'training.learning_starts': 2000,
+                   'training.update_to_data_ratio': UPDATES_PER_ENV_STEP,
+                   'training.checkpoint_every': 10 * size * steps}
 
 
 def inprocess_training(root, size, steps, settings):
@@ -1015,8 +1128,13 @@ def main(argv=None):
                         help='compiled-world missions on its default threads and on one')
     parser.add_argument('--threads-size', type=int, default=256,
                         help='B of the --only threads missions')
+    parser.add_argument('--sched-pairs', type=int, default=3,
+                        help='missions with the agents under SCHED_BATCH and under the '
+                             'default policy, alternated, per --sched-sizes B')
+    parser.add_argument('--sched-sizes', type=int, nargs='+', default=[1, 64, 256],
+                        help='B values of the --only sched missions')
     parser.add_argument('--only', choices=('graph', 'auth', 'viz', 'startup', 'baseline',
-                                           'threads'),
+                                           'threads', 'sched'),
                         help='run one part alone')
     parser.add_argument('--json', type=Path)
     args = parser.parse_args(argv)
@@ -1058,6 +1176,9 @@ def measure(args, root):
     if args.only == 'threads':
         return report_threads(args, threads_cost(root, args.checkpoint, args.threads_size,
                                                  args.threads_pairs, args.quick))
+    if args.only == 'sched':
+        return report_sched(args, sched_cost(root, args.checkpoint, args.sched_sizes,
+                                             args.sched_pairs, args.quick, args.train_worlds))
     if args.only == 'auth':
         return report_auth(args, auth_cost(root, args.checkpoint, actors, world_config,
                                            args.auth_pairs, args.quick))
@@ -1097,11 +1218,7 @@ def measure(args, root):
     result['weight_push'] = push
 
     size = args.train_worlds
-    steps = (TRAIN_ENV_STEPS // 4 if args.quick else TRAIN_ENV_STEPS) // size
-    # The same learning settings on both sides; no checkpoint before the end on either.
-    settings = {'training.learning_starts': 2000,
-                'training.update_to_data_ratio': UPDATES_PER_ENV_STEP,
-                'training.checkpoint_every': 10 * size * steps}
+    steps, settings = training_budget(size, args.quick)
     graph = graph_training(root, size, steps, settings)
     print(f'online training through the graph, B={size} S={steps}: '
           + (f'{graph["wall_s"]:.1f} s' if graph['wall_s'] else '? s')

@@ -42,7 +42,7 @@ from uav_agent.actor_file import load_agent_actor
 from uav_agent.baselines import BASELINES, make_baseline
 from uav_agent.policy_weights import check_weights, read_weights_message, WeightsRejected
 from uav_agent.schedules import linear_schedule
-from uav_common import cdr, graph
+from uav_common import cdr, graph, scheduling
 from uav_common.auth import (AuthError, DropCounter, mission_key, open_message,
                              sign_serialized)
 from uav_common.node_lifecycle import (executor_for, publish, QoSWatch, spin_until_stopped,
@@ -92,6 +92,7 @@ class AgentNode(Node):
         wc, training = self.world_config, sections['training']
         if not 0 <= self.agent_id < wc.num_uavs:
             raise ConfigError(f'agent_id {self.agent_id} is outside [0, {wc.num_uavs})')
+        self.scheduling = self._schedule(self.swarm.agent_scheduling)
         self.epsilon_schedule = (training.epsilon_start, training.epsilon_end,
                                  training.epsilon_fraction * training.total_env_steps)
         self.rng = None  # the exploration draws (a numpy Generator), with the actor
@@ -146,7 +147,22 @@ class AgentNode(Node):
                                       'authenticated (any process on this domain can send them)')
         self.get_logger().info(f'agent {self.agent_id} ready: mode {self.mode}, policy '
                                f'{self.policy_name}'
-                               + (f' from {checkpoint}' if checkpoint else ''))
+                               + (f' from {checkpoint}' if checkpoint else '')
+                               + f', scheduling {self.scheduling}')
+
+    def _schedule(self, policy):
+        """
+        Put every thread of this process (Fast DDS's too) under ``policy``.
+
+        Returns what the main thread now runs under. The policy is speed, not results, so a
+        refusal is a warning.
+        """
+        try:
+            scheduling.apply(policy)
+        except OSError as error:
+            self.get_logger().warning(f'swarm.agent_scheduling {policy!r} refused ({error}); '
+                                      f'running under the process default')
+        return scheduling.current()
 
     def _load_checkpoint(self, path):
         actor, meta, trained_world = load_agent_actor(path, self.agent_id)

@@ -66,9 +66,10 @@
       obs_num_users: 4
       # Order of the K users in o_i: 'distance' (nearest first) or 'index' (S_1..S_C, D_1..D_C).
       obs_order: distance
-      # o_i: 'paper' (own state, K users) or 'extended' (+ users' roles and partners, M UAVs).
+      # o_i: 'paper' (own state, K users), 'extended' (+ users' roles, partners, M UAVs) or
+      # 'pairs' (every pair, nearest midpoint first, + M UAVs; K and obs_order unused).
       obs_mode: paper
-      # M: other UAVs (nearest first) whose relative positions the 'extended' o_i holds.
+      # M: other UAVs (nearest first) whose relative positions the 'extended'/'pairs' o_i holds.
       obs_num_uavs: 2
       # R_i of r_i: 'relay' (what UAV i relays; paper) or 'marginal' (team - team without i).
       credit: relay
@@ -142,3 +143,8 @@
       # The mission's id, inside every tag: the same on every host of one mission, new for each
       # mission (run_swarm.sh draws one or takes --mission-id).
       mission_id: ''
+      # Linux scheduling policy of every agent node's threads (uav_common.scheduling): 'batch' =
+      # SCHED_BATCH, an agent woken by its observation does not preempt the simulator still
+      # publishing the others (a faster tick, the same results); 'normal' = SCHED_OTHER, the
+      # default policy of a process.
+      agent_scheduling: batch

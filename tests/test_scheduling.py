@@ -1,0 +1,89 @@
+"""The agents' scheduling policy (swarm.agent_scheduling): every thread, set and kept."""
+
+import os
+import sys
+import threading
+import time
+
+from conftest import REPO_ROOT
+import pytest
+from uav_common import scheduling
+from uav_common.params import ConfigError
+from uav_common.swarm_config import load_swarm_config
+
+WORLD_YAML = REPO_ROOT / 'ros_ws' / 'src' / 'uav_relay_sim' / 'config' / 'world.yaml'
+
+
+def thread_policies(pid):
+    """Return {tid: policy name} of every thread of process ``pid``."""
+    return {int(tid): scheduling.current(int(tid))
+            for tid in os.listdir(f'/proc/{pid}/task')}
+
+
+@pytest.fixture
+def restored():
+    """Put every thread of this process back under the default policy after the test."""
+    yield
+    scheduling.apply('normal')
+
+
+def test_apply_sets_every_thread_and_the_ones_started_after(restored):
+    """A thread already running and one started later both run under the policy."""
+    release = threading.Event()
+    before = threading.Thread(target=release.wait)
+    before.start()
+    try:
+        assert scheduling.apply('batch') >= 2
+        later = []
+        after = threading.Thread(target=lambda: later.append(scheduling.current()))
+        after.start()
+        after.join()
+        assert scheduling.current(before.native_id) == 'batch'
+        assert scheduling.current() == 'batch' and later == ['batch']
+        assert set(thread_policies(os.getpid()).values()) == {'batch'}
+        scheduling.apply('normal')
+        assert set(thread_policies(os.getpid()).values()) == {'normal'}
+    finally:
+        release.set()
+        before.join()
+
+
+def test_an_unknown_policy_is_named():
+    """A typo is an error naming it, in the module and in the swarm section."""
+    with pytest.raises(ValueError, match="'fifo'"):
+        scheduling.apply('fifo')
+    with pytest.raises(ConfigError, match='swarm.agent_scheduling: must be one of'):
+        load_swarm_config({'agent_scheduling': 'fifo'})
+    assert load_swarm_config({}).agent_scheduling == 'batch'
+
+
+def wait_ready(process, timeout=60.0):
+    """Wait for an agent's ready line; return it."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for line in process.log_path.read_text(errors='replace').splitlines():
+            if 'agent 0 ready' in line:
+                return line
+        assert process.poll() is None, process.log_path.read_text(errors='replace')
+        time.sleep(0.2)
+    raise AssertionError(f'no ready line in {process.log_path}')
+
+
+@pytest.mark.parametrize('setting, expected', [(None, 'batch'), ('normal', 'normal')])
+def test_an_agent_node_runs_every_thread_under_its_policy(processes, ros_domain, setting,
+                                                          expected):
+    """The default puts all of an agent's threads, Fast DDS's too, under SCHED_BATCH."""
+    overrides = [] if setting is None else ['-p', f'swarm.agent_scheduling:={setting}']
+    agent = processes.start([sys.executable, '-m', 'uav_agent.agent_node', '--ros-args',
+                             '-r', '__ns:=/uav_0', '--params-file', WORLD_YAML,
+                             '-p', 'agent_id:=0', '-p', 'mode:=execute', *overrides],
+                            ros_domain, 'agent')
+    assert line_ends(wait_ready(agent), f'scheduling {expected}')
+    policies = thread_policies(agent.pid)
+    assert len(policies) > 3  # the interpreter's and Fast DDS's threads
+    assert set(policies.values()) == {expected}, policies
+
+
+def line_ends(line, text):
+    """Return True if log line ``line`` ends with ``text``."""
+    return line.rstrip().endswith(text)
