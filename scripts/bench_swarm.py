@@ -75,11 +75,12 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    ``--threads-size`` (256) on the compiled world, its blocks shared by the default
    threads (``RelayWorld.threads``) against one thread (``UAV_WORLD_THREADS=1``), alternated
    ``--threads-pairs`` times (ABBA); ticks/s of each and the ratio of their medians.
-10. The agents' scheduling policy (``--only sched``): execute missions on the compiled world
-   at each of ``--sched-sizes`` (1, 64, 256) with ``swarm.agent_scheduling=batch`` (the
-   default) against ``normal``, alternated ``--sched-pairs`` times (ABBA); per B the
-   median of the pair ratios with its interval and the simulator's median tick phases;
-   then the online training of 4. and the weight push of 3. under each policy, alternated.
+10. The nodes' scheduling policy (``--only sched``): execute missions on the compiled world
+   at each of ``--sched-sizes`` (1, 64, 256) with ``swarm.scheduling=batch`` (the default:
+   every node but the simulator under SCHED_BATCH) against ``normal``, alternated
+   ``--sched-pairs`` times (ABBA); per B the median of the pair ratios with its interval
+   and the simulator's median tick phases; then a recorded B = 64 mission, the online
+   training of 4. and the weight push of 3. under each policy, alternated.
 
 The targets (B = 1: >= 250 ticks/s and p99 <= 10 ms; B = 64: >= 10,000 env-steps/s; online
 training <= 1.5x in-process; authentication <= 5 % of the B = 1 tick rate and <= 2 ms per
@@ -456,18 +457,19 @@ def threads_cost(root, checkpoint, size, pairs, quick):
 
 def sched_cost(root, checkpoint, sizes, pairs, quick, train_worlds):
     """
-    Fly the agents under SCHED_BATCH and under the default policy, alternated, per B.
+    Fly every node but the simulator under SCHED_BATCH and under the default policy.
 
-    Both on the compiled world (as the graph part's figures are quoted); per B the ticks/s
-    of every run, the median of the pair ratios batch / normal with its interval over whole
-    pairs, and the simulator's median phases (the observations' wall time is where a
-    preempted simulator shows).
+    Alternated per B, both on the compiled world (as the graph part's figures are quoted);
+    per B the ticks/s of every run, the median of the pair ratios batch / normal with its
+    interval over whole pairs, and the simulator's median phases (the observations' wall
+    time is where a preempted simulator shows). Then a recorded B = 64 mission, the online
+    training and the weight push under each policy, alternated.
     """
     compiled = {'UAV_WORLD_KERNEL': 'numba'}
     result = {'pairs': pairs, 'sizes': {}}
     for size in sizes:
         missions = alternated(root, checkpoint, size, pairs, quick, {
-            policy: (compiled, ('--set', f'swarm.agent_scheduling={policy}'))
+            policy: (compiled, ('--set', f'swarm.scheduling={policy}'))
             for policy in ('batch', 'normal')}, 'sched')
         rates = {label: [m['ticks_per_s'] for m in values] for label, values in missions.items()}
         median, interval = paired_ratio_ci(rates['batch'], rates['normal'])
@@ -482,18 +484,28 @@ def sched_cost(root, checkpoint, sizes, pairs, quick, train_worlds):
             'env_steps_per_s_normal_median': statistics.median(rates['normal']) * size,
             'pair_ratio_median': median, 'pair_ratio_ci95': interval,
             'phase_wall_ms_p50': phases}
-    # What else the agents' policy could slow: online training and the weight push.
+    # The recorder yields too: a recorded B = 64 mission under each policy.
+    recorded = alternated(root, checkpoint, 64, pairs, quick, {
+        policy: (compiled, ('--record', '--set', f'swarm.scheduling={policy}'))
+        for policy in ('batch', 'normal')}, 'sched_record')
+    rates = {label: [m['ticks_per_s'] for m in values] for label, values in recorded.items()}
+    result['recorded_b64'] = {
+        'ticks_per_s_batch': rates['batch'], 'ticks_per_s_normal': rates['normal'],
+        'tick_ms_p50_batch': [m['tick_ms_p50'] for m in recorded['batch']],
+        'tick_ms_p50_normal': [m['tick_ms_p50'] for m in recorded['normal']],
+        'pair_ratio': paired_ratio_ci(rates['batch'], rates['normal'])}
+    # What else the policy could slow: online training and the weight push.
     steps, settings = training_budget(train_worlds, quick)
     training = {'batch': [], 'normal': []}
     push = {'batch': [], 'normal': []}
     for pair in range(pairs):
         for policy in (('batch', 'normal') if pair % 2 == 0 else ('normal', 'batch')):
             run = graph_training(root, train_worlds, steps,
-                                 {**settings, 'swarm.agent_scheduling': policy},
+                                 {**settings, 'swarm.scheduling': policy},
                                  name=f'sched_train_{policy}_{pair}')
             training[policy].append(run['wall_s'])
             latencies, _ = weight_push(root, quick, name=f'sched_weights_{policy}_{pair}',
-                                       extra=('--set', f'swarm.agent_scheduling={policy}'))
+                                       extra=('--set', f'swarm.scheduling={policy}'))
             push[policy].append(statistics.median(latencies) if latencies else None)
             print(f'sched: training B={train_worlds} {policy}, run {pair + 1}/{pairs}: '
                   f'{run["wall_s"] or float("nan"):.1f} s connected -> last update; weight push '
@@ -512,7 +524,7 @@ def report_sched(args, result):
     for size, row in result['sizes'].items():
         interval = row['pair_ratio_ci95']
         phases = row['phase_wall_ms_p50']
-        print(f'bench_swarm: B={size} agents SCHED_BATCH '
+        print(f'bench_swarm: B={size} SCHED_BATCH '
               f'{row["env_steps_per_s_batch_median"]:,.0f} env-steps/s (median), default '
               f'policy {row["env_steps_per_s_normal_median"]:,.0f}; pair ratio '
               f'{row["pair_ratio_median"]:.2f}x'
@@ -520,6 +532,12 @@ def report_sched(args, result):
               + ''.join(f'; {label} phases '
                         + ', '.join(f'{k} {v:.2f}' for k, v in values.items())
                         for label, values in phases.items()))
+    recorded = result['recorded_b64']
+    ratio, interval = recorded['pair_ratio']
+    print(f'bench_swarm: recorded B=64 SCHED_BATCH / default policy: pair ratio {ratio:.2f}x'
+          + (f' (95 % {interval[0]:.2f}-{interval[1]:.2f})' if interval else '')
+          + '; tick p50 ms batch ' + ', '.join(f'{v:.2f}' for v in recorded['tick_ms_p50_batch'])
+          + ', default ' + ', '.join(f'{v:.2f}' for v in recorded['tick_ms_p50_normal']))
     training = result['training']
     ratio, interval = training['pair_ratio']
     print(f'bench_swarm: online training B={training["num_worlds"]} connected -> last update, '
@@ -1129,7 +1147,7 @@ def main(argv=None):
     parser.add_argument('--threads-size', type=int, default=256,
                         help='B of the --only threads missions')
     parser.add_argument('--sched-pairs', type=int, default=3,
-                        help='missions with the agents under SCHED_BATCH and under the '
+                        help='missions with the nodes under SCHED_BATCH and under the '
                              'default policy, alternated, per --sched-sizes B')
     parser.add_argument('--sched-sizes', type=int, nargs='+', default=[1, 64, 256],
                         help='B values of the --only sched missions')

@@ -77,6 +77,13 @@ def test_every_message_reads_back_with_rosbags_and_with_mcap_alone(mission):
             assert np.array_equal(a.uav_positions, np.asarray(b.uav_positions))
 
 
+@pytest.mark.graph  # the module-scoped mission fixture flies one
+def test_the_recorder_yields_to_the_simulator(mission):
+    """swarm.scheduling's default puts the recorder's threads under SCHED_BATCH."""
+    log = (mission / 'logs' / 'recorder.log').read_text()
+    assert re.search(r'recording \d+ topics to .*, scheduling batch$', log, re.M), log
+
+
 def test_recorded_counts_equal_published_and_ticks_are_contiguous(mission):
     """Every tick of every recorded topic is there once, in order (a clean stop drains)."""
     from rosbags.highlevel import AnyReader

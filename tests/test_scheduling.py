@@ -1,4 +1,4 @@
-"""The agents' scheduling policy (swarm.agent_scheduling): every thread, set and kept."""
+"""The nodes' scheduling policy (swarm.scheduling): every thread, set and kept."""
 
 import os
 import sys
@@ -52,9 +52,9 @@ def test_an_unknown_policy_is_named():
     """A typo is an error naming it, in the module and in the swarm section."""
     with pytest.raises(ValueError, match="'fifo'"):
         scheduling.apply('fifo')
-    with pytest.raises(ConfigError, match='swarm.agent_scheduling: must be one of'):
-        load_swarm_config({'agent_scheduling': 'fifo'})
-    assert load_swarm_config({}).agent_scheduling == 'batch'
+    with pytest.raises(ConfigError, match='swarm.scheduling: must be one of'):
+        load_swarm_config({'scheduling': 'fifo'})
+    assert load_swarm_config({}).scheduling == 'batch'
 
 
 def wait_ready(process, timeout=60.0):
@@ -73,7 +73,7 @@ def wait_ready(process, timeout=60.0):
 def test_an_agent_node_runs_every_thread_under_its_policy(processes, ros_domain, setting,
                                                           expected):
     """The default puts all of an agent's threads, Fast DDS's too, under SCHED_BATCH."""
-    overrides = [] if setting is None else ['-p', f'swarm.agent_scheduling:={setting}']
+    overrides = [] if setting is None else ['-p', f'swarm.scheduling:={setting}']
     agent = processes.start([sys.executable, '-m', 'uav_agent.agent_node', '--ros-args',
                              '-r', '__ns:=/uav_0', '--params-file', WORLD_YAML,
                              '-p', 'agent_id:=0', '-p', 'mode:=execute', *overrides],

@@ -142,6 +142,25 @@ def test_execute_from_checkpoint_equals_uav_evaluate(ros_domain, tmp_path):
         phases, summary['tick_ms_p50'])
 
 
+def children_policies(parent):
+    """Return {process name: {policy of each of its threads}} of ``parent``'s children."""
+    from uav_common import scheduling
+    found = {}
+    for pid in filter(str.isdigit, os.listdir('/proc')):
+        try:
+            with open(f'/proc/{pid}/stat') as f:
+                ppid = int(f.read().rsplit(')', 1)[1].split()[1])
+            if ppid != parent:
+                continue
+            with open(f'/proc/{pid}/comm') as f:
+                name = f.read().strip()
+            found[name] = {scheduling.current(int(tid))
+                           for tid in os.listdir(f'/proc/{pid}/task')}
+        except (OSError, ValueError):
+            continue  # a process or thread that ended meanwhile
+    return found
+
+
 def agent_topics(node, agent):
     """Return the (subscribed, published) topic names of agent ``agent``'s node."""
     from rclpy.node import NodeNameNonExistentError
@@ -180,12 +199,20 @@ def test_train_pushes_weights_that_every_agent_flies(ros_domain, ros_node, tmp_p
                 subscribed, published = agent_topics(node, agent)
                 if f'/uav_{agent}/policy' in subscribed and f'/uav_{agent}/action' in published:
                     topics[agent] = (subscribed, published)
+        policies = {}  # the last reading of each node's threads while the mission flies
+        while launcher.poll() is None:
+            policies.update(children_policies(launcher.pid))
+            time.sleep(0.2)
         output, _ = launcher.communicate(timeout=LAUNCH_TIMEOUT_S)
     finally:
         if launcher.poll() is None:
             launcher.kill()
     assert launcher.returncode == 0, output + node_logs(run_dir)
     assert sorted(topics) == list(range(5)), 'the probe did not see every agent'
+    # swarm.scheduling's default: every node but the simulator yields (SCHED_BATCH).
+    assert policies['sim'] == {'normal'}, policies
+    for name in ('trainer', *(f'agent_{i}' for i in range(5))):
+        assert policies[name] == {'batch'}, policies
     for agent, (subscribed, published) in topics.items():
         ns = f'/uav_{agent}'
         assert subscribed == {f'{ns}/observation', f'{ns}/policy'}, subscribed

@@ -92,7 +92,7 @@ class AgentNode(Node):
         wc, training = self.world_config, sections['training']
         if not 0 <= self.agent_id < wc.num_uavs:
             raise ConfigError(f'agent_id {self.agent_id} is outside [0, {wc.num_uavs})')
-        self.scheduling = self._schedule(self.swarm.agent_scheduling)
+        self.scheduling = scheduling.apply_to_node(self, self.swarm.scheduling)
         self.epsilon_schedule = (training.epsilon_start, training.epsilon_end,
                                  training.epsilon_fraction * training.total_env_steps)
         self.rng = None  # the exploration draws (a numpy Generator), with the actor
@@ -149,20 +149,6 @@ class AgentNode(Node):
                                f'{self.policy_name}'
                                + (f' from {checkpoint}' if checkpoint else '')
                                + f', scheduling {self.scheduling}')
-
-    def _schedule(self, policy):
-        """
-        Put every thread of this process (Fast DDS's too) under ``policy``.
-
-        Returns what the main thread now runs under. The policy is speed, not results, so a
-        refusal is a warning.
-        """
-        try:
-            scheduling.apply(policy)
-        except OSError as error:
-            self.get_logger().warning(f'swarm.agent_scheduling {policy!r} refused ({error}); '
-                                      f'running under the process default')
-        return scheduling.current()
 
     def _load_checkpoint(self, path):
         actor, meta, trained_world = load_agent_actor(path, self.agent_id)

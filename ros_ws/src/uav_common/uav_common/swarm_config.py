@@ -41,11 +41,11 @@ class SwarmConfig:
     mission_id: str = ''
     """The mission's id, inside every tag: the same on every host of one mission, new for
     each mission (run_swarm.sh draws one or takes --mission-id)."""
-    agent_scheduling: str = 'batch'
-    """Linux scheduling policy of every agent node's threads (uav_common.scheduling):
-    'batch' = SCHED_BATCH, an agent woken by its observation does not preempt the simulator
-    still publishing the others (a faster tick, the same results); 'normal' = SCHED_OTHER,
-    the default policy of a process."""
+    scheduling: str = 'batch'
+    """Linux scheduling policy of the threads of every node but the simulator (agents,
+    trainer, recorder; uav_common.scheduling): 'batch' = SCHED_BATCH, a node woken by the
+    tick's messages does not preempt the simulator still publishing them (a shorter tick,
+    the same results); 'normal' = SCHED_OTHER, the default policy of a process."""
 
     def __post_init__(self):
         """Check ranges; a bad value is a ConfigError naming the field."""
@@ -55,7 +55,7 @@ class SwarmConfig:
                     'checkpoint_period_s'):
             check(getattr(self, key) > 0, key, 'must be > 0')
         check(self.fallback in FALLBACKS, 'fallback', f'must be one of {FALLBACKS}')
-        check(self.agent_scheduling in SCHEDULING, 'agent_scheduling',
+        check(self.scheduling in SCHEDULING, 'scheduling',
               f'must be one of {SCHEDULING}')
         check(not self.key_file or self.mission_id, 'mission_id',
               'must be set when key_file is (the same id on every host of the mission)')

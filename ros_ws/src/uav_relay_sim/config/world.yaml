@@ -143,8 +143,8 @@
       # The mission's id, inside every tag: the same on every host of one mission, new for each
       # mission (run_swarm.sh draws one or takes --mission-id).
       mission_id: ''
-      # Linux scheduling policy of every agent node's threads (uav_common.scheduling): 'batch' =
-      # SCHED_BATCH, an agent woken by its observation does not preempt the simulator still
-      # publishing the others (a faster tick, the same results); 'normal' = SCHED_OTHER, the
-      # default policy of a process.
-      agent_scheduling: batch
+      # Linux scheduling policy of the threads of every node but the simulator (agents, trainer,
+      # recorder; uav_common.scheduling): 'batch' = SCHED_BATCH, a node woken by the tick's
+      # messages does not preempt the simulator still publishing them (a shorter tick, the same
+      # results); 'normal' = SCHED_OTHER, the default policy of a process.
+      scheduling: batch

@@ -22,7 +22,7 @@ import time
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from uav_common import graph
+from uav_common import graph, scheduling
 from uav_common.auth import AuthError, DropCounter, mission_key
 from uav_common.bags import BagError, message_class, qos_from_profile, SplitBagWriter
 from uav_common.node_lifecycle import start_node, stop_node
@@ -76,6 +76,7 @@ class RecorderNode(Node):
         own = node_parameters(params, RecorderNodeParameters, 'recorder')
         sections = node_sections(params)
         world, swarm = sections['world'], sections['swarm']
+        self.scheduling = scheduling.apply_to_node(self, swarm.scheduling)
         # With the mission key, weights, actions and transitions that fail their tag are
         # not recorded (counted, the first few logged): a bag holds the mission's own.
         self.key = mission_key(swarm.key_file, swarm.mission_id)
@@ -98,7 +99,8 @@ class RecorderNode(Node):
         # Its status goes on a topic of its own, so it never records itself on /metrics.
         self.status_pub = self.create_publisher(
             Metrics, 'recorder/status', graph.qos_profile('recorder/status', 'writer'))
-        self.get_logger().info(f'recording {len(self.wanted)} topics to {bag}')
+        self.get_logger().info(f'recording {len(self.wanted)} topics to {bag}, scheduling '
+                               f'{self.scheduling}')
 
     def discover(self):
         """Subscribe to every wanted topic that has a publisher now."""

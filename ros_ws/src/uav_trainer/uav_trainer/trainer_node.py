@@ -43,7 +43,7 @@ from uav_agent.actor_file import CHECKPOINT_FORMAT, POLICY_FORMAT
 from uav_agent.checkpoint_io import load_checkpoint, save_atomic
 from uav_agent.policy_file import save_policy
 from uav_agent.policy_weights import weights_message
-from uav_common import graph
+from uav_common import graph, scheduling
 from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
 from uav_common.node_lifecycle import executor_for, publish, start_node, stop_node, stopped
 from uav_common.params import config_to_params
@@ -87,6 +87,9 @@ class TrainerNode(Node):
         self.sections = node_sections(params)
         wc, self.config = self.sections['world'], self.sections['training']
         self.learner_config, self.swarm = self.sections['learner'], self.sections['swarm']
+        # Before the learner: torch's threads, started later, inherit the policy.
+        self.scheduling = scheduling.apply_to_node(self, self.swarm.scheduling)
+        self.get_logger().info(f'scheduling {self.scheduling}')
         self.world_config = wc
         self.device = resolve_device(self.config.device)
         self.core = LearningCore(wc, self.learner_config, self.config,
