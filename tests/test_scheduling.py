@@ -57,6 +57,29 @@ def test_an_unknown_policy_is_named():
     assert load_swarm_config({}).scheduling == 'batch'
 
 
+def test_a_refused_policy_is_a_warning_and_the_node_flies_on(monkeypatch):
+    """A sandbox that refuses the call: the node logs it and runs under the default."""
+    warnings = []
+
+    class Logger:
+
+        warning = staticmethod(warnings.append)
+
+    class Node:
+
+        @staticmethod
+        def get_logger():
+            return Logger
+
+    def refuse(*args):
+        raise PermissionError(1, 'Operation not permitted')
+
+    monkeypatch.setattr(os, 'sched_setscheduler', refuse)
+    assert scheduling.apply_to_node(Node, 'batch') == 'normal'
+    assert len(warnings) == 1 and "swarm.scheduling 'batch' refused" in warnings[0]
+    assert 'Operation not permitted' in warnings[0]
+
+
 def wait_ready(process, timeout=60.0):
     """Wait for an agent's ready line; return it."""
     deadline = time.monotonic() + timeout

@@ -22,12 +22,6 @@ import os
 POLICIES = ('batch', 'normal')
 
 
-def _value(policy):
-    if policy not in POLICIES:
-        raise ValueError(f'scheduling policy must be one of {POLICIES}, got {policy!r}')
-    return os.SCHED_BATCH if policy == 'batch' else os.SCHED_OTHER
-
-
 def apply(policy):
     """
     Set every thread of this process to ``policy`` ('batch' or 'normal').
@@ -36,9 +30,11 @@ def apply(policy):
     :raises ValueError: for an unknown policy.
     :raises OSError: if the system refuses (e.g. a sandbox without sched_setscheduler).
     """
-    value = _value(policy)
+    if policy not in POLICIES:
+        raise ValueError(f'scheduling policy must be one of {POLICIES}, got {policy!r}')
     if not hasattr(os, 'sched_setscheduler') or not os.path.isdir('/proc/self/task'):
         return 0
+    value = os.SCHED_BATCH if policy == 'batch' else os.SCHED_OTHER
     count = 0
     for tid in sorted(int(name) for name in os.listdir('/proc/self/task')):
         try:
@@ -53,8 +49,11 @@ def current(tid=0):
     """
     Return the policy of thread ``tid`` (0: the calling one).
 
-    A name of POLICIES, or the kernel's number for another policy.
+    A name of POLICIES, the kernel's number for another policy, or 'unsupported' where
+    the platform has no such call (not Linux).
     """
+    if not hasattr(os, 'sched_getscheduler'):
+        return 'unsupported'
     value = os.sched_getscheduler(tid)
     names = {os.SCHED_BATCH: 'batch', os.SCHED_OTHER: 'normal'}
     return names.get(value, value)
