@@ -77,7 +77,7 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    ``--threads-pairs`` times (ABBA); ticks/s of each and the ratio of their medians.
 10. The nodes' scheduling policy (``--only sched``): execute missions on the compiled world
    at each of ``--sched-sizes`` (1, 64, 256) with ``swarm.scheduling=batch`` (the default:
-   every node but the simulator under SCHED_BATCH) against ``normal``, alternated
+   agents, trainer and recorder under SCHED_BATCH) against ``normal``, alternated
    ``--sched-pairs`` times (ABBA); per B the median of the pair ratios with its interval
    and the simulator's median tick phases; then a recorded B = 64 mission, the online
    training of 4. and the weight push of 3. under each policy, alternated.
@@ -108,6 +108,7 @@ import numpy as np
 import torch
 from uav_agent.policy_file import GreedyActorPolicy, load_actors
 from uav_common.policy_interface import PolicyView
+from uav_common.swarm_config import SwarmConfig
 from uav_common.world_config import load_world_config
 from uav_relay_sim.tick_phases import format_summary
 from uav_relay_sim.world import RelayWorld
@@ -457,7 +458,7 @@ def threads_cost(root, checkpoint, size, pairs, quick):
 
 def sched_cost(root, checkpoint, sizes, pairs, quick, train_worlds):
     """
-    Fly every node but the simulator under SCHED_BATCH and under the default policy.
+    Fly the agents, trainer and recorder under SCHED_BATCH and under SCHED_OTHER.
 
     Alternated per B, both on the compiled world (as the graph part's figures are quoted);
     per B the ticks/s of every run, the median of the pair ratios batch / normal with its
@@ -473,10 +474,12 @@ def sched_cost(root, checkpoint, sizes, pairs, quick, train_worlds):
             for policy in ('batch', 'normal')}, 'sched')
         rates = {label: [m['ticks_per_s'] for m in values] for label, values in missions.items()}
         median, interval = paired_ratio_ci(rates['batch'], rates['normal'])
-        phases = {label: {phase: statistics.median(m['tick_phases_ms'][phase]['wall_ms_p50']
-                                                   for m in values)
-                          for phase in values[0]['tick_phases_ms']}
-                  for label, values in missions.items() if values[0].get('tick_phases_ms')}
+        phases = {}  # median over the runs that timed their phases (a short one may not)
+        for label, values in missions.items():
+            timed = [m['tick_phases_ms'] for m in values if m.get('tick_phases_ms')]
+            if timed:
+                phases[label] = {phase: statistics.median(t[phase]['wall_ms_p50'] for t in timed)
+                                 for phase in timed[0]}
         result['sizes'][str(size)] = {
             'steps': steps_for(size, quick),
             'ticks_per_s_batch': rates['batch'], 'ticks_per_s_normal': rates['normal'],
@@ -1180,6 +1183,8 @@ def measure(args, root):
                                     'tick_ms_p99', 'inprocess_env_steps_per_s', 'steps',
                                     'wall_s', 'startup_s', 'launcher_s', 'fallbacks',
                                     'steady_ticks_per_s', 'tick_phases_ms')}
+    # The missions fly the shipped swarm section: say which node scheduling they ran under.
+    result['swarm_scheduling'] = SwarmConfig().scheduling
     print(f'bench_swarm: runs in {root}', flush=True)
     if args.only == 'viz':
         return report_viz(args, viz_cost(root, args.checkpoint, world_config, args.viz_pairs,

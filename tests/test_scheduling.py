@@ -15,16 +15,22 @@ WORLD_YAML = REPO_ROOT / 'ros_ws' / 'src' / 'uav_relay_sim' / 'config' / 'world.
 
 
 def thread_policies(pid):
-    """Return {tid: policy name} of every thread of process ``pid``."""
-    return {int(tid): scheduling.current(int(tid))
-            for tid in os.listdir(f'/proc/{pid}/task')}
+    """Return {tid: policy name} of every thread of process ``pid`` (those still there)."""
+    policies = {}
+    for tid in os.listdir(f'/proc/{pid}/task'):
+        try:
+            policies[int(tid)] = scheduling.current(int(tid))
+        except ProcessLookupError:
+            continue  # a thread that ended meanwhile
+    return policies
 
 
 @pytest.fixture
 def restored():
-    """Put every thread of this process back under the default policy after the test."""
-    yield
-    scheduling.apply('normal')
+    """Yield this process's policy; put every thread back under it after the test."""
+    original = scheduling.current()
+    yield original
+    scheduling.apply(original)
 
 
 def test_apply_sets_every_thread_and_the_ones_started_after(restored):
@@ -40,6 +46,8 @@ def test_apply_sets_every_thread_and_the_ones_started_after(restored):
         after.join()
         assert scheduling.current(before.native_id) == 'batch'
         assert scheduling.current() == 'batch' and later == ['batch']
+        assert set(thread_policies(os.getpid()).values()) == {'batch'}
+        assert scheduling.apply('inherit') == 0  # leaves them as they are
         assert set(thread_policies(os.getpid()).values()) == {'batch'}
         scheduling.apply('normal')
         assert set(thread_policies(os.getpid()).values()) == {'normal'}
@@ -57,7 +65,7 @@ def test_an_unknown_policy_is_named():
     assert load_swarm_config({}).scheduling == 'batch'
 
 
-def test_a_refused_policy_is_a_warning_and_the_node_flies_on(monkeypatch):
+def test_a_refused_policy_is_a_warning_and_the_node_flies_on(restored, monkeypatch):
     """A sandbox that refuses the call: the node logs it and runs under the default."""
     warnings = []
 
@@ -75,7 +83,7 @@ def test_a_refused_policy_is_a_warning_and_the_node_flies_on(monkeypatch):
         raise PermissionError(1, 'Operation not permitted')
 
     monkeypatch.setattr(os, 'sched_setscheduler', refuse)
-    assert scheduling.apply_to_node(Node, 'batch') == 'normal'
+    assert scheduling.apply_to_node(Node, 'batch') == restored  # nothing was changed
     assert len(warnings) == 1 and "swarm.scheduling 'batch' refused" in warnings[0]
     assert 'Operation not permitted' in warnings[0]
 
@@ -92,10 +100,12 @@ def wait_ready(process, timeout=60.0):
     raise AssertionError(f'no ready line in {process.log_path}')
 
 
-@pytest.mark.parametrize('setting, expected', [(None, 'batch'), ('normal', 'normal')])
+@pytest.mark.parametrize('setting, expected', [(None, 'batch'), ('normal', 'normal'),
+                                               ('inherit', None)])
 def test_an_agent_node_runs_every_thread_under_its_policy(processes, ros_domain, setting,
                                                           expected):
     """The default puts all of an agent's threads, Fast DDS's too, under SCHED_BATCH."""
+    expected = expected or scheduling.current()  # inherit: this process's, as started
     overrides = [] if setting is None else ['-p', f'swarm.scheduling:={setting}']
     agent = processes.start([sys.executable, '-m', 'uav_agent.agent_node', '--ros-args',
                              '-r', '__ns:=/uav_0', '--params-file', WORLD_YAML,

@@ -200,7 +200,8 @@ def test_train_pushes_weights_that_every_agent_flies(ros_domain, ros_node, tmp_p
                 if f'/uav_{agent}/policy' in subscribed and f'/uav_{agent}/action' in published:
                     topics[agent] = (subscribed, published)
         policies = {}  # the last reading of each node's threads while the mission flies
-        while launcher.poll() is None:
+        deadline = time.monotonic() + LAUNCH_TIMEOUT_S
+        while launcher.poll() is None and time.monotonic() < deadline:
             policies.update(children_policies(launcher.pid))
             time.sleep(0.2)
         output, _ = launcher.communicate(timeout=LAUNCH_TIMEOUT_S)
@@ -209,8 +210,10 @@ def test_train_pushes_weights_that_every_agent_flies(ros_domain, ros_node, tmp_p
             launcher.kill()
     assert launcher.returncode == 0, output + node_logs(run_dir)
     assert sorted(topics) == list(range(5)), 'the probe did not see every agent'
-    # swarm.scheduling's default: every node but the simulator yields (SCHED_BATCH).
-    assert policies['sim'] == {'normal'}, policies
+    # swarm.scheduling's default: agents and trainer yield (SCHED_BATCH); the simulator
+    # keeps the launcher's policy (this process's).
+    from uav_common import scheduling
+    assert policies['sim'] == {scheduling.current()}, policies
     for name in ('trainer', *(f'agent_{i}' for i in range(5))):
         assert policies[name] == {'batch'}, policies
     for agent, (subscribed, published) in topics.items():
