@@ -30,7 +30,7 @@ def restored():
     """Yield this process's policy; put every thread back under it after the test."""
     original = scheduling.current()
     yield original
-    scheduling.apply(original)
+    scheduling.apply(original if original in scheduling.POLICIES else 'normal')
 
 
 def test_apply_sets_every_thread_and_the_ones_started_after(restored):

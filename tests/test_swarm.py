@@ -18,6 +18,7 @@ from conftest import REPO_ROOT, ros_environment
 import numpy as np
 import pytest
 from test_fastdds_shm import assert_no_segment_left
+from test_scheduling import thread_policies
 import torch
 from uav_agent.baselines import make_baseline
 from uav_agent.policy_file import load_actors
@@ -144,7 +145,6 @@ def test_execute_from_checkpoint_equals_uav_evaluate(ros_domain, tmp_path):
 
 def children_policies(parent):
     """Return {process name: {policy of each of its threads}} of ``parent``'s children."""
-    from uav_common import scheduling
     found = {}
     for pid in filter(str.isdigit, os.listdir('/proc')):
         try:
@@ -154,8 +154,9 @@ def children_policies(parent):
                 continue
             with open(f'/proc/{pid}/comm') as f:
                 name = f.read().strip()
-            found[name] = {scheduling.current(int(tid))
-                           for tid in os.listdir(f'/proc/{pid}/task')}
+            threads = set(thread_policies(int(pid)).values())
+            if threads:  # none: it exited while being read; keep its last reading
+                found[name] = threads
         except (OSError, ValueError):
             continue  # a process or thread that ended meanwhile
     return found
