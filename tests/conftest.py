@@ -25,6 +25,15 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 # The scripts import as modules, as each does its neighbours when run (``import soak``).
 sys.path.insert(0, str(REPO_ROOT / 'scripts'))
 GRAPH_FIXTURES = {'ros_domain', 'processes', 'ros_node'}
+# How many times longer than written a whole mission may take before a test calls it hung.
+# The figures in the tests are sized on a usual machine; one CI machine ran the suite 6x
+# slower than that, and four training missions hit a 300 s limit while still flying.
+PATIENCE = float(os.environ.get('UAV_TEST_PATIENCE', '3'))
+
+
+def patience(seconds):
+    """Return how long a test waits for a mission written as taking ``seconds``."""
+    return seconds * PATIENCE
 
 
 def pytest_collection_modifyitems(items):

@@ -14,7 +14,7 @@ import subprocess
 import sys
 import time
 
-from conftest import REPO_ROOT, ros_environment
+from conftest import patience, REPO_ROOT, ros_environment
 import domain_coordinator
 import numpy as np
 import pytest
@@ -27,7 +27,7 @@ MSG_DIR = REPO_ROOT / 'ros_ws' / 'install' / 'uav_msgs' / 'share' / 'uav_msgs' /
 CONFIG = REPO_ROOT / 'ros_ws' / 'src' / 'uav_relay_sim' / 'config' / 'world.yaml'
 
 
-def launch(*args, domain_id, run_dir, timeout=180):
+def launch(*args, domain_id, run_dir, timeout=patience(180)):
     """Run the launcher to its end; return the CompletedProcess."""
     command = [sys.executable, '-m', 'uav_bringup.uav_swarm', *map(str, args),
                '--domain-id', str(domain_id), '--run-dir', str(run_dir)]
@@ -78,10 +78,12 @@ def test_every_message_reads_back_with_rosbags_and_with_mcap_alone(mission):
 
 
 @pytest.mark.graph  # the module-scoped mission fixture flies one
-def test_the_recorder_yields_to_the_simulator(mission):
-    """swarm.scheduling's default puts the recorder's threads under SCHED_BATCH."""
+def test_the_recorder_logs_its_scheduling_policy(mission):
+    """swarm.scheduling's default ('inherit') leaves the recorder under the launcher's."""
+    from uav_common import scheduling
     log = (mission / 'logs' / 'recorder.log').read_text()
-    assert re.search(r'recording \d+ topics to .*, scheduling batch$', log, re.M), log
+    expected = f'recording \\d+ topics to .*, scheduling {scheduling.current()}$'
+    assert re.search(expected, log, re.M), log
 
 
 def test_recorded_counts_equal_published_and_ticks_are_contiguous(mission):
@@ -204,7 +206,7 @@ def test_stored_qos_is_what_the_live_publishers_offer(ros_domain, ros_node, tmp_
                 infos = node.get_publishers_info_by_topic(topic)
                 if infos:
                     live[topic] = infos[0].qos_profile
-        output, _ = launcher.communicate(timeout=180)
+        output, _ = launcher.communicate(timeout=patience(180))
     finally:
         if launcher.poll() is None:
             launcher.kill()
@@ -381,7 +383,7 @@ def test_offline_training_from_the_bag_equals_in_process_training(mission, tmp_p
     result = subprocess.run(
         [sys.executable, '-m', 'uav_trainer.uav_train', '--from-bag', mission / 'bag',
          '--run-dir', tmp_path / 'offline', *[a for s in sets[:-1] for a in ('--set', s)]],
-        capture_output=True, text=True, cwd=REPO_ROOT, timeout=300)
+        capture_output=True, text=True, cwd=REPO_ROOT, timeout=patience(300))
     assert result.returncode == 0, result.stderr
     assert (tmp_path / 'offline' / 'summary.json').is_file()
     sections = resolve_sections([mission / 'config.yaml'], sets)
@@ -399,7 +401,7 @@ def from_bag(bag, run_dir):
     """Run uav_train --from-bag; return the CompletedProcess."""
     return subprocess.run([sys.executable, '-m', 'uav_trainer.uav_train', '--from-bag', bag,
                            '--run-dir', run_dir, '--set', 'training.learning_starts=64'],
-                          capture_output=True, text=True, cwd=REPO_ROOT, timeout=300)
+                          capture_output=True, text=True, cwd=REPO_ROOT, timeout=patience(300))
 
 
 @pytest.mark.graph  # the module-scoped mission fixture flies one

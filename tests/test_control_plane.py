@@ -14,7 +14,7 @@ import subprocess
 import sys
 import time
 
-from conftest import REPO_ROOT, ros_environment
+from conftest import patience, REPO_ROOT, ros_environment
 from test_swarm import node_logs, wait_for_line
 from uav_common.auth import create_key_file, read_key_file
 
@@ -42,7 +42,7 @@ def test_forgeries_are_dropped_counted_and_change_nothing(processes, ros_domain,
         rogue = processes.python('tests/rogue_node.py', run_dir / 'config.yaml',
                                  '--replay-key', key_file, '--other-mission', 'mission-a',
                                  domain_id=ros_domain, name='rogue')
-        output, _ = launcher.communicate(timeout=300)
+        output, _ = launcher.communicate(timeout=patience(300))
     finally:
         if launcher.poll() is None:
             launcher.kill()

@@ -15,7 +15,7 @@ import subprocess
 import sys
 import time
 
-from conftest import REPO_ROOT, ros_environment
+from conftest import patience, REPO_ROOT, ros_environment
 import pytest
 from test_fastdds_shm import assert_no_segment_left
 from test_swarm import alive, children_of, node_logs, node_pid, wait_for_line
@@ -41,9 +41,9 @@ def assert_clean_logs(run_dir):
 
 
 def finish(launcher, timeout=300):
-    """Wait for the launcher; return its output (killing it if it hangs)."""
+    """Wait ``patience(timeout)`` for the launcher; return its output (kill it if it hangs)."""
     try:
-        output, _ = launcher.communicate(timeout=timeout)
+        output, _ = launcher.communicate(timeout=patience(timeout))
     finally:
         if launcher.poll() is None:
             launcher.kill()

@@ -62,7 +62,7 @@ def test_an_unknown_policy_is_named():
         scheduling.apply('fifo')
     with pytest.raises(ConfigError, match='swarm.scheduling: must be one of'):
         load_swarm_config({'scheduling': 'fifo'})
-    assert load_swarm_config({}).scheduling == 'batch'
+    assert load_swarm_config({}).scheduling == 'inherit'
 
 
 def test_a_refused_policy_is_a_warning_and_the_node_flies_on(restored, monkeypatch):
@@ -100,15 +100,17 @@ def wait_ready(process, timeout=60.0):
     raise AssertionError(f'no ready line in {process.log_path}')
 
 
-@pytest.mark.parametrize('setting, expected', [(None, 'batch'), ('normal', 'normal'),
-                                               ('inherit', None)])
+@pytest.mark.parametrize('setting, launched_under, expected', [
+    (None, 'batch', 'batch'),  # the default, 'inherit': a policy set from outside stays
+    ('normal', 'batch', 'normal'),  # 'normal' replaces it
+    ('batch', None, 'batch')])
 def test_an_agent_node_runs_every_thread_under_its_policy(processes, ros_domain, setting,
-                                                          expected):
-    """The default puts all of an agent's threads, Fast DDS's too, under SCHED_BATCH."""
-    expected = expected or scheduling.current()  # inherit: this process's, as started
+                                                          launched_under, expected):
+    """Every thread of an agent, Fast DDS's too, runs under the policy chosen."""
     overrides = [] if setting is None else ['-p', f'swarm.scheduling:={setting}']
-    agent = processes.start([sys.executable, '-m', 'uav_agent.agent_node', '--ros-args',
-                             '-r', '__ns:=/uav_0', '--params-file', WORLD_YAML,
+    launcher = ['chrt', '--batch', '0'] if launched_under == 'batch' else []
+    agent = processes.start([*launcher, sys.executable, '-m', 'uav_agent.agent_node',
+                             '--ros-args', '-r', '__ns:=/uav_0', '--params-file', WORLD_YAML,
                              '-p', 'agent_id:=0', '-p', 'mode:=execute', *overrides],
                             ros_domain, 'agent')
     assert line_ends(wait_ready(agent), f'scheduling {expected}')

@@ -4,7 +4,7 @@ import json
 import subprocess
 import sys
 
-from conftest import REPO_ROOT, ros_environment
+from conftest import patience, REPO_ROOT, ros_environment
 import pytest
 import soak
 
@@ -22,7 +22,7 @@ def test_a_short_soak_passes_its_checks(ros_domain, tmp_path):
          '--buffer', '2000', '--warmup', '0.5', '--run-dir', str(tmp_path / 'run'),
          '--json', str(tmp_path / 'soak.json'), '--plot', str(tmp_path / 'rss.png')],
         cwd=REPO_ROOT, env=ros_environment(ros_domain), capture_output=True, text=True,
-        timeout=600)
+        timeout=patience(600))
     assert result.returncode == 0, result.stdout + result.stderr
     report = json.loads((tmp_path / 'soak.json').read_text())
     assert all(report['checks'].values()), report['checks']

@@ -14,7 +14,7 @@ import subprocess
 import sys
 import time
 
-from conftest import REPO_ROOT, ros_environment
+from conftest import patience, REPO_ROOT, ros_environment
 import numpy as np
 import pytest
 from test_fastdds_shm import assert_no_segment_left
@@ -27,7 +27,7 @@ from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
 
 POLICY = REPO_ROOT / 'models' / 'ctde_default.pt'
-LAUNCH_TIMEOUT_S = 180
+LAUNCH_TIMEOUT_S = patience(180)
 
 
 def swarm(*args, domain_id, run_dir, timeout=LAUNCH_TIMEOUT_S):
@@ -60,10 +60,13 @@ def test_default_mission_flies_the_policy_beside_safe_greedy(ros_domain, tmp_pat
         summary = json.loads((tmp_path / 'run' / name / 'summary.json').read_text())
         assert summary['num_worlds'] == 16, name
         assert summary['ticks'] == 5, name
+        # Every node left cleanly when stopped (the sim by itself), none by a signal.
+        nodes = ('sim', 'monitor', *(f'agent_{i}' for i in range(5)))
+        assert summary['exits'] == dict.fromkeys(nodes, 0), (
+            summary['exits'], node_logs(tmp_path / 'run' / name))
         # Every node destroyed its own shared-memory segment on its way out.
         record = assert_no_segment_left(tmp_path / 'run' / name, killed=[])
-        assert {e['node'] for e in record['segments']} == {
-            'sim', 'monitor', *(f'agent_{i}' for i in range(5))}, record
+        assert {e['node'] for e in record['segments']} == set(nodes), record
         # Both missions' figures (the first one's drawn while the second flew) are there.
         for figure in ('trajectories.png', 'throughput.png', 'mission.gif'):
             assert (tmp_path / 'run' / name / figure).stat().st_size > 1000, (name, figure)
@@ -211,12 +214,11 @@ def test_train_pushes_weights_that_every_agent_flies(ros_domain, ros_node, tmp_p
             launcher.kill()
     assert launcher.returncode == 0, output + node_logs(run_dir)
     assert sorted(topics) == list(range(5)), 'the probe did not see every agent'
-    # swarm.scheduling's default: agents and trainer yield (SCHED_BATCH); the simulator
-    # keeps the launcher's policy (this process's).
+    # swarm.scheduling's default ('inherit'): every node keeps the launcher's policy (this
+    # process's); tests/test_scheduling.py starts an agent under each policy.
     from uav_common import scheduling
-    assert policies['sim'] == {scheduling.current()}, policies
-    for name in ('trainer', *(f'agent_{i}' for i in range(5))):
-        assert policies[name] == {'batch'}, policies
+    for name in ('sim', 'trainer', *(f'agent_{i}' for i in range(5))):
+        assert policies[name] == {scheduling.current()}, policies
     for agent, (subscribed, published) in topics.items():
         ns = f'/uav_{agent}'
         assert subscribed == {f'{ns}/observation', f'{ns}/policy'}, subscribed

@@ -26,6 +26,7 @@ import subprocess
 import sys
 import time
 
+from conftest import patience
 import pytest
 
 WORLDS, NUM_UAVS, WEIGHTS_EVERY = 4, 5, 5
@@ -41,7 +42,7 @@ MISSION = ['train', '--worlds', str(WORLDS), '--steps', str(TICKS),
            '--set', 'training.learning_starts=32', '--set', 'learner.batch_size=16',
            '--set', 'training.update_to_data_ratio=0.25',
            '--set', f'swarm.weights_every_updates={WEIGHTS_EVERY}']
-MISSION_TIMEOUT_S = 300.0
+MISSION_TIMEOUT_S = patience(300.0)
 STOP_TIMEOUT_S = 30.0  # more than the launcher's own 10 s for stopping its nodes
 MIN_VERSIONS = 2  # every agent must fly v2 or later: pushed over the veth mid-mission
 # What DDS discovery alone moves across the veth in each direction, with margin. Measured

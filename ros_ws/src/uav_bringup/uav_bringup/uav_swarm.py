@@ -229,6 +229,7 @@ class Swarm:
         # Fast DDS shared-memory segments ({node, pid, segment}) of every life of a node,
         # and those a dead one left behind that were removed here (fastdds_shm).
         self.segments, self.removed_segments = [], []
+        self.exits = {}  # name -> exit status of its last life at the stop (< 0: a signal)
         self._unseen = {}  # pid -> name: started, its segment not read yet
         (self.run_dir / 'logs').mkdir(parents=True, exist_ok=True)
 
@@ -290,7 +291,8 @@ class Swarm:
                       f'segment {entry["segment"]}: {error}', file=sys.stderr, flush=True)
         path = self.run_dir / SHM_FILE
         path.with_suffix('.tmp').write_text(json.dumps(
-            {'segments': self.segments, 'removed': self.removed_segments}, indent=2) + '\n')
+            {'segments': self.segments, 'removed': self.removed_segments,
+             'exits': self.exits}, indent=2) + '\n')
         path.with_suffix('.tmp').replace(path)
 
     def failure(self, name, status, why=''):
@@ -327,6 +329,7 @@ class Swarm:
                     os.killpg(process.pid, signal.SIGKILL)
                 process.wait()
             process.log.close()
+            self.exits[name] = process.returncode
         self.remove_left_segments()
 
 
@@ -519,6 +522,7 @@ def fly(args, mode, run_dir, env, checkpoint=None, baseline=None, plotter=None,
     summary = json.loads((run_dir / 'summary.json').read_text())
     summary['restarts'] = restarts
     summary['shm_segments_removed'] = len(swarm.removed_segments)
+    summary['exits'] = swarm.exits  # 0 for a clean stop; -11 would be a crash on the way out
     summary['phases_s'] = mission_phases(run_dir / 'logs', launched, started,
                                          summary.get('phases', {}), exited)
     print(format_phases(summary['phases_s']), flush=True)

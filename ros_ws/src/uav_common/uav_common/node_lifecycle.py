@@ -29,7 +29,12 @@ def start_node(node_class, executable, errors=(ConfigError, ValueError, OSError)
     :param errors: the exception types that mean bad input rather than a bug.
     :param init_options: passed to ``rclpy.init`` (e.g. ``signal_handler_options``).
     """
+    import faulthandler
+
     import rclpy
+    # A crash in native code (rclpy, Fast DDS) prints each thread's Python stack to the log
+    # instead of ending the node without a word.
+    faulthandler.enable()
     rclpy.init(args=args, **init_options)
     try:
         node = node_class()

@@ -12,6 +12,13 @@ tick, keeps the policy the launcher runs under, and so does the monitor (woken t
 second). Nothing else changes (same nice value, same share of the cores, same results);
 ``scripts/bench_swarm.py --only sched`` measures the difference side by side.
 
+The default is 'inherit' (every thread as the launcher started it); 'batch' is a choice.
+It shortened the tick by about a tenth on an idle two-core machine, but while it was the
+default one CI run of the test suite, on a machine several times slower than usual, took
+over 70 minutes and timed four training missions out; a run under SCHED_OTHER on that
+machine was not made, so whether the policy played a part is not known, and no default
+should be a thing that may make a slow machine slower.
+
 A policy set on a thread is inherited by the threads it starts later (and by child
 processes), so setting every thread of the process once (Fast DDS's included) covers the
 node's whole life.

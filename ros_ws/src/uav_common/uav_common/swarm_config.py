@@ -41,13 +41,13 @@ class SwarmConfig:
     mission_id: str = ''
     """The mission's id, inside every tag: the same on every host of one mission, new for
     each mission (run_swarm.sh draws one or takes --mission-id)."""
-    scheduling: str = 'batch'
+    scheduling: str = 'inherit'
     """Linux scheduling policy of the threads of the agents, the trainer and the recorder
-    (uav_common.scheduling; the simulator keeps the launcher's): 'batch' = SCHED_BATCH, a
-    node woken by the tick's messages does not preempt the simulator still publishing them
-    (a shorter tick, the same results); 'normal' = SCHED_OTHER; 'inherit' = leave the
-    threads as started (e.g. under chrt). Both 'batch' and 'normal' replace a policy set
-    from outside."""
+    (uav_common.scheduling; the simulator keeps the launcher's): 'inherit' = leave the
+    threads as started (e.g. under chrt); 'batch' = SCHED_BATCH, a node woken by the tick's
+    messages does not preempt the simulator still publishing them (a shorter tick on an
+    otherwise idle machine, the same results); 'normal' = SCHED_OTHER. Both 'batch' and
+    'normal' replace a policy set from outside."""
 
     def __post_init__(self):
         """Check ranges; a bad value is a ConfigError naming the field."""

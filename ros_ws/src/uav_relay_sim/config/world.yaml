@@ -144,9 +144,9 @@
       # mission (run_swarm.sh draws one or takes --mission-id).
       mission_id: ''
       # Linux scheduling policy of the threads of the agents, the trainer and the recorder
-      # (uav_common.scheduling; the simulator keeps the launcher's): 'batch' = SCHED_BATCH, a
-      # node woken by the tick's messages does not preempt the simulator still publishing them
-      # (a shorter tick, the same results); 'normal' = SCHED_OTHER; 'inherit' = leave the
-      # threads as started (e.g. under chrt). Both 'batch' and 'normal' replace a policy set
-      # from outside.
-      scheduling: batch
+      # (uav_common.scheduling; the simulator keeps the launcher's): 'inherit' = leave the
+      # threads as started (e.g. under chrt); 'batch' = SCHED_BATCH, a node woken by the tick's
+      # messages does not preempt the simulator still publishing them (a shorter tick on an
+      # otherwise idle machine, the same results); 'normal' = SCHED_OTHER. Both 'batch' and
+      # 'normal' replace a policy set from outside.
+      scheduling: inherit
