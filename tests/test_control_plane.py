@@ -30,7 +30,10 @@ def test_forgeries_are_dropped_counted_and_change_nothing(processes, ros_domain,
                '--key-file', key_file, '--mission-id', 'mission-b', '--record',
                '--set', 'training.learning_starts=400', '--set', 'learner.batch_size=32',
                '--set', 'swarm.weights_every_updates=25',
-               '--set', 'swarm.action_timeout_s=5.0']
+               '--set', 'swarm.action_timeout_s=5.0',
+               # Under the flood a slow machine connects the graph late (60 s was too short
+               # with the test capped at 0.6 of a core: docs/runs/sched_throttled_14).
+               '--set', f'swarm.startup_timeout_s={patience(60):g}']
     launcher = subprocess.Popen([str(c) for c in command], env=ros_environment(ros_domain),
                                 cwd=REPO_ROOT, stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, text=True)

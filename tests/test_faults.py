@@ -193,8 +193,10 @@ def test_garbage_on_every_topic_crashes_nothing_and_is_not_kept(processes, ros_d
     run_dir, ticks = tmp_path / 'run', 600
     garbage = processes.python('tests/garbage_node.py', 5, domain_id=ros_domain,
                                name='garbage')
+    # Under the flood a slow machine connects the graph late: the start-up waits patiently.
     launcher = start(['train', '--worlds', 2, '--steps', ticks, '--record', *TRAIN,
-                      '--set', 'swarm.action_timeout_s=5.0'], run_dir, ros_domain)
+                      '--set', 'swarm.action_timeout_s=5.0',
+                      '--set', f'swarm.startup_timeout_s={patience(60):g}'], run_dir, ros_domain)
     output = finish(launcher)
     assert launcher.returncode == 0, output + node_logs(run_dir) + processes.logs()
     assert garbage.poll() is None and wait_for_line(garbage.log_path, 'garbage messages', 5)

@@ -15,9 +15,10 @@ second). Nothing else changes (same nice value, same share of the cores, same re
 The default is 'inherit' (every thread as the launcher started it); 'batch' is a choice.
 It shortened the tick by about a tenth on an idle two-core machine, but while it was the
 default one CI run of the test suite, on a machine several times slower than usual, took
-over 70 minutes and timed four training missions out; a run under SCHED_OTHER on that
-machine was not made, so whether the policy played a part is not known, and no default
-should be a thing that may make a slow machine slower.
+over 70 minutes and timed four training missions out, and with the CPU capped at 0.6 of a
+core a flooded training mission took 1.7x as long under it as under SCHED_OTHER (one pair,
+``docs/runs/sched_throttled_14``): with the cores scarce, the simulator waited longer for
+one. No default should make a slow machine slower.
 
 A policy set on a thread is inherited by the threads it starts later (and by child
 processes), so setting every thread of the process once (Fast DDS's included) covers the
