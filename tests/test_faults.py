@@ -78,10 +78,11 @@ def test_a_killed_agent_is_respawned_and_flies_the_current_weights(ros_domain, t
     flown = summary['policy_versions']
     assert flown[2] >= min(flown[:2] + flown[3:]) > versions[0], summary
     assert_clean_logs(run_dir)
-    # The killed life's shared-memory segment was removed by the launcher; the rest ended
-    # with their nodes.
+    # The killed life's shared-memory segment is gone, the rest ended with their nodes.
+    # Who removed the killed one is not fixed (assert_no_segment_left): the launcher, or a
+    # live peer that had it open first (a fresh clone's CI run: the launcher removed none).
     record = assert_no_segment_left(run_dir, killed=['agent_2'])
-    assert summary['shm_segments_removed'] == len(record['removed']) >= 1, record
+    assert summary['shm_segments_removed'] == len(record['removed']), record
 
 
 def test_a_killed_trainer_resumes_from_its_checkpoint(ros_domain, tmp_path):
