@@ -63,7 +63,9 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    launcher (``--spawn fork``, the default), started as fresh interpreters (``--spawn
    exec``, the previous way) and forked with the world on its compiled kernel
    (``UAV_WORLD_KERNEL=numba``: what importing numba and loading its cache cost), each
-   ``--startup-pairs`` times, the order rotating. ``--only startup`` runs this part alone.
+   ``--startup-pairs`` times, the order rotating. ``--only startup`` runs this part alone;
+   with ``--baseline REF`` it also runs REF's ``scripts/run_swarm.sh`` (its tree as in 8.)
+   in the same rotation and prints the wall ratio this / REF.
 
 8. With ``--baseline REF``: this checkout against commit REF, side by side. REF is checked
    out in a git worktree and built there (sharing ``.venv``, so it must pin the same
@@ -697,19 +699,30 @@ world steps with the compiled kernel instead of the numpy reference (what numba'
 and cache load cost a short mission)."""
 
 
-def startup_cost(root, pairs):
-    """Run the default mission in each way of ``STARTUPS``, the order rotated each run."""
-    runs = {name: [] for name in STARTUPS}
+def startup_cost(root, pairs, baseline=None):
+    """
+    Run the default mission in each way of ``STARTUPS``, the order rotated each run.
+
+    With ``baseline`` (a ``Baseline`` tree), its ``scripts/run_swarm.sh`` is one more way
+    (``'fork, <commit>'``, its defaults), in the same rotation.
+    """
+    launches = dict(STARTUPS)
+    if baseline is not None:
+        launches[f'fork, {baseline.commit}'] = (('--spawn', 'fork'), {})
+    runs = {name: [] for name in launches}
     # Set up first (a build after an edit is not start-up): run_swarm.sh checks it anew.
     run_logged([str(REPO / 'scripts' / 'setup.sh')], root / 'startup_setup.log')
-    names = list(STARTUPS)
+    names = list(launches)
     for pair in range(pairs):
         for name in names[pair % len(names):] + names[:pair % len(names)]:
-            arguments, env = STARTUPS[name]
+            arguments, env = launches[name]
             tag = f'startup_{name.replace(", ", "_").replace(" ", "_")}_{pair}'
             run_dir = root / tag
-            command = [str(REPO / 'scripts' / 'run_swarm.sh'), *arguments,
-                       '--run-dir', str(run_dir)]
+            tree = baseline if name not in STARTUPS else None
+            script = (tree.path if tree else REPO) / 'scripts' / 'run_swarm.sh'
+            command = [str(script), *arguments, '--run-dir', str(run_dir)]
+            if tree:
+                command = [*tree.clean_env(), *command]
             _, seconds = run_logged(command, root / f'{tag}.log', env=env)
             phases = [json.loads((run_dir / mission / 'summary.json').read_text())['phases_s']
                       for mission in ('ctde', 'safe_greedy')]
@@ -723,11 +736,16 @@ def startup_cost(root, pairs):
     medians = {name: {key: statistics.median(
         value for run in runs[name] for value in np.atleast_1d(run[key]))
         for key in ('wall_s', 'launch_to_first_tick_s', 'last_tick_to_exit_s')}
-        for name in STARTUPS}
-    return {'runs': runs, 'median': medians, 'pairs': pairs,
-            'wall_ratio_fork_to_exec': medians['fork']['wall_s'] / medians['exec']['wall_s'],
-            'wall_ratio_compiled_to_numpy_world': (medians['fork, compiled world']['wall_s']
-                                                   / medians['fork']['wall_s'])}
+        for name in launches}
+    result = {'runs': runs, 'median': medians, 'pairs': pairs,
+              'wall_ratio_fork_to_exec': medians['fork']['wall_s'] / medians['exec']['wall_s'],
+              'wall_ratio_compiled_to_numpy_world': (medians['fork, compiled world']['wall_s']
+                                                     / medians['fork']['wall_s'])}
+    if baseline is not None:
+        result['baseline'] = baseline.commit
+        result['wall_ratio_this_to_baseline'] = (
+            medians['fork']['wall_s'] / medians[f'fork, {baseline.commit}']['wall_s'])
+    return result
 
 
 def startup_targets(startup):
@@ -756,6 +774,9 @@ def startup_lines(startup):
     if 'wall_ratio_compiled_to_numpy_world' in startup:
         lines.append('startup: wall compiled / numpy world '
                      f'{startup["wall_ratio_compiled_to_numpy_world"]:.3f}')
+    if 'wall_ratio_this_to_baseline' in startup:
+        lines.append(f'startup: wall this / {startup["baseline"]} '
+                     f'{startup["wall_ratio_this_to_baseline"]:.3f}')
     return lines
 
 
@@ -837,12 +858,16 @@ class Baseline:
         run_logged([str(self.path / 'scripts' / 'setup.sh')], root / 'baseline_setup.log',
                    timeout=1200)
 
+    @staticmethod
+    def clean_env():
+        """Return the ``env -i ...`` prefix its commands run under (none of this checkout's)."""
+        return ['env', '-i', f'HOME={Path.home()}', 'PATH=/usr/local/bin:/usr/bin:/bin',
+                f'LANG={os.environ.get("LANG", "C.UTF-8")}']
+
     def command(self, command):
         """Return ``command`` (``sys.executable -m ...``) run in this tree's environment."""
-        env = ['env', '-i', f'HOME={Path.home()}', 'PATH=/usr/local/bin:/usr/bin:/bin',
-               f'LANG={os.environ.get("LANG", "C.UTF-8")}']
-        return [*env, 'bash', '-c', 'source scripts/env.sh && exec python "$@"', 'bash',
-                *command[1:]]
+        return [*self.clean_env(), 'bash', '-c', 'source scripts/env.sh && exec python "$@"',
+                'bash', *command[1:]]
 
     def remove(self):
         """Remove the worktree (its build goes with it)."""
@@ -1142,7 +1167,8 @@ def main(argv=None):
                         help="default missions with forked and exec'ed nodes, alternated")
     parser.add_argument('--baseline', metavar='REF',
                         help='part 8: also measure against this commit (e.g. HEAD~3), built '
-                             'in a worktree beside this checkout')
+                             'in a worktree beside this checkout (with --only startup: its '
+                             'run_swarm.sh beside this one)')
     parser.add_argument('--baseline-pairs', type=int, default=2,
                         help='runs of each tree in the baseline comparison, alternated')
     parser.add_argument('--threads-pairs', type=int, default=3,
@@ -1190,7 +1216,12 @@ def measure(args, root):
         return report_viz(args, viz_cost(root, args.checkpoint, world_config, args.viz_pairs,
                                          args.quick))
     if args.only == 'startup':
-        return report_startup(args, startup_cost(root, args.startup_pairs))
+        baseline = Baseline(args.baseline, root) if args.baseline else None
+        try:
+            return report_startup(args, startup_cost(root, args.startup_pairs, baseline))
+        finally:
+            if baseline is not None:
+                baseline.remove()
     if args.only == 'baseline':
         if not args.baseline:
             raise BenchError('--only baseline needs --baseline REF')

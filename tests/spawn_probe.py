@@ -6,6 +6,11 @@ import sys
 import time
 
 
+def stuck_on_the_way_out():
+    """Sleep for a minute (the frame the launcher's stacks signal must show)."""
+    time.sleep(60)
+
+
 def main(args=None):
     """Print argv, a variable, the session and the parent; then act as argv's last says."""
     print(f'argv {args} sys.argv {sys.argv}')
@@ -16,6 +21,12 @@ def main(args=None):
         raise RuntimeError('a bug in the node')
     if last == 'sleep':
         time.sleep(60)
+    if last == 'stuck':  # a node that does not stop: ignores SIGTERM, sleeps in a known frame
+        from uav_common.node_lifecycle import print_stacks_on_faults
+        print_stacks_on_faults()
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        print('stuck', flush=True)
+        stuck_on_the_way_out()
     if last == 'mask':  # which of the stop signals this process has blocked
         stop = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
         blocked = sorted(int(s) for s in signal.pthread_sigmask(signal.SIG_BLOCK, []) if s in stop)

@@ -108,3 +108,62 @@ def test_figures_drawn_in_the_background_are_waited_for_or_stopped(monkeypatch, 
     plotter.draw(tmp_path, background=True)
     plotter.close()
     assert (tmp_path / 'drawn').read_text() == 'figures' and plotter.children == []
+
+
+def test_the_drawing_child_draws_every_later_mission_then_ends(monkeypatch, tmp_path):
+    """Once started, the drawing child (matplotlib imported) draws the next missions too."""
+    import uav_bringup.uav_swarm as launcher
+    monkeypatch.setattr(launcher, 'draw_plots',
+                        lambda run_dir: (run_dir / 'drawn_by').write_text(str(os.getpid())))
+    plotter = launcher.Plotter()
+    folders = [tmp_path / name for name in ('first', 'second\nline', 'third')]
+    for folder in folders:
+        folder.mkdir()
+    plotter.draw(folders[0], background=True)
+    for folder in folders[1:]:
+        plotter.draw(folder)  # not asked for the background: the child is there, it draws
+    child = plotter.children[0].pid
+    start = time.monotonic()
+    plotter.close()  # ends the requests: the child exits when they are drawn
+    assert time.monotonic() - start < 30
+    assert [(f / 'drawn_by').read_text() for f in folders] == [str(child)] * 3
+    assert child != os.getpid() and not os.path.exists(f'/proc/{child}')
+
+
+def test_a_dead_drawing_child_leaves_the_drawing_to_the_launcher(monkeypatch, tmp_path):
+    """A drawing child that died (a bug in a figure): later missions are drawn here."""
+    import uav_bringup.uav_swarm as launcher
+    launcher_pid = os.getpid()
+
+    def draw(run_dir):
+        if os.getpid() != launcher_pid:
+            raise RuntimeError('a figure failed')  # the child prints it and exits 1
+        (run_dir / 'drawn_by').write_text(str(os.getpid()))
+    monkeypatch.setattr(launcher, 'draw_plots', draw)
+    plotter = launcher.Plotter()
+    plotter.draw(tmp_path, background=True)
+    child = plotter.children[0]
+    assert child.wait(30) == 1
+    plotter.draw(tmp_path)
+    plotter.close()
+    assert (tmp_path / 'drawn_by').read_text() == str(launcher_pid)
+
+
+@pytest.mark.parametrize('spawn', ['fork', 'exec'])
+def test_a_node_that_does_not_stop_prints_its_stacks_before_it_is_killed(
+        spawn, monkeypatch, environment, tmp_path, capsys):
+    """The launcher's stop: SIGTERM, then the node's stacks to its log, then SIGKILL."""
+    import uav_bringup.uav_swarm as launcher
+    sys.path.insert(0, str(REPO_ROOT / 'tests'))
+    monkeypatch.setattr(launcher, 'STOP_TIMEOUT_S', 1.0)
+    swarm = launcher.Swarm(tmp_path, environment, spawn)
+    swarm.start('probe', 'spawn_probe', ['stuck'])
+    log = tmp_path / 'logs' / 'probe.log'
+    deadline = time.monotonic() + 30
+    while 'stuck' not in log.read_text().split() and time.monotonic() < deadline:
+        time.sleep(0.05)  # SIGTERM is ignored from here on
+    swarm.stop()
+    assert swarm.exits == {'probe': -signal.SIGKILL}
+    assert 'probe did not stop within 1 s of SIGTERM' in capsys.readouterr().err
+    text = log.read_text()
+    assert 'most recent call first' in text and 'stuck_on_the_way_out' in text, text

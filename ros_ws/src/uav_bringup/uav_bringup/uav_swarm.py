@@ -59,7 +59,7 @@ from uav_bringup.node_spawn import (fork_call, spawn_exec, spawn_fork, SPAWN_MOD
                                     stop_signals_held)
 from uav_common import fastdds_shm
 from uav_common.auth import create_key_file, read_key_file
-from uav_common.node_lifecycle import READY_TEXT
+from uav_common.node_lifecycle import READY_TEXT, STACKS_SIGNAL
 from uav_common.params import ConfigError, dump_params
 from uav_common.registry import resolve_sections
 from uav_relay_sim.episode_metrics import METRIC_KEYS
@@ -73,6 +73,7 @@ MODULES = {'sim': 'uav_relay_sim.sim_node', 'recorder': 'uav_relay_sim.recorder_
 REPO_ROOT = Path(os.environ.get('UAV_RELAY_MARL_ROOT', '.')).resolve()
 DEFAULT_POLICY = REPO_ROOT / 'models' / 'ctde_default.pt'
 STOP_TIMEOUT_S = 30.0  # a trainer saving a big replay on its way out needs time
+STACKS_WAIT_S = 0.5  # for a node's stacks (STACKS_SIGNAL) to reach its log before SIGKILL
 WATCH_PERIOD_S = 0.05  # how often the launcher looks for exited nodes (a finished sim)
 RESPAWN_DEFAULT = 3
 BACKOFF_S = (0.5, 8.0)  # first wait before a restart, and the longest
@@ -324,8 +325,11 @@ class Swarm:
                 process.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 print(f'run_swarm: {name} did not stop within {STOP_TIMEOUT_S:.0f} s of SIGTERM;'
-                      ' killing it', file=sys.stderr, flush=True)
+                      " killing it (its threads' stacks are at the end of its log)",
+                      file=sys.stderr, flush=True)
                 with contextlib.suppress(ProcessLookupError):
+                    os.kill(process.pid, STACKS_SIGNAL)  # faulthandler prints, it goes on
+                    time.sleep(STACKS_WAIT_S)
                     os.killpg(process.pid, signal.SIGKILL)
                 process.wait()
             process.log.close()
@@ -452,31 +456,61 @@ class Plotter:
 
     The default job flies two missions; drawing the first one's figures (matplotlib's import
     included, about 3 s on two cores) in a child of this single-threaded launcher overlaps
-    them with the second mission. ``close`` waits for the children (or, after a failure or
-    a stop, ends them), so none outlives the launcher.
+    them with the second mission. The child then stays, matplotlib imported, and draws every
+    later mission's figures too (``draw`` sends it the folder through a pipe): the second
+    mission's are drawn without a second import (about 1 s on two cores). ``close`` ends the
+    pipe and waits for the child (or, after a failure or a stop, ends it), so none outlives
+    the launcher.
     """
 
     def __init__(self):
         """Start with no child."""
         self.children = []
+        self.requests = None  # the write end of the drawing child's pipe, while it lives
 
     def draw(self, run_dir, background=False):
-        """Draw ``run_dir``'s figures; in a child process if ``background``."""
-        if background:
+        """Draw ``run_dir``'s figures: by the drawing child if there is one or ``background``."""
+        if self.requests is None and background:
+            read_end, write_end = os.pipe()
             with stop_signals_held():  # as Swarm.start: a stop must not be lost in the fork
-                self.children.append(fork_call(lambda: 0 if draw_plots(run_dir) else 1,
+                self.children.append(fork_call(lambda: draw_requests(read_end, write_end),
                                                'plots'))
-        else:
+            os.close(read_end)
+            self.requests = os.fdopen(write_end, 'w')
+        if self.requests is None:
+            draw_plots(run_dir)
+            return
+        try:
+            self.requests.write(json.dumps(str(Path(run_dir).resolve())) + '\n')
+            self.requests.flush()
+        except BrokenPipeError:  # the child died (its output says why): draw here instead
+            with contextlib.suppress(OSError):
+                self.requests.close()
+            self.requests = None
             draw_plots(run_dir)
 
     def close(self, finished=True):
         """Wait for every child (``finished``), or SIGTERM them first; reap them all."""
+        if self.requests is not None:
+            with contextlib.suppress(OSError):  # a child that died: its output says why
+                self.requests.close()  # the end of the requests: the child exits when done
+            self.requests = None
         for child in self.children:
             if not finished and child.poll() is None:
                 with contextlib.suppress(ProcessLookupError):
                     os.kill(child.pid, signal.SIGTERM)
             child.wait()
         self.children = []
+
+
+def draw_requests(read_end, write_end):
+    """In the drawing child: draw the figures of each folder read from the pipe, to its end."""
+    os.close(write_end)  # the fork's copy: held here, the pipe would never end
+    failed = False
+    with os.fdopen(read_end) as requests:
+        for line in requests:  # a JSON string a line: a folder's name may hold a newline
+            failed |= not draw_plots(Path(json.loads(line)))
+    return 1 if failed else 0
 
 
 def fly(args, mode, run_dir, env, checkpoint=None, baseline=None, plotter=None,

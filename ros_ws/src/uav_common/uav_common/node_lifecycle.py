@@ -10,6 +10,7 @@ it the node's Fast DDS shared memory, under an EventsExecutor). rclpy is importe
 they are called.
 """
 
+import signal
 import sys
 
 from uav_common import fastdds_shm  # at import, not at the stop: see stop_node
@@ -18,6 +19,8 @@ from uav_common.params import ConfigError
 
 READY_TEXT = 'node ready'
 """What every node logs once it is built (imports done, topics made)."""
+STACKS_SIGNAL = signal.SIGUSR1
+"""A node prints every thread's Python stack to its log (stderr) on this signal."""
 
 
 def start_node(node_class, executable, errors=(ConfigError, ValueError, OSError), args=None,
@@ -29,12 +32,8 @@ def start_node(node_class, executable, errors=(ConfigError, ValueError, OSError)
     :param errors: the exception types that mean bad input rather than a bug.
     :param init_options: passed to ``rclpy.init`` (e.g. ``signal_handler_options``).
     """
-    import faulthandler
-
     import rclpy
-    # A crash in native code (rclpy, Fast DDS) prints each thread's Python stack to the log
-    # instead of ending the node without a word.
-    faulthandler.enable()
+    print_stacks_on_faults()
     rclpy.init(args=args, **init_options)
     try:
         node = node_class()
@@ -50,6 +49,19 @@ def start_node(node_class, executable, errors=(ConfigError, ValueError, OSError)
     # The launcher reads this line's time as the node's "ready" phase (READY_TEXT).
     node.get_logger().info(READY_TEXT)
     return node
+
+
+def print_stacks_on_faults():
+    """
+    Print every thread's Python stack to stderr (a node's log) on a crash or STACKS_SIGNAL.
+
+    A crash in native code (rclpy, Fast DDS) then shows where each thread was instead of
+    ending the node without a word, and so does a node that does not stop: the launcher
+    sends it STACKS_SIGNAL before it kills it.
+    """
+    import faulthandler
+    faulthandler.enable()
+    faulthandler.register(STACKS_SIGNAL, all_threads=True)
 
 
 def executor_for(node, executor_class):
