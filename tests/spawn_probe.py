@@ -21,6 +21,16 @@ def main(args=None):
         raise RuntimeError('a bug in the node')
     if last == 'sleep':
         time.sleep(60)
+    if last == 'stuck_teardown':  # stop_node's DDS teardown hangs: its watchdog ends it
+        from uav_common import node_lifecycle
+        node_lifecycle.TEARDOWN_LIMIT_S = 1
+
+        class HangingNode:
+
+            def destroy_node(self):
+                stuck_on_the_way_out()
+        node_lifecycle.stop_node(HangingNode())
+        return 0  # not reached: the watchdog exits 1
     if last == 'stuck':  # a node that does not stop: ignores SIGTERM, sleeps in a known frame
         from uav_common.node_lifecycle import print_stacks_on_faults
         print_stacks_on_faults()

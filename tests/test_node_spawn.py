@@ -167,3 +167,28 @@ def test_a_node_that_does_not_stop_prints_its_stacks_before_it_is_killed(
     assert 'probe did not stop within 1 s of SIGTERM' in capsys.readouterr().err
     text = log.read_text()
     assert 'most recent call first' in text and 'stuck_on_the_way_out' in text, text
+
+
+def test_a_node_whose_teardown_hangs_ends_itself_and_is_named(
+        monkeypatch, environment, tmp_path, capsys):
+    """stop_node's watchdog: the node exits 1 with its stacks; the launcher names it."""
+    import uav_bringup.uav_swarm as launcher
+    sys.path.insert(0, str(REPO_ROOT / 'tests'))
+    swarm = launcher.Swarm(tmp_path, environment)
+    process = swarm.start('probe', 'spawn_probe', ['stuck_teardown'])
+    assert process.wait(30) == 1  # by itself, after its 1 s limit (the launcher's is 30 s)
+    swarm.stop()
+    assert swarm.exits == {'probe': 1} and swarm.teardown_hung == ['probe']
+    assert 'probe ended itself (exit 1) after its DDS teardown hung' in capsys.readouterr().err
+    text = (tmp_path / 'logs' / 'probe.log').read_text()
+    assert 'Timeout (0:00:01)!' in text and 'stuck_on_the_way_out' in text, text
+
+
+def test_a_node_that_exits_1_otherwise_is_not_called_hung(environment, tmp_path):
+    """Exit 1 without the watchdog's stacks in stop_node: a failure, not a hung teardown."""
+    import uav_bringup.uav_swarm as launcher
+    sys.path.insert(0, str(REPO_ROOT / 'tests'))
+    swarm = launcher.Swarm(tmp_path, environment)
+    swarm.start('probe', 'spawn_probe', ['1']).wait(30)
+    swarm.stop()
+    assert swarm.exits == {'probe': 1} and swarm.teardown_hung == []

@@ -60,12 +60,15 @@ def test_default_mission_flies_the_policy_beside_safe_greedy(ros_domain, tmp_pat
         summary = json.loads((tmp_path / 'run' / name / 'summary.json').read_text())
         assert summary['num_worlds'] == 16, name
         assert summary['ticks'] == 5, name
-        # Every node left cleanly when stopped (the sim by itself), none by a signal.
+        # Every node left cleanly when stopped (the sim by itself), none by a signal; but one
+        # whose DDS teardown hung (rclpy / Fast DDS, node_lifecycle.TEARDOWN_LIMIT_S) ends
+        # itself with 1, named by the launcher, its segment then removed by the launcher.
         nodes = ('sim', 'monitor', *(f'agent_{i}' for i in range(5)))
-        assert summary['exits'] == dict.fromkeys(nodes, 0), (
+        hung = summary['teardown_hung']
+        assert summary['exits'] == {n: int(n in hung) for n in nodes}, (
             summary['exits'], node_logs(tmp_path / 'run' / name))
-        # Every node destroyed its own shared-memory segment on its way out.
-        record = assert_no_segment_left(tmp_path / 'run' / name, killed=[])
+        # Every other node destroyed its own shared-memory segment on its way out.
+        record = assert_no_segment_left(tmp_path / 'run' / name, killed=hung)
         assert {e['node'] for e in record['segments']} == set(nodes), record
         # Both missions' figures (the first one's drawn while the second flew) are there.
         for figure in ('trajectories.png', 'throughput.png', 'mission.gif'):

@@ -59,7 +59,8 @@ from uav_bringup.node_spawn import (fork_call, spawn_exec, spawn_fork, SPAWN_MOD
                                     stop_signals_held)
 from uav_common import fastdds_shm
 from uav_common.auth import create_key_file, read_key_file
-from uav_common.node_lifecycle import READY_TEXT, STACKS_SIGNAL
+from uav_common.node_lifecycle import (READY_TEXT, STACKS_SIGNAL, teardown_hung,
+                                       TEARDOWN_LIMIT_S)
 from uav_common.params import ConfigError, dump_params
 from uav_common.registry import resolve_sections
 from uav_relay_sim.episode_metrics import METRIC_KEYS
@@ -231,6 +232,7 @@ class Swarm:
         # and those a dead one left behind that were removed here (fastdds_shm).
         self.segments, self.removed_segments = [], []
         self.exits = {}  # name -> exit status of its last life at the stop (< 0: a signal)
+        self.teardown_hung = []  # names whose DDS teardown hung at the stop (they exited 1)
         self._unseen = {}  # pid -> name: started, its segment not read yet
         (self.run_dir / 'logs').mkdir(parents=True, exist_ok=True)
 
@@ -334,6 +336,12 @@ class Swarm:
                 process.wait()
             process.log.close()
             self.exits[name] = process.returncode
+            if process.returncode == 1 and teardown_hung(self.log_tail(name, lines=200)):
+                self.teardown_hung.append(name)
+                print(f'run_swarm: {name} ended itself (exit 1) after its DDS teardown hung '
+                      f'for {TEARDOWN_LIMIT_S} s (rclpy / Fast DDS; everything it keeps was '
+                      "written before; its threads' stacks are at the end of its log)",
+                      file=sys.stderr, flush=True)
         self.remove_left_segments()
 
 
@@ -557,6 +565,7 @@ def fly(args, mode, run_dir, env, checkpoint=None, baseline=None, plotter=None,
     summary['restarts'] = restarts
     summary['shm_segments_removed'] = len(swarm.removed_segments)
     summary['exits'] = swarm.exits  # 0 for a clean stop; -11 would be a crash on the way out
+    summary['teardown_hung'] = swarm.teardown_hung  # exited 1 by stop_node's watchdog
     summary['phases_s'] = mission_phases(run_dir / 'logs', launched, started,
                                          summary.get('phases', {}), exited)
     print(format_phases(summary['phases_s']), flush=True)

@@ -21,6 +21,26 @@ READY_TEXT = 'node ready'
 """What every node logs once it is built (imports done, topics made)."""
 STACKS_SIGNAL = signal.SIGUSR1
 """A node prints every thread's Python stack to its log (stderr) on this signal."""
+TEARDOWN_LIMIT_S = 10
+"""
+How long ``stop_node``'s DDS teardown may take (about 0.1 s normally) before the node ends
+itself: faulthandler prints ``Timeout (...)!`` and every thread's stack, then exits 1
+(``teardown_hung`` reads that in its log).
+
+With rclpy 7.1.6 and rmw_fastrtps (Jazzy's wheels) the teardown hung for good in about one
+mission in thirty on a 2-core machine, always while the other nodes were leaving too: in
+an agent, inside the EventsExecutor's shutdown (a QoS event handler's ``__exit__``, where
+its rcl event is finalised); in the monitor, inside ``destroy_node`` (the rcl node's own
+destruction). The launcher waited out its 30 s and killed it. Everything a node keeps is
+written before ``stop_node`` (every ``main`` calls it last), so ending it loses nothing.
+"""
+
+
+def teardown_hung(log_text):
+    """Return True if a node's log ends with ``stop_node``'s watchdog firing (faulthandler)."""
+    last = log_text.rfind('Timeout (')
+    return last >= 0 and log_text.startswith('Timeout (', last) and (
+        'in stop_node' in log_text[last:])
 
 
 def start_node(node_class, executable, errors=(ConfigError, ValueError, OSError), args=None,
@@ -114,16 +134,21 @@ def stop_node(node, executor=None):
     the spin returns, and an import here, many lines of importlib, caught one in
     scripts/bench_dds.py's echo process.)
     """
+    import faulthandler
     import os
 
     import rclpy
     segments = fastdds_shm.owned_segments(os.getpid())
+    # The teardown can hang for good inside rclpy / Fast DDS (see TEARDOWN_LIMIT_S): past the
+    # limit, faulthandler's own thread (it needs no GIL) prints every stack and exits 1.
+    faulthandler.dump_traceback_later(TEARDOWN_LIMIT_S, exit=True)
     if executor is not None:
         executor.remove_node(node)
     node.destroy_node()
     rclpy.try_shutdown()
     if executor is not None:
         executor.shutdown()
+    faulthandler.cancel_dump_traceback_later()
     left = fastdds_shm.remove_own(segments)
     if left:
         print(f'stop_node: removed Fast DDS segment(s) {", ".join(sorted(left))} that this '
