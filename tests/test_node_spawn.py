@@ -192,3 +192,24 @@ def test_a_node_that_exits_1_otherwise_is_not_called_hung(environment, tmp_path)
     swarm.start('probe', 'spawn_probe', ['1']).wait(30)
     swarm.stop()
     assert swarm.exits == {'probe': 1} and swarm.teardown_hung == []
+
+
+@pytest.mark.parametrize('last, finished', [('stuck_teardown', True), ('1', False)])
+def test_a_simulator_whose_teardown_hung_has_finished_its_mission(
+        last, finished, environment, tmp_path):
+    """The launcher's watch: the sim's hung teardown (exit 1) ends the mission; a failure fails."""
+    import uav_bringup.uav_swarm as launcher
+    sys.path.insert(0, str(REPO_ROOT / 'tests'))
+    swarm = launcher.Swarm(tmp_path, environment)
+    nodes = {'sim': ('spawn_probe', [last])}
+    swarm.start('sim', *nodes['sim'])
+    try:
+        if finished:
+            assert launcher.watch(swarm, nodes, respawn=0) == {}
+        else:
+            with pytest.raises(launcher.RunFailed, match='sim exited with status 1'):
+                launcher.watch(swarm, nodes, respawn=0)
+    finally:
+        swarm.stop()
+    assert swarm.exits == {'sim': 1}
+    assert swarm.teardown_hung == (['sim'] if finished else [])

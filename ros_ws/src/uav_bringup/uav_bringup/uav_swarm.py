@@ -232,7 +232,8 @@ class Swarm:
         # and those a dead one left behind that were removed here (fastdds_shm).
         self.segments, self.removed_segments = [], []
         self.exits = {}  # name -> exit status of its last life at the stop (< 0: a signal)
-        self.teardown_hung = []  # names whose DDS teardown hung at the stop (they exited 1)
+        self.teardown_hung = []  # names whose DDS teardown hung (they exited 1: finished)
+        self._hung_pids = set()  # their processes
         self._unseen = {}  # pid -> name: started, its segment not read yet
         (self.run_dir / 'logs').mkdir(parents=True, exist_ok=True)
 
@@ -261,10 +262,30 @@ class Swarm:
         return '\n'.join(text.splitlines()[-lines:])
 
     def died(self, allowed_exits=()):
-        """Return ``{name: status}`` of the exited processes (but 0 in ``allowed_exits``)."""
+        """Return ``{name: status}`` of the exited processes (but finished ``allowed_exits``)."""
         return {name: process.returncode for name, process in self.processes.items()
                 if process.poll() is not None
-                and not (process.returncode == 0 and name in allowed_exits)}
+                and not (name in allowed_exits and self.finished(name))}
+
+    def finished(self, name):
+        """
+        Return True if node ``name`` exited 0, or 1 because its DDS teardown hung.
+
+        A node whose teardown hangs ends itself with 1 (``node_lifecycle.TEARDOWN_LIMIT_S``),
+        after everything it keeps was written: its work is done. It is named once, on stderr
+        and in ``teardown_hung``.
+        """
+        process = self.processes[name]
+        status = process.poll()
+        if status == 1 and process.pid not in self._hung_pids and teardown_hung(
+                self.log_tail(name, lines=200)):
+            self._hung_pids.add(process.pid)
+            self.teardown_hung.append(name)
+            print(f'run_swarm: {name} ended itself (exit 1) after its DDS teardown hung for '
+                  f'{TEARDOWN_LIMIT_S} s (rclpy / Fast DDS; everything it keeps was written '
+                  "before; its threads' stacks are at the end of its log)", file=sys.stderr,
+                  flush=True)
+        return status == 0 or process.pid in self._hung_pids
 
     def note_segments(self):
         """Read which shared-memory segment each running node made (once per process)."""
@@ -336,12 +357,7 @@ class Swarm:
                 process.wait()
             process.log.close()
             self.exits[name] = process.returncode
-            if process.returncode == 1 and teardown_hung(self.log_tail(name, lines=200)):
-                self.teardown_hung.append(name)
-                print(f'run_swarm: {name} ended itself (exit 1) after its DDS teardown hung '
-                      f'for {TEARDOWN_LIMIT_S} s (rclpy / Fast DDS; everything it keeps was '
-                      "written before; its threads' stacks are at the end of its log)",
-                      file=sys.stderr, flush=True)
+            self.finished(name)  # names a hung teardown
         self.remove_left_segments()
 
 
@@ -439,9 +455,9 @@ def watch(swarm, nodes, respawn):
         for name in [n for n, at in due.items() if at <= time.monotonic()]:
             del due[name]
             module, ros_args = nodes[name]
-            over = 'sim' in nodes and swarm.processes['sim'].poll() == 0
+            over = 'sim' in nodes and swarm.finished('sim')
             swarm.start(name, module, respawn_arguments(name, ros_args, swarm.run_dir, over))
-        done = [n for n in finishing if swarm.processes[n].poll() == 0]
+        done = [n for n in finishing if swarm.finished(n)]
         if finishing and len(done) == len(finishing) and not due:
             return restarts
         time.sleep(WATCH_PERIOD_S)

@@ -39,8 +39,7 @@ written before ``stop_node`` (every ``main`` calls it last), so ending it loses 
 def teardown_hung(log_text):
     """Return True if a node's log ends with ``stop_node``'s watchdog firing (faulthandler)."""
     last = log_text.rfind('Timeout (')
-    return last >= 0 and log_text.startswith('Timeout (', last) and (
-        'in stop_node' in log_text[last:])
+    return last >= 0 and 'in stop_node' in log_text[last:]
 
 
 def start_node(node_class, executable, errors=(ConfigError, ValueError, OSError), args=None,
@@ -142,13 +141,15 @@ def stop_node(node, executor=None):
     # The teardown can hang for good inside rclpy / Fast DDS (see TEARDOWN_LIMIT_S): past the
     # limit, faulthandler's own thread (it needs no GIL) prints every stack and exits 1.
     faulthandler.dump_traceback_later(TEARDOWN_LIMIT_S, exit=True)
-    if executor is not None:
-        executor.remove_node(node)
-    node.destroy_node()
-    rclpy.try_shutdown()
-    if executor is not None:
-        executor.shutdown()
-    faulthandler.cancel_dump_traceback_later()
+    try:
+        if executor is not None:
+            executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+        if executor is not None:
+            executor.shutdown()
+    finally:  # a caller that goes on (a test process) must not be ended later
+        faulthandler.cancel_dump_traceback_later()
     left = fastdds_shm.remove_own(segments)
     if left:
         print(f'stop_node: removed Fast DDS segment(s) {", ".join(sorted(left))} that this '
