@@ -27,12 +27,14 @@ How long ``stop_node``'s DDS teardown may take (about 0.1 s normally) before the
 itself: faulthandler prints ``Timeout (...)!`` and every thread's stack, then exits 1
 (``teardown_hung`` reads that in its log).
 
-With rclpy 7.1.6 and rmw_fastrtps (Jazzy's wheels) the teardown hung for good in about one
-mission in thirty on a 2-core machine, always while the other nodes were leaving too: in
-an agent, inside the EventsExecutor's shutdown (a QoS event handler's ``__exit__``, where
-its rcl event is finalised); in the monitor, inside ``destroy_node`` (the rcl node's own
-destruction). The launcher waited out its 30 s and killed it. Everything a node keeps is
-written before ``stop_node`` (every ``main`` calls it last), so ending it loses nothing.
+With Jazzy's wheels (rclpy 7.1.6, rmw_fastrtps, Fast DDS 2.14) the teardown hung for good in
+about one mission in fifty on a 2-core machine, at the stop, when every node leaves at once
+(``docs/runs/teardown_hang_14``): the rcl node's destruction (reached from an agent's
+EventsExecutor shutdown, or the monitor's ``destroy_node``) destroys the DDS participant,
+whose ``set_listener`` waits for its listener, while Fast DDS's discovery thread, inside
+that listener for a peer that was leaving, waits for a lock. The launcher waited out its
+30 s and killed it. Everything a node keeps is written before ``stop_node`` (every ``main``
+calls it last), so ending it loses nothing.
 """
 
 
