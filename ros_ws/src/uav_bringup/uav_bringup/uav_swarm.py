@@ -348,8 +348,8 @@ class Swarm:
                 process.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 print(f'run_swarm: {name} did not stop within {STOP_TIMEOUT_S:.0f} s of SIGTERM;'
-                      " killing it (its threads' stacks are at the end of its log)",
-                      file=sys.stderr, flush=True)
+                      " killing it (its threads' stacks are at the end of its log, if it got"
+                      ' as far as start_node)', file=sys.stderr, flush=True)
                 with contextlib.suppress(ProcessLookupError):
                     os.kill(process.pid, STACKS_SIGNAL)  # faulthandler prints, it goes on
                     time.sleep(STACKS_WAIT_S)
