@@ -83,6 +83,11 @@ Measured in one run (run this with ``scripts/env.sh`` sourced):
    ``--sched-pairs`` times (ABBA); per B the median of the pair ratios with its interval
    and the simulator's median tick phases; then a recorded B = 64 mission, the online
    training of 4. and the weight push of 3. under each policy, alternated.
+11. Training through the graph at a chosen configuration (``--only training``): part 4's
+   two trainings with ``--train-config`` files (e.g. the release overlay), at B =
+   ``--train-worlds`` and ``--train-env-steps``, alternated ``--training-pairs`` times (the
+   order flipping); each pair's graph / in-process wall ratio and their median (target
+   <= 1.3).
 
 The targets (B = 1: >= 250 ticks/s and p99 <= 10 ms; B = 64: >= 10,000 env-steps/s; online
 training <= 1.5x in-process; authentication <= 5 % of the B = 1 tick rate and <= 2 ms per
@@ -780,16 +785,64 @@ def startup_lines(startup):
     return lines
 
 
+def training_cost(root, configs, size, env_steps, pairs):
+    """
+    Online training through the graph against ``uav_train``, alternated, at one budget.
+
+    Each pair trains once each way with the same parameter files, B, budget and seed, the
+    order flipping every pair (part 4's settings otherwise: checkpoints only at the end, a
+    one-episode evaluation in-process). The simulator paces itself on the trainer as
+    shipped (``swarm.trainer_lag_ticks``). Returns every run and the per-pair ratios.
+    """
+    steps = env_steps // size
+    settings = {'training.checkpoint_every': 10 * size * steps}
+    runs = []
+    for pair in range(pairs):
+        run = {}
+        for way in (('graph', 'inprocess') if pair % 2 == 0 else ('inprocess', 'graph')):
+            name = f'training_{way}_{pair}'
+            if way == 'graph':
+                run[way] = graph_training(root, size, steps, settings, name, configs=configs)
+            else:
+                run[way] = inprocess_training(root, size, steps, settings, name, configs)
+            print(f'training pair {pair + 1}/{pairs}, {way}: {run[way]["wall_s"]:.1f} s, '
+                  f'{run[way]["updates"]} updates', flush=True)
+        run['ratio'] = run['graph']['wall_s'] / run['inprocess']['wall_s']
+        runs.append(run)
+    ratios = [r['ratio'] for r in runs]
+    return {'configs': [str(c) for c in configs], 'num_worlds': size,
+            'env_steps': size * steps, 'runs': runs, 'ratios': ratios,
+            'median_ratio': statistics.median(ratios)}
+
+
+def report_training(args, training):
+    """Print and write the training part alone (``--only training``)."""
+    lines = [f'online training, graph / in-process wall at B = {training["num_worlds"]}, '
+             f'{training["env_steps"]:,} env steps ({", ".join(training["configs"]) or "the '
+             f'defaults"}): pairs ' + ', '.join(f'{r:.2f}' for r in training['ratios'])
+             + f'; median {training["median_ratio"]:.2f}']
+    targets = {'training_ratio': {'target': 'graph / in-process wall <= 1.3',
+                                  'value': training['median_ratio'],
+                                  'met': training['median_ratio'] <= 1.3}}
+    return report_part(args, 'training', training, targets, lines)
+
+
 def report_startup(args, startup):
     """Print and write the start-up part alone (``--only startup``)."""
     return report_part(args, 'startup', startup, startup_targets(startup),
                        startup_lines(startup))
 
 
-def graph_training(root, size, steps, settings, name='train_graph', tree=None):
+def config_arguments(configs):
+    """Return ``--config PATH`` arguments for parameter files."""
+    return [arg for path in configs for arg in ('--config', str(path))]
+
+
+def graph_training(root, size, steps, settings, name='train_graph', tree=None, configs=()):
     """Train through the graph; return (numbers) with the ticks-to-last-update wall."""
     run_dir = root / name
-    _, seconds = run_logged(swarm_command('train', run_dir, size, steps, sets(settings), tree),
+    extra = [*config_arguments(configs), *sets(settings)]
+    _, seconds = run_logged(swarm_command('train', run_dir, size, steps, extra, tree),
                             root / f'{name}.log', cwd=tree and tree.path)
     logs = run_dir / 'logs'
     connected = log_time(logs / 'sim.log', 'sim', 'graph connected')
@@ -815,15 +868,16 @@ def training_budget(size, quick):
                    'training.checkpoint_every': 10 * size * steps}
 
 
-def inprocess_training(root, size, steps, settings):
+def inprocess_training(root, size, steps, settings, name='train_inprocess', configs=()):
     """Train in-process (``uav_train``) at the same budget; return its numbers."""
-    run_dir = root / 'train_inprocess'
+    run_dir = root / name
     total = size * steps
     command = [sys.executable, '-m', 'uav_trainer.uav_train', '--run-dir', str(run_dir),
+               *config_arguments(configs),
                *sets({'training.total_env_steps': total, 'training.num_worlds': size,
                       **settings, 'training.eval_every': 10 * total,
                       'training.eval_episodes': 1})]
-    _, seconds = run_logged(command, root / 'train_inprocess.log')
+    _, seconds = run_logged(command, root / f'{name}.log')
     with open(run_dir / 'metrics.csv', newline='') as f:
         last = list(csv.DictReader(f))[-1]
     return {'wall_s': float(last['wall_s']), 'total_s': seconds,
@@ -1180,8 +1234,15 @@ def main(argv=None):
                              'default policy, alternated, per --sched-sizes B')
     parser.add_argument('--sched-sizes', type=int, nargs='+', default=[1, 64, 256],
                         help='B values of the --only sched missions')
+    parser.add_argument('--train-config', type=Path, action='append', default=[],
+                        help='--only training: a parameter file both trainings read '
+                             '(repeatable, e.g. ctde_release.yaml)')
+    parser.add_argument('--train-env-steps', type=int, default=TRAIN_ENV_STEPS,
+                        help='--only training: the env-step budget of each training')
+    parser.add_argument('--training-pairs', type=int, default=2,
+                        help='--only training: trainings each way, alternated')
     parser.add_argument('--only', choices=('graph', 'auth', 'viz', 'startup', 'baseline',
-                                           'threads', 'sched'),
+                                           'threads', 'sched', 'training'),
                         help='run one part alone')
     parser.add_argument('--json', type=Path)
     args = parser.parse_args(argv)
@@ -1233,6 +1294,9 @@ def measure(args, root):
     if args.only == 'sched':
         return report_sched(args, sched_cost(root, args.checkpoint, args.sched_sizes,
                                              args.sched_pairs, args.quick, args.train_worlds))
+    if args.only == 'training':
+        return report_training(args, training_cost(root, args.train_config, args.train_worlds,
+                                                   args.train_env_steps, args.training_pairs))
     if args.only == 'auth':
         return report_auth(args, auth_cost(root, args.checkpoint, actors, world_config,
                                            args.auth_pairs, args.quick))

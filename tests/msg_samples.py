@@ -83,3 +83,13 @@ def to_plain(value):
         items = value.tolist() if hasattr(value, 'tolist') else value
         return [to_plain(v) for v in items]
     return value
+
+
+def weights_of(architecture, obs_dim=71):
+    """Return a PolicyWeights of ``architecture`` over ``obs_dim`` inputs (one layer's tensors)."""
+    import numpy as np
+    from uav_agent.policy_weights import weights_message
+    rng = np.random.default_rng(obs_dim)
+    tensors = {'net.0.weight': rng.standard_normal((21, obs_dim)).astype(np.float32),
+               'net.0.bias': rng.standard_normal(21).astype(np.float32)}
+    return weights_message(0, 1, architecture, obs_dim, 21, tensors)

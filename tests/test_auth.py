@@ -3,6 +3,7 @@
 import hmac
 import os
 
+from msg_samples import weights_of
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
@@ -130,3 +131,36 @@ def test_drop_counter_counts_per_topic_and_logs_the_first():
     assert drops.counts == {'/uav_1/action': {'auth': 5}, '/transition': {'replay': 1}}
     assert drops.total() == 6
     assert len(lines) == 3 and '/uav_1/action' in lines[0] and 'bad tag' in lines[0]
+
+
+@pytest.mark.parametrize('size', [100, 101, 102, 103])
+def test_signed_bytes_are_padded_to_four_and_the_tag_covers_the_padding(size):
+    """
+    A signed message is padded with zeros to a multiple of 4, as Fast DDS carries it.
+
+    Every ``PolicyWeights`` serializes to 1 byte past a multiple of 4 (it ends with its
+    65-byte digest string), and a payload under Fast DDS's fragment size arrives in another
+    process padded: tagged before padding, the released configuration's weights
+    ('mlp:64-64', 41,541 bytes sent, 41,544 received) verified where they were made and in
+    no agent.
+    """
+    key, data = MissionKey(SECRET, 'm1'), os.urandom(size)
+    signed = key.sign_serialized(data, Action)
+    assert len(signed) == size + (-size % 4)
+    assert signed[:4] == data[:4] and signed[36:size] == data[36:] and not any(signed[size:])
+    expected = hmac.digest(SECRET, b'uav-relay-marl/auth/1\0m1\0uav_msgs/msg/Action\0'
+                           + signed[:4] + signed[36:], 'sha256')
+    assert signed[4:36] == expected
+    key.check(signed, Action)
+    assert key.sign_serialized(signed, Action) == signed  # padded once only
+
+
+@pytest.mark.parametrize('obs_dim', [71, 500])  # one payload, and one in fragments
+def test_signed_weights_open_past_their_padding(obs_dim):
+    """A padded PolicyWeights deserializes (rclpy) as the message it was."""
+    key = MissionKey(SECRET, 'm1')
+    plain = serialize_message(weights_of('mlp:64-64', obs_dim))
+    assert len(plain) % 4 == 1
+    opened = key.open(key.sign_serialized(plain, PolicyWeights), PolicyWeights)
+    assert opened.architecture == 'mlp:64-64' and opened.obs_dim == obs_dim
+    assert opened.digest == weights_of('mlp:64-64', obs_dim).digest

@@ -68,3 +68,38 @@ def test_round_trip_through_a_second_process(processes, ros_domain, ros_node):
     assert sorted(received) == names, f'no echo for {sorted(set(names) - set(received))}'
     for name in names:
         assert to_plain(received[name]) == to_plain(sent[name]), f'{name} changed in transit'
+
+
+@pytest.mark.parametrize('obs_dim', [71, 500])  # under and over Fast DDS's fragment size
+def test_tagged_weights_verify_in_another_process(processes, ros_domain, ros_node, obs_dim):
+    """
+    A tagged PolicyWeights comes back from a raw echo in another process with its tag valid.
+
+    The bytes cross two process boundaries as they are (the echo republishes what it
+    received); each crossing may pad the payload to 4 bytes, which the tag must cover.
+    """
+    from msg_samples import weights_of
+    from rclpy.serialization import serialize_message
+    from uav_common.auth import MissionKey
+    from uav_msgs.msg import PolicyWeights
+
+    key = MissionKey(bytes(range(32)), 'roundtrip')
+    signed = key.sign_serialized(serialize_message(weights_of('mlp:64-64', obs_dim)),
+                                 PolicyWeights)
+    processes.python('tests/ros_echo.py', 'uav_msgs/PolicyWeights', '--raw',
+                     domain_id=ros_domain, name='ros_echo_raw')
+    node = ros_node('tagged_roundtrip_test')
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    publisher = node.create_publisher(PolicyWeights, 'roundtrip/in/PolicyWeights', qos)
+    received = []
+    node.create_subscription(PolicyWeights, 'roundtrip/out/PolicyWeights', received.append,
+                             qos, raw=True)
+    deadline, next_publish = time.monotonic() + 30.0, 0.0
+    while not received and time.monotonic() < deadline:
+        if time.monotonic() >= next_publish:
+            publisher.publish(signed)
+            next_publish = time.monotonic() + 0.25
+        ros_node.executor.spin_once(timeout_sec=0.05)
+    assert received, 'no echo of the tagged weights'
+    assert bytes(received[0]) == signed, 'the bytes changed in transit'
+    assert key.open(received[0], PolicyWeights).obs_dim == obs_dim

@@ -32,6 +32,7 @@ That saves several seconds of start-up on 2 cores, and torch's native teardown a
 
 import dataclasses
 import sys
+import time
 
 import uav_agent.one_blas_thread  # noqa: F401,I100  (first: numpy reads it on import)
 import numpy as np  # noqa: I100
@@ -45,7 +46,8 @@ from uav_agent.schedules import linear_schedule
 from uav_common import cdr, graph, scheduling
 from uav_common.auth import (AuthError, DropCounter, mission_key, open_message,
                              sign_serialized)
-from uav_common.node_lifecycle import (executor_for, publish, QoSWatch, spin_until_stopped,
+from uav_common.node_lifecycle import (CANNOT_PROGRESS, CANNOT_PROGRESS_TEXT, executor_for,
+                                       publish, QoSWatch, spin_until_stopped,
                                        start_node, stop_node)
 from uav_common.params import check, ConfigError
 from uav_common.policy_interface import PolicyView
@@ -117,6 +119,8 @@ class AgentNode(Node):
                 self._load_checkpoint(checkpoint)
             self.architecture = self.actor.architecture
         self.pending_obs = None
+        self.first_observation_s = None  # monotonic time of the first valid observation
+        self.weights_received = 0  # PolicyWeights messages that arrived, valid or not
         self.world_states = {}
         # The lock-step topics skip rclpy's default QoS-event handlers (one entity less in
         # every wait); the simulator's end of them is fixed in sim_node.
@@ -163,6 +167,7 @@ class AgentNode(Node):
     # ------------------------------------------------------------------ weights
     def _on_weights(self, serialized):
         topic = self.policy_sub.topic_name
+        self.weights_received += 1
         try:
             message = open_message(self.key, serialized, PolicyWeights)
         except AuthError as error:
@@ -217,7 +222,25 @@ class AgentNode(Node):
             self.drops.drop(self.observation_topic, 'invalid', str(error))
             return
         self.pending_obs = (message, observations, mask)
+        if self.first_observation_s is None:
+            self.first_observation_s = time.monotonic()
         self._act(message, observations, mask)
+
+    def cannot_progress(self):
+        """
+        Return why the mission cannot go on ('' while it can).
+
+        A training agent acts only on trainer weights: holding none valid
+        ``swarm.weights_timeout_s`` after its first observation, it would leave its UAV
+        hovering for the whole mission.
+        """
+        if (self.mode != 'train' or self.version or self.first_observation_s is None
+                or time.monotonic() - self.first_observation_s < self.swarm.weights_timeout_s):
+            return ''
+        topic = self.policy_sub.topic_name
+        return (f'no valid weights from the trainer on {topic} in '
+                f'{self.swarm.weights_timeout_s:g} s: {self.weights_received} received, '
+                f'{self.drops.describe(topic)}')
 
     def epsilon(self, tick, num_worlds):
         """Exploration rate at this tick: greedy unless training."""
@@ -260,7 +283,12 @@ class AgentNode(Node):
 
 
 def main(args=None):
-    """Spin the agent until shut down; exit 2 on a bad config or checkpoint."""
+    """
+    Spin the agent until shut down; exit 2 on a bad config or checkpoint.
+
+    It exits 3 (CANNOT_PROGRESS) when it had no valid weights in time, the reason logged as
+    one line.
+    """
     node = start_node(AgentNode, 'agent_node', args=args)
     if node is None:
         return 2
@@ -268,12 +296,20 @@ def main(args=None):
     # message from C++ instead of rebuilding a wait set in Python on every spin, which was
     # most of a tick's CPU (scripts/bench_swarm.py measures the result).
     executor = executor_for(node, EventsExecutor)
+    reason = ''
+
+    def done():
+        nonlocal reason
+        reason = node.cannot_progress()
+        return bool(reason)
     try:  # spin_once in a loop: its spin() never dispatched a callback here (rclpy 7.1.6)
         if executor is not None:  # None: stopped already
-            spin_until_stopped(node, executor)
+            spin_until_stopped(node, executor, done)
+        if reason:
+            node.get_logger().error(CANNOT_PROGRESS_TEXT + reason)
     finally:
         stop_node(node, executor)
-    return 0
+    return CANNOT_PROGRESS if reason else 0
 
 
 if __name__ == '__main__':

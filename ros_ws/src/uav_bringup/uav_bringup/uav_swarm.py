@@ -59,8 +59,9 @@ from uav_bringup.node_spawn import (fork_call, spawn_exec, spawn_fork, SPAWN_MOD
                                     stop_signals_held)
 from uav_common import fastdds_shm
 from uav_common.auth import create_key_file, read_key_file
-from uav_common.node_lifecycle import (READY_TEXT, STACKS_SIGNAL, teardown_hung,
-                                       TEARDOWN_LIMIT_S)
+from uav_common.node_lifecycle import (CANNOT_PROGRESS, cannot_progress_reason,
+                                       CANNOT_PROGRESS_TEXT, READY_TEXT, STACKS_SIGNAL,
+                                       teardown_hung, TEARDOWN_LIMIT_S)
 from uav_common.params import ConfigError, dump_params
 from uav_common.registry import resolve_sections
 from uav_relay_sim.episode_metrics import METRIC_KEYS
@@ -444,6 +445,10 @@ def watch(swarm, nodes, respawn):
             if name in due:
                 continue
             used = restarts.get(name, 0)
+            if status == CANNOT_PROGRESS:  # started again, it would wait the same way
+                raise RunFailed(f'{name}: {CANNOT_PROGRESS_TEXT}'
+                                f'{cannot_progress_reason(swarm.log_tail(name, 200))} '
+                                f'(its log: {swarm.run_dir / "logs" / (name + ".log")})')
             if name not in restartable or used >= respawn:
                 raise swarm.failure(name, status, f' after {used} restarts' if used else '')
             wait = min(BACKOFF_S[0] * 2 ** used, BACKOFF_S[1])

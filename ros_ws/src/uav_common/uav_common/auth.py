@@ -9,7 +9,8 @@ that never goes on the wire, into a bag, a log or a checkpoint, over
 
     b'uav-relay-marl/auth/1' 0 mission_id 0 type_name 0 CDR[:4] CDR[36:]
 
-where CDR is the message serialized (rclpy/Fast-CDR): its 4-byte encapsulation header, the
+where CDR is the message serialized (rclpy/Fast-CDR) and padded with zeros to a multiple of
+4 bytes, as Fast DDS carries it to another process: its 4-byte encapsulation header, the
 tag (bytes 4..36, a fixed-size field first in the message, so nothing after it moves with
 its value) and everything else. The tag thus covers every field, including the message's
 own sequence number (``Action.tick``, ``Transition.tick``) or order (``PolicyWeights``'
@@ -39,6 +40,7 @@ TAG_BYTES = 32
 _TAG = slice(4, 4 + TAG_BYTES)  # after the CDR encapsulation header
 _DOMAIN = b'uav-relay-marl/auth/1\0'
 _SHA256_BLOCK = 64  # bytes: HMAC pads the key to the hash's block
+_CDR_ALIGNMENT = 4  # bytes: Fast DDS pads a serialized payload to this on the wire
 
 
 class AuthError(ValueError):
@@ -141,9 +143,20 @@ class MissionKey:
         return self.sign_serialized(serialize_message(message), type(message))
 
     def sign_serialized(self, serialized, msg_type):
-        """Return the serialized ``msg_type`` message ``serialized`` with its tag set."""
-        tag = self.tag(type_name(msg_type), serialized)
-        return b''.join((serialized[:_TAG.start], tag, serialized[_TAG.stop:]))
+        """
+        Return the serialized ``msg_type`` message ``serialized`` with its tag set.
+
+        The bytes come back padded with zeros to a multiple of 4, and the tag covers the
+        padding: that is the payload a reader in another process receives, because Fast DDS
+        pads a serialized payload to 4 bytes on the wire (a ``PolicyWeights`` of
+        ``'mlp:64-64'`` is 41,541 bytes sent and 41,544 received). Tagged unpadded, such a
+        message verified in its own process and failed in every other one.
+        """
+        padding = -len(serialized) % _CDR_ALIGNMENT
+        tag = self.tag(type_name(msg_type), serialized if not padding
+                       else bytes(serialized) + bytes(padding))
+        return b''.join((serialized[:_TAG.start], tag, serialized[_TAG.stop:],
+                         bytes(padding)))
 
     def check(self, serialized, msg_type):
         """Raise AuthError unless the serialized message's tag is this mission's."""
@@ -222,11 +235,13 @@ class DropCounter:
         """
         self.log, self.first = log, first
         self.counts = {}
+        self.last = {}  # topic -> (reason, detail) of its latest drop
 
     def drop(self, topic, reason, detail=''):
         """Count one dropped message of ``topic`` for ``reason`` ('auth', 'replay', ...)."""
         per_topic = self.counts.setdefault(topic, {})
         per_topic[reason] = per_topic.get(reason, 0) + 1
+        self.last[topic] = reason, detail
         total = sum(per_topic.values())
         if total <= self.first or total % 1000 == 0:
             self.log(f'dropped a message on {topic} ({reason}, {total} dropped there so far)'
@@ -235,3 +250,11 @@ class DropCounter:
     def total(self):
         """Return the number of messages dropped on every topic."""
         return sum(sum(reasons.values()) for reasons in self.counts.values())
+
+    def describe(self, topic):
+        """Return e.g. ``'3 dropped (auth: bad authentication tag ...)'`` for ``topic``."""
+        count = sum(self.counts.get(topic, {}).values())
+        if not count:
+            return 'none dropped'
+        reason, detail = self.last[topic]
+        return f'{count} dropped ({reason}' + (f': {detail})' if detail else ')')

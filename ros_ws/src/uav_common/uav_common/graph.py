@@ -63,6 +63,9 @@ TOPICS = {topic.name: topic for topic in (
           flow="sim → trainer, recorder: (s, {o_i}, {a_i}, R terms, r_i terms, s', done)"),
     Topic('metrics', 'uav_msgs/msg/Metrics', False, 50, 50, False, True,
           flow='sim, trainer → monitor, recorder: namespaced scalar metrics'),
+    # Depth 1 at both ends: only the newest report matters; the simulator paces on it.
+    Topic('trainer/progress', 'uav_msgs/msg/Metrics', False, 1, 1, False, False, ('train',),
+          flow='trainer → sim: the last tick learned from, updates owed (the sim paces on it)'),
     Topic('recorder/status', 'uav_msgs/msg/Metrics', False, 10, 10, False, False,
           flow='recorder → sim: topics matched, messages written'),
     Topic('/clock', 'rosgraph_msgs/msg/Clock', False, 10, 10, False, False,

@@ -37,6 +37,27 @@ that listener for a peer that was leaving, waits for a lock. The launcher waited
 calls it last), so ending it loses nothing.
 """
 
+CANNOT_PROGRESS = 3
+"""
+The exit status of a node that ended the mission because it cannot progress (an agent with
+no valid weights, a simulator whose ticks all fall back). It logs one line with
+``CANNOT_PROGRESS_TEXT`` and the reason first; the launcher does not start it again and
+ends the mission with that reason (``cannot_progress_reason``).
+"""
+CANNOT_PROGRESS_TEXT = 'mission cannot progress: '
+
+
+class CannotProgress(RuntimeError):
+    """Raised in a node whose mission cannot progress; the text is the one-line reason."""
+
+
+def cannot_progress_reason(log_text):
+    """Return the reason a node logged for ending its mission ('' if it logged none)."""
+    last = log_text.rfind(CANNOT_PROGRESS_TEXT)
+    if last < 0:
+        return ''
+    return log_text[last + len(CANNOT_PROGRESS_TEXT):].split('\n', 1)[0].strip()
+
 
 def teardown_hung(log_text):
     """Return True if a node's log ends with ``stop_node``'s watchdog firing (faulthandler)."""
@@ -195,11 +216,11 @@ def stopped(error, node):
     return isinstance(error, RCLError) and not context.ok()
 
 
-def spin_until_stopped(node, executor):
-    """Spin ``executor`` until a stop; a stop's error is swallowed, any other raised."""
+def spin_until_stopped(node, executor, done=lambda: False):
+    """Spin ``executor`` until a stop or ``done()``; swallow a stop's error, raise others."""
     import rclpy
     try:
-        while rclpy.ok(context=node.context):
+        while rclpy.ok(context=node.context) and not done():
             # A stop does not wake spin_once, so a stopped node lingers up to this timeout; a
             # shorter one (0.1 s) starved the callbacks under a flood of messages (rclpy
             # 7.1.6's EventsExecutor): tests/test_faults.py's garbage test then stalled.

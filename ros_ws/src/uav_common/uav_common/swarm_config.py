@@ -22,6 +22,20 @@ class SwarmConfig:
     """Wall time the simulator waits for an agent's action of a tick before the fallback."""
     startup_timeout_s: float = 60.0
     """Wall time to wait for the graph (and for the first actions) before giving up."""
+    weights_timeout_s: float = 10.0
+    """A training agent that holds no valid trainer weights this long after its first
+    observation ends the mission, naming why (what it dropped): it cannot fly without them."""
+    stall_fraction: float = 0.5
+    """A tick in which more than this fraction of the actions fell back counts as stalled."""
+    stall_timeout_s: float = 30.0
+    """The simulator ends the mission, naming the silent agents, when every tick for this
+    long (wall time, after tick 0) was stalled: a mission that cannot progress fails."""
+    trainer_lag_ticks: int = 4
+    """In train mode the simulator steps tick t only once the trainer has learned from tick
+    t - trainer_lag_ticks (paid every update owed for it; ``trainer/progress``), so the
+    agents' data keeps pace with the learner and training.update_to_data_ratio holds during
+    the mission, as in uav_train. 0 = never wait: the simulator runs ahead and the trainer
+    pays what it owes after the last tick, on data of ever older weights."""
     fallback: str = 'hover'
     """What a missing action becomes: 'hover' = Stay at the power level that UAV used last
     (the lowest level before its first action). Every fallback is counted in sim/fallbacks."""
@@ -54,8 +68,10 @@ class SwarmConfig:
         for key in ('weights_every_updates', 'transition_depth'):
             check(getattr(self, key) >= 1, key, 'must be >= 1')
         for key in ('action_timeout_s', 'startup_timeout_s', 'metrics_period_s',
-                    'checkpoint_period_s'):
+                    'checkpoint_period_s', 'weights_timeout_s', 'stall_timeout_s'):
             check(getattr(self, key) > 0, key, 'must be > 0')
+        check(0 <= self.stall_fraction < 1, 'stall_fraction', 'must be in [0, 1)')
+        check(self.trainer_lag_ticks >= 0, 'trainer_lag_ticks', 'must be >= 0')
         check(self.fallback in FALLBACKS, 'fallback', f'must be one of {FALLBACKS}')
         check(self.scheduling in SCHEDULING, 'scheduling',
               f'must be one of {SCHEDULING}')

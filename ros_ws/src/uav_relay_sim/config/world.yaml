@@ -124,6 +124,20 @@
       action_timeout_s: 1.0
       # Wall time to wait for the graph (and for the first actions) before giving up.
       startup_timeout_s: 60.0
+      # A training agent that holds no valid trainer weights this long after its first
+      # observation ends the mission, naming why (what it dropped): it cannot fly without them.
+      weights_timeout_s: 10.0
+      # A tick in which more than this fraction of the actions fell back counts as stalled.
+      stall_fraction: 0.5
+      # The simulator ends the mission, naming the silent agents, when every tick for this long
+      # (wall time, after tick 0) was stalled: a mission that cannot progress fails.
+      stall_timeout_s: 30.0
+      # In train mode the simulator steps tick t only once the trainer has learned from tick t -
+      # trainer_lag_ticks (paid every update owed for it; ``trainer/progress``), so the agents'
+      # data keeps pace with the learner and training.update_to_data_ratio holds during the
+      # mission, as in uav_train. 0 = never wait: the simulator runs ahead and the trainer pays
+      # what it owes after the last tick, on data of ever older weights.
+      trainer_lag_ticks: 4
       # What a missing action becomes: 'hover' = Stay at the power level that UAV used last (the
       # lowest level before its first action). Every fallback is counted in sim/fallbacks.
       fallback: hover

@@ -9,7 +9,9 @@ action of tick t, steps the world, and publishes the transition (``transition``)
 ``/clock`` and, every ``swarm.metrics_period_s``, its metrics. While anyone subscribes to
 ``/viz/markers`` it publishes world ``viz_world`` as a MarkerArray (``viz_markers``). An
 agent whose action of tick t has not come within ``swarm.action_timeout_s`` hovers (Stay
-at the power level it used last; counted in ``sim/fallbacks``) and the mission goes on.
+at the power level it used last; counted in ``sim/fallbacks``) and the mission goes on,
+unless more than ``swarm.stall_fraction`` of the agents fall back on every tick for
+``swarm.stall_timeout_s``: then it ends, naming the silent agents (exit 3).
 Actions must carry the mission's tag (``uav_common.auth``, under ``swarm.key_file``); the
 first valid action of an agent for the current tick is the one flown, and a forged,
 replayed or duplicate action is dropped, counted per topic (``dropped_messages`` in
@@ -39,7 +41,8 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from uav_common import graph
 from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
-from uav_common.node_lifecycle import (executor_for, publish, QoSWatch, start_node,
+from uav_common.node_lifecycle import (CANNOT_PROGRESS, CANNOT_PROGRESS_TEXT, CannotProgress,
+                                       executor_for, publish, QoSWatch, start_node,
                                        stop_node, stopped)
 from uav_common.params import check, ConfigError
 from uav_common.registry import node_parameters, node_sections
@@ -143,6 +146,14 @@ class SimNode(Node):
             self.recorder_status_topic = self.create_subscription(
                 Metrics, 'recorder/status', self._on_recorder_status,
                 graph.qos_profile('recorder/status', 'reader')).topic_name
+        # Pacing on the trainer (swarm.trainer_lag_ticks): its latest progress report.
+        self.pace = self.mode == 'train' and sc.trainer_lag_ticks > 0
+        self.trainer_learned_tick, self.trainer_idle_at = -1, None
+        self.trainer_wait_s, self.trainer_skips = 0.0, 0
+        if self.pace:
+            self.progress_topic = self.create_subscription(
+                Metrics, 'trainer/progress', self._on_trainer_progress,
+                graph.qos_profile('trainer/progress', 'reader')).topic_name
         self.clock_pub = self.create_publisher(Clock, '/clock',
                                                graph.qos_profile('/clock', 'writer'))
         self.tick = 0
@@ -150,6 +161,9 @@ class SimNode(Node):
         self.versions = np.zeros(wc.num_uavs, dtype=np.uint64)
         self.policy_name = ''
         self.counts = {'fallbacks': 0, 'late_actions': 0, 'bad_actions': 0}
+        self.silent = []  # the agents whose action of the last tick fell back
+        self.stalled_since = None  # monotonic time the current run of stalled ticks began
+        self.cannot_progress = ''  # why the mission ended early, if it did
         self.fallbacks_by_agent = [0] * wc.num_uavs  # world-steps hovered, per agent
         self.key = mission_key(sc.key_file, sc.mission_id)
         if self.key is None:
@@ -257,6 +271,44 @@ class SimNode(Node):
         except MessageError as error:
             self.drops.drop(self.recorder_status_topic, 'invalid', str(error))
 
+    def _on_trainer_progress(self, message):
+        try:
+            if message.source != 'trainer':
+                raise MessageError(f'progress from {message.source!r}, not the trainer')
+            values = read_metrics(message)
+            learned, owed = int(values['train/learned_tick']), values['train/owed_updates']
+        except (MessageError, KeyError) as error:
+            self.drops.drop(self.progress_topic, 'invalid', str(error))
+            return
+        self.trainer_learned_tick = max(self.trainer_learned_tick, learned)
+        self.trainer_idle_at = time.monotonic() if owed == 0 else None
+
+    def wait_for_trainer(self, executor):
+        """
+        Spin until the trainer has learned from tick ``tick - swarm.trainer_lag_ticks``.
+
+        A trainer that reports nothing owed for half a second while this waits has lost
+        those ticks (a restarted one): the mission goes on (counted in ``trainer_skips``).
+        One that reports no progress for ``swarm.stall_timeout_s`` ends the mission.
+        """
+        wanted = self.tick - self.swarm.trainer_lag_ticks
+        if not self.pace or self.trainer_learned_tick >= wanted:
+            return
+        began = time.monotonic()
+        while self.trainer_learned_tick < wanted:
+            now = time.monotonic()
+            if self.trainer_idle_at is not None and self.trainer_idle_at - began >= 0.5:
+                self.trainer_skips += 1
+                break
+            if now - began >= self.swarm.stall_timeout_s:
+                raise CannotProgress(
+                    f'the trainer learned from no tick after {self.trainer_learned_tick} for '
+                    f'{now - began:.0f} s (swarm.stall_timeout_s '
+                    f'{self.swarm.stall_timeout_s:g}) while tick {self.tick} waited for it '
+                    f'(swarm.trainer_lag_ticks {self.swarm.trainer_lag_ticks})')
+            executor.spin_once(timeout_sec=0.05)
+        self.trainer_wait_s += time.monotonic() - began
+
     def wait_for_graph(self, executor):
         """Spin until every peer is matched; raise TimeoutError naming what is missing."""
         deadline = time.monotonic() + self.swarm.startup_timeout_s
@@ -305,6 +357,7 @@ class SimNode(Node):
                 break
             executor.spin_once(timeout_sec=remaining)
         actions = self.last_power_level.copy()  # hover = move 0 at the last level
+        self.silent = [a for a in range(self.num_uavs) if self.pending.get(a) is None]
         for agent in range(self.num_uavs):
             if self.pending.get(agent) is not None:
                 chosen, version, name = self.pending[agent]
@@ -317,6 +370,27 @@ class SimNode(Node):
                 self.fallbacks_by_agent[agent] += self.num_worlds
         self.pending = {}
         return actions
+
+    def check_progress(self):
+        """
+        Raise CannotProgress when every tick for ``swarm.stall_timeout_s`` was stalled.
+
+        A tick is stalled when more than ``swarm.stall_fraction`` of its agents' actions
+        fell back; tick 0 (the start-up wait) does not count.
+        """
+        if self.tick == 0 or len(self.silent) <= self.swarm.stall_fraction * self.num_uavs:
+            self.stalled_since = None
+            return
+        now = time.monotonic()
+        if self.stalled_since is None:
+            self.stalled_since = now
+        elif now - self.stalled_since >= self.swarm.stall_timeout_s:
+            silent = ', '.join(f'uav_{a}' for a in self.silent)
+            raise CannotProgress(
+                f'{len(self.silent)} of {self.num_uavs} agents fell back on every tick for '
+                f'{now - self.stalled_since:.0f} s (swarm.stall_timeout_s '
+                f'{self.swarm.stall_timeout_s:g}), at tick {self.tick}; no action from '
+                f'{silent}')
 
     def step(self, actions):
         """
@@ -396,7 +470,7 @@ class SimNode(Node):
         """Fly the mission: ``training.mission_ticks`` ticks in lock step with the agents."""
         self.wait_for_graph(executor)
         window = {'ticks': 0, 'throughput': 0.0, 'collisions': 0, 'start': time.monotonic()}
-        start = time.monotonic()
+        start = self.started_s = time.monotonic()
         self.phases['first_tick'] = time.time()  # tick 0's observations go out
         self.publish_tick()
         began = time.monotonic()
@@ -406,6 +480,8 @@ class SimNode(Node):
                        else self.swarm.action_timeout_s)
             self.tick_phases.row = self.tick
             actions = self.collect_actions(executor, timeout)
+            self.check_progress()
+            self.wait_for_trainer(executor)
             self.tick_phases.lap('actions')
             step = self.step(actions)
             now = time.monotonic()  # a tick: from its observations out to the next ones out
@@ -460,6 +536,10 @@ class SimNode(Node):
                                           sorted(self.version_first_seen.items())},
                    'phases': self.phases,
                    **self.counts}
+        if self.pace:
+            payload.update(trainer_wait_s=self.trainer_wait_s, trainer_skips=self.trainer_skips)
+        if self.cannot_progress:
+            payload['cannot_progress'] = self.cannot_progress
         tmp = self.run_dir / 'summary.json.tmp'
         tmp.write_text(json.dumps(payload, indent=2) + '\n')
         tmp.replace(self.run_dir / 'summary.json')
@@ -474,7 +554,12 @@ class SimNode(Node):
 
 
 def main(args=None):
-    """Run one mission; exit 0 when it completed, 1 on a timeout, 2 on a bad config."""
+    """
+    Run one mission; exit 0 when it completed, 1 on a timeout, 2 on a bad config.
+
+    It exits 3 (CANNOT_PROGRESS) when its ticks kept falling back or the trainer stopped
+    learning, the reason logged as one line.
+    """
     node = start_node(SimNode, 'sim_node', (ConfigError, ValueError), args=args)
     if node is None:
         return 2
@@ -491,6 +576,12 @@ def main(args=None):
     except (TimeoutError, GraphIncompatible) as error:
         node.get_logger().error(str(error))
         status = 1
+    except CannotProgress as error:
+        node.get_logger().error(CANNOT_PROGRESS_TEXT + str(error))
+        node.cannot_progress = str(error)
+        if node.episodes:  # what was flown so far is kept
+            node.write_results(time.monotonic() - node.started_s)
+        status = CANNOT_PROGRESS
     except BaseException as error:  # noqa: B902  (a stop, or raised again)
         if not stopped(error, node):
             raise

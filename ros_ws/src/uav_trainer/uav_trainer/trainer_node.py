@@ -9,7 +9,9 @@ replay, curriculum, ``training.update_to_data_ratio`` updates per env step once
 ``training.learning_starts`` are stored). The main thread pays what is owed while the
 executor keeps receiving in another thread, so the simulator's loop never waits for learning
 (``transition`` is reliable keep_last: a trainer more than ``swarm.transition_depth``
-ticks behind loses the oldest, counted in ``train/lost_ticks``). After every
+ticks behind loses the oldest, counted in ``train/lost_ticks``). On ``trainer/progress`` it
+reports the last tick it has learned from (every update owed for it paid), on which the
+simulator paces itself (``swarm.trainer_lag_ticks``). After every
 ``swarm.weights_every_updates`` updates it publishes each agent's actor on
 ``uav_<i>/policy`` (float32 tensors, its epoch and a monotonic version, a sha256 digest;
 reliable + transient_local, depth 1); started from one of its checkpoints it goes on from
@@ -28,6 +30,7 @@ import collections
 import contextlib
 import dataclasses
 import json
+import math
 from pathlib import Path
 import sys
 import threading
@@ -123,6 +126,9 @@ class TrainerNode(Node):
                             for i in range(wc.num_uavs)]
         self.metrics_pub = self.create_publisher(
             Metrics, 'metrics', graph.qos_profile('metrics', 'writer'))
+        self.progress_pub = self.create_publisher(
+            Metrics, 'trainer/progress', graph.qos_profile('trainer/progress', 'writer'))
+        self.reported = None  # the (learned tick, owed) last published on trainer/progress
         self.transition_sub = self.create_subscription(
             Transition, 'transition', self._on_transition,
             graph.qos_profile('transition', 'reader', depth=self.swarm.transition_depth),
@@ -244,6 +250,26 @@ class TrainerNode(Node):
         if threads != torch.get_num_threads():
             torch.set_num_threads(threads)
 
+    def learned_tick(self):
+        """
+        Return the last tick whose owed updates are all paid (the simulator paces on it).
+
+        The updates owed for the newest ticks are ``update_to_data_ratio`` x B each, so the
+        ones still owed belong to the last ``ceil(owed / per tick)`` ticks received.
+        """
+        per_tick = self.config.update_to_data_ratio * self.config.num_worlds
+        return self.last_tick - math.ceil(self.core.owed / per_tick - 1e-9)
+
+    def report_progress(self, force=False):
+        """Publish the learned tick and the owed updates when they changed (or ``force``)."""
+        progress = (self.learned_tick(), self.core.owed)
+        if progress == self.reported and not force:
+            return
+        self.reported = progress
+        publish(self, self.progress_pub, metrics_message(
+            'trainer', max(self.last_tick, 0), self.env_steps,
+            {'train/learned_tick': progress[0], 'train/owed_updates': progress[1]}, 0.0))
+
     def learn(self, keep_going):
         """
         Pay the owed updates until the last tick is learned from or ``keep_going()`` fails.
@@ -259,6 +285,7 @@ class TrainerNode(Node):
             self._ingest()
             if not keep_going():
                 return False
+            self.report_progress(force=self.core.owed == 0)
             if self.core.owed == 0:
                 if self.finished.is_set():
                     return True
