@@ -12,6 +12,9 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-pettingzoo-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-tensordict-pip</exec_depend>
+  <exec_depend>python3-torch</exec_depend>
+  <exec_depend>python3-torchrl-pip</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>uav_common</exec_depend>

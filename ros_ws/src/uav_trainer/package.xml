@@ -7,11 +7,14 @@
   <maintainer email="maintainers@uav-relay-marl.org">uav-relay-marl maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>python3-benchmarl-pip</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-tensorboard</exec_depend>
   <exec_depend>python3-torch</exec_depend>
+  <exec_depend>python3-torchrl-pip</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>uav_agent</exec_depend>
   <exec_depend>uav_common</exec_depend>

@@ -6,6 +6,7 @@ uav_train: train the CTDE actors and critic in-process over the batched world.
     uav_train --scenario contested --config ros_ws/src/uav_trainer/config/ctde_release.yaml
     uav_train --resume runs/ctde/checkpoints/latest.pt --set training.total_env_steps=2e6
     uav_train --from-bag runs/mission/bag [runs/other/bag ...] --run-dir runs/offline
+    uav_train --algorithm mappo --scenario paper --set training.seed=0 --run-dir runs/mappo
 
 The run folder gets the resolved config (config.yaml), metrics.csv and TensorBoard events
 with namespaced keys, the baselines' evaluation on the same episodes (baselines.json),
@@ -13,7 +14,9 @@ checkpoints, and at the end the actors alone (policy.pt) and summary.json. With
 ``--from-bag`` the transitions come from recorded bags instead of the world
 (``uav_trainer.bag_training``): the bags are checked whole before anything is written, the
 budget is what they hold, and the config is the recording run's (``BAG/../config.yaml``,
-every section) unless ``--config`` files are given.
+every section) unless ``--config`` files are given. ``--algorithm`` trains one of
+BenchMARL's algorithms on the same world and budget instead (``uav_trainer.peers``: MAPPO,
+IPPO, QMIX, VDN, IQL); ``ctde``, the paper's method, is the default.
 """
 
 import argparse
@@ -30,6 +33,7 @@ from uav_common.registry import resolve_sections
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
 from uav_trainer.bag_training import bag_transitions, check_bags, TransitionTrainer
+from uav_trainer.peers import ALGORITHMS
 from uav_trainer.training import Trainer
 
 
@@ -61,7 +65,20 @@ def parse_args(argv):
     parser.add_argument('--resume', type=Path, help='continue from this checkpoint')
     parser.add_argument('--from-bag', type=Path, nargs='+', metavar='BAG',
                         help='train offline from the transitions of recorded bags')
+    parser.add_argument('--algorithm', default='ctde', metavar='NAME',
+                        help=f"ctde (the paper's, default) or BenchMARL's "
+                             f'{", ".join(ALGORITHMS)} (uav_trainer.peers)')
+    parser.add_argument('--peer-set', action='append', default=[], metavar='PART.KEY=VALUE',
+                        help='one BenchMARL value for --algorithm, e.g. experiment.lr=1e-4, '
+                             'algorithm.entropy_coef=0.01, task.reward=individual')
     args = parser.parse_args(argv)
+    if args.algorithm not in ('ctde', *ALGORITHMS):
+        parser.error(f'unknown --algorithm {args.algorithm!r} (known: ctde, '
+                     f'{", ".join(ALGORITHMS)})')
+    if args.algorithm != 'ctde' and (args.resume or args.from_bag):
+        parser.error('--algorithm trains in-process from scratch: no --resume or --from-bag')
+    if args.peer_set and args.algorithm == 'ctde':
+        parser.error('--peer-set is for a BenchMARL --algorithm')
     if args.resume and args.from_bag:
         parser.error('--resume and --from-bag cannot be combined')
     if args.scenario and args.resume:
@@ -114,6 +131,8 @@ def main(argv=None):
         if not sys.stderr.isatty():
             print(f'uav_train: {env_steps}/{total_steps} steps: {status}', file=sys.stderr)
 
+    if args.algorithm != 'ctde':
+        return train_peer_run(args, sections, run_dir, progress, bar)
     if args.from_bag:
         print("uav_train: the bags' transitions are used without checking their mission tags "
               '(no key needed: offline data is trusted by whoever holds the files)',
@@ -143,6 +162,23 @@ def main(argv=None):
          'seed': sections['training'].eval_seed, 'env_steps': trainer.env_steps,
          'skipped_batches': trainer.learner.skipped_batches,
          **{k: summary[k] for k in METRIC_KEYS}}, indent=2) + '\n')
+    print(f'run folder: {run_dir}')
+    return 0
+
+
+def train_peer_run(args, sections, run_dir, progress, bar):
+    """Train BenchMARL's ``args.algorithm`` (``uav_trainer.peers``); 2 on bad input."""
+    from uav_trainer.peers import train_peer
+    try:
+        dump_params(sections, run_dir / 'config.yaml',
+                    header=f'Resolved config of this training run (uav_train --algorithm '
+                           f'{args.algorithm}).')
+        train_peer(args.algorithm, sections, run_dir, progress, args.peer_set, args.scenario)
+    except ConfigError as error:
+        print(f'uav_train: error: {error}', file=sys.stderr)
+        return 2
+    finally:
+        bar.close()
     print(f'run folder: {run_dir}')
     return 0
 

@@ -1,0 +1,136 @@
+"""
+The relay world as a BenchMARL task, and the callback that logs its greedy evaluations.
+
+Imported only by ``uav_trainer.peers`` when a BenchMARL algorithm trains (BenchMARL and
+its hydra configs take seconds to import). A task is one scenario's world: BenchMARL
+builds one vectorized ``RelayTorchEnv`` of ``num_envs`` worlds per collector from it.
+"""
+
+import csv
+import time
+
+from benchmarl.environments.common import TaskClass
+from benchmarl.experiment.callback import Callback
+import numpy as np
+from torchrl.data import Composite
+from uav_relay_sim.torchrl_env import GROUP, RelayTorchEnv
+
+
+class RelayTask(TaskClass):
+    """BenchMARL's view of the relay world (discrete actions, a state, an action mask)."""
+
+    def __init__(self, name, world_config, reward='global', obs_norm=None):
+        """
+        Describe one world.
+
+        :param name: the scenario's name (BenchMARL's task name, upper case).
+        :param world_config: its WorldConfig.
+        :param reward: ``RelayTorchEnv``'s ``reward``; ``obs_norm`` its normalization.
+        """
+        super().__init__(name.upper(), {'reward': reward})
+        self.world_config, self.reward, self.obs_norm = world_config, reward, obs_norm
+
+    def get_env_fun(self, num_envs, continuous_actions, seed, device):
+        """Return a function building ``num_envs`` worlds as one TorchRL env."""
+        world, reward, norm = self.world_config, self.reward, self.obs_norm
+        return lambda: RelayTorchEnv(num_worlds=num_envs, world_config=world,
+                                     seed=seed or 0, reward=reward, device=device,
+                                     obs_norm=norm)
+
+    def supports_continuous_actions(self):
+        """Return False: 7 moves x 3 power levels."""
+        return False
+
+    def supports_discrete_actions(self):
+        """Return True."""
+        return True
+
+    def has_render(self, env):
+        """Return False (mission.gif is drawn by our own tools)."""
+        return False
+
+    def max_steps(self, env):
+        """Return the episode length."""
+        return self.world_config.episode_length
+
+    def group_map(self, env):
+        """Return ``{'uav': ['uav_0', ...]}``."""
+        return env.group_map
+
+    def observation_spec(self, env):
+        """Return the group's o_i spec (unbatched)."""
+        spec = env.full_observation_spec_unbatched
+        return Composite({GROUP: Composite({'observation': spec[GROUP, 'observation'].clone()},
+                                           shape=spec[GROUP].shape)})
+
+    def action_mask_spec(self, env):
+        """Return the group's safety-mask spec (unbatched)."""
+        spec = env.full_observation_spec_unbatched
+        return Composite({GROUP: Composite({'action_mask': spec[GROUP, 'action_mask'].clone()},
+                                           shape=spec[GROUP].shape)})
+
+    def state_spec(self, env):
+        """Return the global state's spec (for QMIX's mixer and MAPPO's critic)."""
+        return Composite({'state': env.full_observation_spec_unbatched['state'].clone()})
+
+    def info_spec(self, env):
+        """Return None (the diagnostics are root keys, logged by ``log_info``)."""
+        return None
+
+    def action_spec(self, env):
+        """Return the group's action spec (unbatched)."""
+        return env.full_action_spec_unbatched
+
+    @staticmethod
+    def env_name():
+        """Return the environment's name."""
+        return 'uav_relay'
+
+    @staticmethod
+    def log_info(batch):
+        """Log the collected batch's mean throughput."""
+        return {'collection/throughput_mbps':
+                batch.get(('next', 'throughput_mbps')).mean().item()}
+
+
+class Progress(Callback):
+    """Write each evaluation's greedy throughput and reward to metrics.csv; report progress."""
+
+    def __init__(self, path, total, progress=None):
+        """
+        Start metrics.csv (``wall_s, env_steps, key, value``).
+
+        :param progress: callable ``(env_steps, total, status)`` after every collection.
+        """
+        super().__init__()
+        self.path, self.total, self.progress = path, total, progress
+        self.started = time.monotonic()
+        with open(path, 'w', newline='') as f:
+            csv.writer(f).writerow(['wall_s', 'env_steps', 'key', 'value'])
+
+    def __getstate__(self):
+        """Pickle without the progress function (BenchMARL pickles its callbacks)."""
+        return {**self.__dict__, 'progress': None}
+
+    def frames(self):
+        """Return the env steps collected so far."""
+        return int(self.experiment.total_frames)
+
+    def on_batch_collected(self, batch):
+        """Report the collection's progress."""
+        if self.progress is not None:
+            throughput = batch.get(('next', 'throughput_mbps')).mean().item()
+            self.progress(self.frames(), self.total,
+                          f'collected throughput {throughput:.3f} Mbit/s')
+
+    def on_evaluation_end(self, rollouts):
+        """Append the evaluation's greedy throughput and episode reward."""
+        throughput = np.mean([r.get(('next', 'throughput_mbps')).mean().item()
+                              for r in rollouts])
+        reward = np.mean([r.get(('next', 'global_reward')).sum(-2).mean().item()
+                          for r in rollouts])
+        wall = time.monotonic() - self.started
+        with open(self.path, 'a', newline='') as f:
+            writer = csv.writer(f)
+            writer.writerow([f'{wall:.3f}', self.frames(), 'eval/throughput_mbps', throughput])
+            writer.writerow([f'{wall:.3f}', self.frames(), 'eval/episode_reward', reward])
