@@ -817,9 +817,10 @@ def training_cost(root, configs, size, env_steps, pairs):
 
 def report_training(args, training):
     """Print and write the training part alone (``--only training``)."""
+    configs = ', '.join(training['configs']) or 'the defaults'
     lines = [f'online training, graph / in-process wall at B = {training["num_worlds"]}, '
-             f'{training["env_steps"]:,} env steps ({", ".join(training["configs"]) or "the '
-             f'defaults"}): pairs ' + ', '.join(f'{r:.2f}' for r in training['ratios'])
+             f'{training["env_steps"]:,} env steps ({configs}): pairs '
+             + ', '.join(f'{r:.2f}' for r in training['ratios'])
              + f'; median {training["median_ratio"]:.2f}']
     targets = {'training_ratio': {'target': 'graph / in-process wall <= 1.3',
                                   'value': training['median_ratio'],

@@ -19,10 +19,15 @@ Weights on ``policy`` (reliable + transient_local, the trainer keeps the last on
 or restarted agent gets the current ones at once; this reader keeps 10) are checked before
 use: their mission tag (``uav_common.auth``, under ``swarm.key_file``), then
 ``uav_agent.policy_weights`` (shapes, finite values, digest, (epoch, version) newer than
-the current ones). A rejected message (or a malformed observation or world state) is
-counted (carried in every Action as ``dropped_messages``), the first few are logged with
-their topic, and the agent keeps flying what it had. Its actions are tagged with the same
-key.
+the current ones). Observations and world states are checked the same way before the
+agent acts on them: the tag on the received bytes, then its own ``agent_id``, the lengths
+its header promises, and a tick newer than the newest it took (no replay of an earlier
+tick; with the key nobody else can send a later one). A repeat of the observation it
+answered last (the simulator sends it again when no action came) is answered with the
+same action bytes again. A rejected message is counted by reason (carried in every Action
+as ``dropped_messages``), the first few are logged with their topic, and the agent keeps
+flying what it had. Its actions are tagged with the same key and name the observation
+they answer (``Action.observation_tag``, that observation's tag).
 
 No agent imports torch: a learned actor is a numpy MLP (``uav_agent.actor``) read from its
 file without torch (``uav_agent.actor_file``), the very code an in-process evaluation flies.
@@ -43,7 +48,7 @@ from uav_agent.actor_file import load_agent_actor
 from uav_agent.baselines import BASELINES, make_baseline
 from uav_agent.policy_weights import check_weights, read_weights_message, WeightsRejected
 from uav_agent.schedules import linear_schedule
-from uav_common import cdr, graph, scheduling
+from uav_common import graph, scheduling
 from uav_common.auth import (AuthError, DropCounter, mission_key, open_message,
                              sign_serialized)
 from uav_common.node_lifecycle import (CANNOT_PROGRESS, CANNOT_PROGRESS_TEXT, executor_for,
@@ -101,7 +106,7 @@ class AgentNode(Node):
         self.version = 0
         self.epoch = 0  # (epoch, version) of the weights flown; (0, 0) for none from a trainer
         self.key = mission_key(self.swarm.key_file, self.swarm.mission_id)
-        self.drops = DropCounter(self.get_logger().warning)
+        self.drops = DropCounter(self.get_logger().warning, alarm=self.get_logger().error)
         self.actor = None
         self.architecture = ''
         self.baseline = None
@@ -119,6 +124,9 @@ class AgentNode(Node):
                 self._load_checkpoint(checkpoint)
             self.architecture = self.actor.architecture
         self.pending_obs = None
+        self.newest_tick = -1  # the newest observation tick taken (older ones are replays)
+        self.answered = None  # (tick, observation tag, action bytes) of the last answer
+        self.newest_state_tick = -1  # the same for world states
         self.first_observation_s = None  # monotonic time of the first valid observation
         self.weights_received = 0  # PolicyWeights messages that arrived, valid or not
         self.world_states = {}
@@ -131,7 +139,8 @@ class AgentNode(Node):
         self.action_pub = self.create_publisher(
             Action, 'action', graph.qos_profile('action', 'writer'),
             event_callbacks=self.qos.writer('action', f'/uav_{self.agent_id}/action'))
-        # Raw bytes, read by cdr.decode: half the cost of rclpy building the message.
+        # Raw bytes: the tag is checked on what came over the wire, then cdr.decode reads
+        # them (half the cost of rclpy building the message).
         self.observation_topic = self.create_subscription(
             Observation, 'observation', self._on_observation,
             graph.qos_profile('observation', 'reader'),
@@ -140,15 +149,16 @@ class AgentNode(Node):
         if self.baseline is not None:
             self.world_state_topic = self.create_subscription(
                 WorldState, own.world_state_topic, self._on_world_state,
-                graph.qos_profile('world_state', 'reader')).topic_name
+                graph.qos_profile('world_state', 'reader'), raw=True).topic_name
         else:
             # Raw bytes: the tag is checked on what came over the wire, before decoding.
             self.policy_sub = self.create_subscription(
                 PolicyWeights, 'policy', self._on_weights, graph.qos_profile('policy', 'reader'),
                 raw=True)
         if self.key is None:
-            self.get_logger().warning('no swarm.key_file: weights and actions are NOT '
-                                      'authenticated (any process on this domain can send them)')
+            self.get_logger().warning('no swarm.key_file: what this agent reads and sends is '
+                                      'NOT authenticated (any process on this domain can send '
+                                      'it)')
         self.get_logger().info(f'agent {self.agent_id} ready: mode {self.mode}, policy '
                                f'{self.policy_name}'
                                + (f' from {checkpoint}' if checkpoint else '')
@@ -173,6 +183,7 @@ class AgentNode(Node):
         except AuthError as error:
             self.drops.drop(topic, 'auth', f'{error}; still flying v{self.version}')
             return
+        self._passed(topic, serialized)
         try:
             if (message.architecture, message.obs_dim, message.num_actions) != (
                     self.architecture, self.actor.obs_dim, self.actor.num_actions):
@@ -197,34 +208,71 @@ class AgentNode(Node):
             self._act(*self.pending_obs)
 
     # ------------------------------------------------------------------- acting
-    def _on_world_state(self, message):
+    def _passed(self, topic, serialized):
+        """Note a message that passed its tag (without a key: say if it carried one)."""
+        if self.key is None:
+            self.drops.unkeyed(topic, serialized)
+        else:
+            self.drops.passed(topic)
+
+    def _on_world_state(self, serialized):
+        topic = self.world_state_topic
+        try:
+            message = open_message(self.key, serialized, WorldState)
+        except AuthError as error:
+            self.drops.drop(topic, 'auth', str(error))
+            return
+        self._passed(topic, serialized)
+        if message.tick <= self.newest_state_tick:
+            if message.tick < self.newest_state_tick:  # the same one again: a resend
+                self.drops.drop(topic, 'replay', f'tick {message.tick}, after tick '
+                                f'{self.newest_state_tick}')
+            return
         try:
             snapshot = read_world_state(message)
             if snapshot['uav_positions'].shape[1] != self.world_config.num_uavs:
                 raise MessageError(f'WorldState of {snapshot["uav_positions"].shape[1]} UAVs, '
                                    f'this world has {self.world_config.num_uavs}')
         except MessageError as error:
-            self.drops.drop(self.world_state_topic, 'invalid', str(error))
+            self.drops.drop(topic, 'invalid', str(error))
             return
-        self.world_states.setdefault(message.tick, snapshot)  # the first valid one
+        self.newest_state_tick = message.tick
+        self.world_states[message.tick] = snapshot
         for tick in [t for t in self.world_states if t < message.tick - 10]:
             del self.world_states[tick]
         if self.pending_obs is not None and self.pending_obs[0].tick == message.tick:
             self._act(*self.pending_obs)
 
     def _on_observation(self, serialized):
+        topic = self.observation_topic
         try:
-            message = cdr.decode(serialized, Observation)
+            message = open_message(self.key, serialized, Observation)
+        except AuthError as error:
+            self.drops.drop(topic, 'auth', str(error))
+            return
+        self._passed(topic, serialized)
+        tag = serialized[4:36]
+        if message.tick <= self.newest_tick:
+            answered = self.answered
+            if answered is not None and answered[0] == message.tick and answered[1] == tag:
+                # The simulator sent it again: its answer was lost. The same bytes again.
+                publish(self, self.action_pub, answered[2])
+            elif message.tick < self.newest_tick:
+                self.drops.drop(topic, 'replay', f'tick {message.tick}, after tick '
+                                f'{self.newest_tick}')
+            return  # (the newest one again, not answered yet: it is pending)
+        try:
             observations, mask = read_observation(message, self.agent_id,
                                                   self.world_config.obs_dim,
                                                   self.world_config.num_actions)
-        except (cdr.CdrError, MessageError) as error:
-            self.drops.drop(self.observation_topic, 'invalid', str(error))
+        except MessageError as error:
+            self.drops.drop(topic, 'invalid', str(error))
             return
-        self.pending_obs = (message, observations, mask)
+        self.newest_tick = message.tick
+        self.pending_obs = (message, observations, mask, bytes(tag))
         if self.first_observation_s is None:
             self.first_observation_s = time.monotonic()
-        self._act(message, observations, mask)
+        self._act(*self.pending_obs)
 
     def cannot_progress(self):
         """
@@ -249,7 +297,7 @@ class AgentNode(Node):
         start, end, duration = self.epsilon_schedule
         return linear_schedule(start, end, duration, tick * num_worlds)
 
-    def _act(self, message, observations, mask):
+    def _act(self, message, observations, mask, tag):
         if self.baseline is not None:
             state = self.world_states.get(message.tick)
             if state is None:
@@ -265,10 +313,12 @@ class AgentNode(Node):
             actions = self.actor.explore(observations, mask, epsilon, self.rng)
         self.pending_obs = None
         # CDR written from the array, then tagged: no rclpy message is built for it.
-        publish(self, self.action_pub, sign_serialized(self.key, action_bytes(
+        data = sign_serialized(self.key, action_bytes(
             message.tick, self.agent_id, actions, self.version, epsilon, self.policy_name,
             message.header.stamp.sec + message.header.stamp.nanosec * 1e-9,
-            dropped_messages=self.drops.total()), Action))
+            dropped_messages=self.drops.total(), observation_tag=tag), Action)
+        self.answered = (message.tick, tag, data)
+        publish(self, self.action_pub, data)
 
     def _baseline_actions(self, snapshot, observations, mask):
         b, n = snapshot['uav_positions'].shape[:2]

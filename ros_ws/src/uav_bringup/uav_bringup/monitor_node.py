@@ -3,7 +3,8 @@ monitor_node: what a person watches: one status line per second, and metrics.csv
 
     monitor_node --ros-args -p run_dir:=run -p mission_steps:=1000
 
-Subscribes to ``metrics`` (the simulator's and the trainer's Metrics; the simulator
+Subscribes to ``metrics`` (the simulator's and the trainer's Metrics, each checked for the
+mission's tag under ``swarm.key_file`` before it is read; the simulator
 reports the weight versions the agents flew, so no agent topic is needed). Every message
 is appended to ``metrics.csv`` in tidy form (``wall_s, source, tick, env_steps, key,
 value``: one row per metric, so keys may come and go), and once per second it prints
@@ -20,10 +21,10 @@ import time
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from uav_common import graph
-from uav_common.auth import DropCounter
+from uav_common.auth import AuthError, DropCounter, mission_key, open_message
 from uav_common.node_lifecycle import (executor_for, spin_until_stopped, start_node,
                                        stop_node)
-from uav_common.registry import node_parameters
+from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import MessageError, read_metrics
 from uav_msgs.msg import Metrics
 
@@ -79,6 +80,8 @@ class MonitorNode(Node):
         super().__init__('monitor', automatically_declare_parameters_from_overrides=True)
         params = self.get_parameters_by_prefix('')
         own = node_parameters(params, MonitorNodeParameters, 'monitor')
+        swarm = node_sections(params)['swarm']
+        self.key = mission_key(swarm.key_file, swarm.mission_id)
         run_dir, self.mission_steps = own.run_dir, own.mission_steps
         self.start = time.monotonic()
         self.latest = {}
@@ -91,13 +94,23 @@ class MonitorNode(Node):
             self.writer = csv.writer(self.file)
             if new:
                 self.writer.writerow(COLUMNS)
+        # Raw bytes: the tag is checked on what came over the wire, before decoding.
         self.metrics_topic = self.create_subscription(
             Metrics, 'metrics', self._on_metrics,
-            graph.qos_profile('metrics', 'reader')).topic_name
-        self.drops = DropCounter(self.get_logger().warning)
+            graph.qos_profile('metrics', 'reader'), raw=True).topic_name
+        self.drops = DropCounter(self.get_logger().warning, alarm=self.get_logger().error)
         self.create_timer(1.0, self._print_status)
 
-    def _on_metrics(self, message):
+    def _on_metrics(self, serialized):
+        try:
+            message = open_message(self.key, serialized, Metrics)
+        except AuthError as error:
+            self.drops.drop(self.metrics_topic, 'auth', str(error))
+            return
+        if self.key is None:
+            self.drops.unkeyed(self.metrics_topic, serialized)
+        else:
+            self.drops.passed(self.metrics_topic)
         try:
             values = read_metrics(message)
         except MessageError as error:

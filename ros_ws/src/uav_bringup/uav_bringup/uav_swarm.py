@@ -394,7 +394,7 @@ def node_arguments(config_path, run_dir, mode, sections, args, checkpoint, basel
         chosen['trainer'] = (MODULES['trainer'], ['-r', '__node:=trainer', *common, *extra])
     if 'monitor' in args.nodes:
         chosen['monitor'] = (MODULES['monitor'], [
-            '-r', '__node:=monitor', '-p', f'run_dir:={run_dir}',
+            '-r', '__node:=monitor', *common, '-p', f'run_dir:={run_dir}',
             '-p', f'mission_steps:={sections["training"].mission_ticks}'])
     return chosen
 

@@ -223,29 +223,65 @@ def mission_key(key_file, mission_id):
     return MissionKey.from_file(key_file, mission_id)
 
 
-class DropCounter:
-    """Messages dropped per topic and reason; the first few of each topic are logged."""
+def carries_tag(serialized):
+    """Return True if serialized tagged-type bytes hold a non-zero tag (a keyed sender)."""
+    return len(serialized) >= _TAG.stop and any(serialized[_TAG])
 
-    def __init__(self, log, first=5):
+
+class DropCounter:
+    """
+    Messages dropped per topic and reason; the first few of each topic are logged.
+
+    It also says, in one line per topic, when a node cannot be talking to its mission: none
+    of the first ``alarm_after`` messages of a topic passed its tag (this node or the sender
+    holds another key or mission id, or none), or, on a node without a key, the messages it
+    reads carry a tag (the mission is authenticated, so what this node sends is dropped).
+    """
+
+    def __init__(self, log, first=5, alarm=None, alarm_after=20):
         """
         Count from zero.
 
         :param log: callable taking one line (e.g. a node logger's ``warning``).
         :param first: how many drops of each topic to log (then every 1000th).
+        :param alarm: callable taking the one-line alarms (default ``log``).
+        :param alarm_after: failed tags in a row, none passed yet, before the alarm.
         """
         self.log, self.first = log, first
+        self.alarm, self.alarm_after = alarm or log, alarm_after
         self.counts = {}
         self.last = {}  # topic -> (reason, detail) of its latest drop
+        self.verified = set()  # topics on which a message passed its tag
+        self.alarmed = set()  # topics whose one-line alarm was given
 
     def drop(self, topic, reason, detail=''):
         """Count one dropped message of ``topic`` for ``reason`` ('auth', 'replay', ...)."""
         per_topic = self.counts.setdefault(topic, {})
-        per_topic[reason] = per_topic.get(reason, 0) + 1
+        count = per_topic[reason] = per_topic.get(reason, 0) + 1
         self.last[topic] = reason, detail
         total = sum(per_topic.values())
         if total <= self.first or total % 1000 == 0:
             self.log(f'dropped a message on {topic} ({reason}, {total} dropped there so far)'
                      + (f': {detail}' if detail else ''))
+        if (reason == 'auth' and count >= self.alarm_after and topic not in self.verified
+                and topic not in self.alarmed):
+            self.alarmed.add(topic)
+            self.alarm(f'no message on {topic} has passed its tag ({count} failed): its sender '
+                       f'and this node hold different mission keys or ids (swarm.key_file, '
+                       f'swarm.mission_id), or one of them has none, or only a stranger '
+                       f'sends on it')
+
+    def passed(self, topic):
+        """Note that a message of ``topic`` passed its tag."""
+        self.verified.add(topic)
+
+    def unkeyed(self, topic, serialized):
+        """On a node without a key: say once per topic if what it reads there is tagged."""
+        if topic not in self.alarmed and carries_tag(serialized):
+            self.alarmed.add(topic)
+            self.alarm(f'the messages on {topic} carry a mission tag but this node has no '
+                       f'swarm.key_file: the mission is authenticated, so what this node '
+                       f'sends is dropped by its readers')
 
     def total(self):
         """Return the number of messages dropped on every topic."""

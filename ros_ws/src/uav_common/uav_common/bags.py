@@ -70,6 +70,39 @@ def typestore():
     return store
 
 
+def top_level_fields(msgdef):
+    """Return the field names of the first message of a ``ros2msg`` definition text."""
+    fields = []
+    for line in msgdef.split('\n'):
+        line = line.split('#', 1)[0].strip()
+        if line.startswith('==='):
+            break  # the nested definitions follow
+        parts = line.split()
+        if len(parts) >= 2 and '=' not in parts[1] and '=' not in parts[0]:
+            fields.append(parts[1])
+    return fields
+
+
+def changed_definition(msgtype, recorded_msgdef):
+    """
+    Return how the build's ``msgtype`` differs from a bag's definition of it ('' if not).
+
+    E.g. ``'uav_msgs/msg/Observation: auth_tag added'`` for an Observation recorded before
+    observations were tagged: its bytes are not what this build's readers decode.
+    """
+    if not recorded_msgdef or not msgtype.startswith('uav_msgs/'):
+        return ''
+    recorded = top_level_fields(recorded_msgdef)
+    current = list(message_class(msgtype).get_fields_and_field_types())
+    if recorded == current:
+        return ''
+    added = [f for f in current if f not in recorded]
+    removed = [f for f in recorded if f not in current]
+    parts = ([f'{", ".join(added)} added'] if added else []) + (
+        [f'{", ".join(removed)} removed'] if removed else []) or ['fields reordered']
+    return f'{msgtype}: {"; ".join(parts)}'
+
+
 def _time(nanoseconds):
     nanoseconds = min(int(nanoseconds), 2**63 - 1)
     return QosTime(nanoseconds // 10**9, nanoseconds % 10**9)

@@ -1,5 +1,5 @@
 """
-The graph contract: every topic of the swarm, its message type, QoS and who records it.
+The graph contract: every topic of the swarm, its type, QoS, who records it, if it is tagged.
 
 One table (``TOPICS``) that the nodes, the recorder, ``uav_bag`` and the README's topic
 table come from (a test checks the README against it). Names are relative: a per-agent
@@ -10,6 +10,10 @@ QoS: every topic is reliable and keep_last; the table gives its durability and t
 depth of each side. Reliable keep_last writers drop what a slow reader has not acknowledged
 once their history is full, so the simulator's writers keep 100 ticks of slack for a
 recorder descheduled for a moment.
+
+Authentication: every topic a node acts on carries the mission's tag (``uav_common.auth``)
+and its readers check it on the received bytes; a topic without one says why
+(``Topic.untagged``), and a test checks that no node subscribes to it.
 """
 
 import dataclasses
@@ -39,6 +43,14 @@ class Topic:
     """Mission modes in which the topic has a publisher."""
     flow: str = ''
     """Who publishes and who reads it, and what it carries (the README's table)."""
+    untagged: str = ''
+    """Why the topic's messages carry no mission tag ('' = they do: ``auth_tag`` first,
+    checked by every node that acts on them). No node acts on an untagged topic."""
+
+    @property
+    def authenticated(self):
+        """Say whether every message carries the mission's tag (``uav_common.auth``)."""
+        return not self.untagged
 
 
 TOPICS = {topic.name: topic for topic in (
@@ -57,7 +69,9 @@ TOPICS = {topic.name: topic for topic in (
     Topic('world_state', 'uav_msgs/msg/WorldState', False, 100, 10, False, True,
           flow='sim → recorder, heuristic agents: UAVs, ground users, jammers'),
     Topic('viz/markers', 'visualization_msgs/msg/MarkerArray', False, 100, 10, False, True,
-          flow='sim → Foxglove/RViz, recorder: world `viz_world` drawn (only while read)'),
+          flow='sim → Foxglove/RViz, recorder: world `viz_world` drawn (only while read)',
+          untagged='a stock type (no tag field), drawn by Foxglove/RViz and recorded for '
+                   'display; no node acts on it'),
     # The writer's depth is swarm.transition_depth (ticks a slow trainer may lag).
     Topic('transition', 'uav_msgs/msg/Transition', False, 1000, 1000, False, True,
           flow="sim → trainer, recorder: (s, {o_i}, {a_i}, R terms, r_i terms, s', done)"),
@@ -69,7 +83,8 @@ TOPICS = {topic.name: topic for topic in (
     Topic('recorder/status', 'uav_msgs/msg/Metrics', False, 10, 10, False, False,
           flow='recorder → sim: topics matched, messages written'),
     Topic('/clock', 'rosgraph_msgs/msg/Clock', False, 10, 10, False, False,
-          flow='sim → anyone with use_sim_time: the simulated time of each tick'),
+          flow='sim → anyone with use_sim_time: the simulated time of each tick',
+          untagged='a stock type (no tag field); no node of the swarm reads it'),
 )}
 
 
@@ -128,13 +143,15 @@ def recorded_topics(num_uavs, mode=None):
 
 def readme_table():
     """Return the Markdown table of the graph (the README's 'Topics' table), as lines."""
-    lines = ['| topic | message | QoS (depth: writer/reader) | recorded | from → to |',
-             '|---|---|---|---|---|']
+    lines = ['| topic | message | QoS (depth: writer/reader) | recorded | authenticated '
+             '| from → to |', '|---|---|---|---|---|---|']
     for spec in TOPICS.values():
         name = f'/uav_<i>/{spec.name}' if spec.per_agent else full_name(spec.name)
         durability = 'transient_local' if spec.transient_local else 'volatile'
         modes = '' if spec.modes == MODES else f' ({", ".join(spec.modes)} only)'
         lines.append(f'| `{name}` | `{spec.msg_type.split("/")[-1]}` | reliable, {durability}, '
                      f'{spec.writer_depth}/{spec.reader_depth} | '
-                     f'{"yes" if spec.recorded else "no"} | {spec.flow}{modes} |')
+                     f'{"yes" if spec.recorded else "no"} | '
+                     f'{"yes" if spec.authenticated else "no: " + spec.untagged} | '
+                     f'{spec.flow}{modes} |')
     return lines

@@ -36,6 +36,11 @@ class SwarmConfig:
     agents' data keeps pace with the learner and training.update_to_data_ratio holds during
     the mission, as in uav_train. 0 = never wait: the simulator runs ahead and the trainer
     pays what it owes after the last tick, on data of ever older weights."""
+    resend_s: float = 0.25
+    """Wall time after which the simulator sends a tick's observation again (the same
+    bytes) to an agent whose action has not come, and then again as often until
+    action_timeout_s: a stranger flooding a topic can push a message out of a reader's
+    queue, and the agent answers a repeat with the action it sent for that tick."""
     fallback: str = 'hover'
     """What a missing action becomes: 'hover' = Stay at the power level that UAV used last
     (the lowest level before its first action). Every fallback is counted in sim/fallbacks."""
@@ -49,8 +54,8 @@ class SwarmConfig:
     """The trainer node also checkpoints this often (wall time, when it has new data), on
     top of ``training.checkpoint_every`` env steps: a crashed trainer loses no more work."""
     key_file: str = ''
-    """The mission key (32 random bytes, mode 0600) that tags weights, actions and
-    transitions (uav_common.auth); run_swarm.sh makes one per mission or takes --key-file.
+    """The mission key (32 random bytes, mode 0600) that tags every message a node acts on
+    (uav_common.auth); run_swarm.sh makes one per mission or takes --key-file.
     '' = unauthenticated (nodes started by hand; each logs a warning)."""
     mission_id: str = ''
     """The mission's id, inside every tag: the same on every host of one mission, new for
@@ -67,7 +72,7 @@ class SwarmConfig:
         """Check ranges; a bad value is a ConfigError naming the field."""
         for key in ('weights_every_updates', 'transition_depth'):
             check(getattr(self, key) >= 1, key, 'must be >= 1')
-        for key in ('action_timeout_s', 'startup_timeout_s', 'metrics_period_s',
+        for key in ('action_timeout_s', 'startup_timeout_s', 'metrics_period_s', 'resend_s',
                     'checkpoint_period_s', 'weights_timeout_s', 'stall_timeout_s'):
             check(getattr(self, key) > 0, key, 'must be > 0')
         check(0 <= self.stall_fraction < 1, 'stall_fraction', 'must be in [0, 1)')

@@ -104,6 +104,9 @@ def observation_message(tick, agent_id, observations, action_mask, episode_start
 
 _OBSERVATION_HEAD = struct.Struct('<Q4I')  # tick, agent_id, num_worlds, obs_dim, num_actions
 _EMPTY_FRAME = cdr.string('')
+_NO_TAG = bytes(32)  # an auth_tag, all zero: MissionKey.sign_serialized sets it
+OBSERVATION_TAG = slice(36, 68)
+"""Where ``Action.observation_tag`` lies in an Action's CDR bytes (after its auth_tag)."""
 
 
 def observation_bytes(tick, agent_id, observations, action_mask, episode_start, sim_time_s):
@@ -111,9 +114,11 @@ def observation_bytes(tick, agent_id, observations, action_mask, episode_start, 
     Return ``observation_message(...)`` of the same arguments, serialized (CDR bytes).
 
     The simulator publishes these every tick for every UAV: written from the arrays
-    directly, they skip building the message in Python and rclpy's conversion of it.
+    directly, they skip building the message in Python and rclpy's conversion of it. Its
+    tag is zero (unsigned): ``MissionKey.sign_serialized`` sets it.
     """
     buffer = bytearray(cdr.ENCAPSULATION)
+    buffer += _NO_TAG
     buffer += cdr.stamp(sim_time_s)
     buffer += _EMPTY_FRAME
     cdr.pad(buffer, 8)
@@ -147,9 +152,14 @@ def read_observation(message, agent_id, obs_dim, num_actions):
 
 # ----------------------------------------------------------------------------- actions
 def action_message(tick, agent_id, actions, policy_version, epsilon, policy_name, sim_time_s,
-                   dropped_messages=0):
-    """Build agent ``agent_id``'s Action of one tick: ``actions`` is ``(B,)`` ints."""
+                   dropped_messages=0, observation_tag=_NO_TAG):
+    """
+    Build agent ``agent_id``'s Action of one tick: ``actions`` is ``(B,)`` ints.
+
+    :param observation_tag: the 32-byte ``auth_tag`` of the Observation it answers.
+    """
     message = Action()
+    message.observation_tag = np.frombuffer(bytes(observation_tag), np.uint8)
     stamp(message.header, sim_time_s)
     message.tick = int(tick)
     message.agent_id = int(agent_id)
@@ -163,11 +173,10 @@ def action_message(tick, agent_id, actions, policy_version, epsilon, policy_name
 
 _ACTION_HEAD = struct.Struct('<QI')  # tick, agent_id (after the header's padding to 8)
 _ACTION_TAIL = struct.Struct('<Qf')  # policy_version, epsilon (after padding to 8)
-_NO_TAG = bytes(32)  # Action.auth_tag, all zero: MissionKey.sign_serialized sets it
 
 
 def action_bytes(tick, agent_id, actions, policy_version, epsilon, policy_name, sim_time_s,
-                 dropped_messages=0):
+                 dropped_messages=0, observation_tag=_NO_TAG):
     """
     Return ``action_message(...)`` of the same arguments, serialized (CDR bytes).
 
@@ -179,8 +188,11 @@ def action_bytes(tick, agent_id, actions, policy_version, epsilon, policy_name, 
     values = np.asarray(actions)
     if values.size and (values.min() < 0 or values.max() > 255):
         raise ValueError(f'actions must fit uint8, got {values.min()} .. {values.max()}')
+    if len(observation_tag) != 32:
+        raise ValueError(f'an observation tag has 32 bytes, got {len(observation_tag)}')
     buffer = bytearray(cdr.ENCAPSULATION)
     buffer += _NO_TAG
+    buffer += observation_tag
     buffer += cdr.stamp(sim_time_s)
     buffer += _EMPTY_FRAME
     cdr.pad(buffer, 8)

@@ -3,6 +3,12 @@
 # HMAC-SHA256 tag under the mission key (see PolicyWeights.auth_tag). Always first.
 uint8[32] auth_tag
 
+# The auth_tag of the Observation this answers, as the agent received it: the simulator
+# flies the action only if it is the tag of the observation it sent that agent for the tick
+# (all zeros when the mission has no key: then the tick alone is compared). Fixed size, so
+# the layout after it does not depend on its value.
+uint8[32] observation_tag
+
 # stamp: simulated time of the observation this answers (copied from its header).
 std_msgs/Header header
 # Tick id of the observation this answers; the simulator drops actions for any other tick.

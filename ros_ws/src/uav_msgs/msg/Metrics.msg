@@ -1,5 +1,8 @@
 # A batch of scalar metrics from one node at one moment: sim, trainer -> /metrics.
 
+# HMAC-SHA256 tag under the mission key (see PolicyWeights.auth_tag). Always first.
+uint8[32] auth_tag
+
 # stamp: simulated time the metrics refer to.
 std_msgs/Header header
 # Name of the node that measured them, e.g. 'sim_node', 'trainer_node'.

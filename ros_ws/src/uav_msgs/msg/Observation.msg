@@ -3,6 +3,9 @@
 # Arrays are flattened row-major; their lengths must equal the products stated below.
 # Flags are uint8 0/1, not bool: a bool[] crosses rclpy as a Python list, element by element.
 
+# HMAC-SHA256 tag under the mission key (see PolicyWeights.auth_tag). Always first.
+uint8[32] auth_tag
+
 # stamp: simulated time of the tick (the sim node's /clock); frame_id: frame of positions.
 std_msgs/Header header
 # Tick counter of the mission, starting at 0; the agent answers with the same tick.

@@ -5,6 +5,9 @@
 # Positions and resources are float64, the world's own precision, so a heuristic flown from
 # this message acts exactly as it does in-process.
 
+# HMAC-SHA256 tag under the mission key (see PolicyWeights.auth_tag). Always first.
+uint8[32] auth_tag
+
 # stamp: simulated time of the tick; frame_id: frame of all positions (ENU, metres).
 std_msgs/Header header
 # Tick counter of the mission, the same id as the observations of this tick.

@@ -138,6 +138,11 @@
       # mission, as in uav_train. 0 = never wait: the simulator runs ahead and the trainer pays
       # what it owes after the last tick, on data of ever older weights.
       trainer_lag_ticks: 4
+      # Wall time after which the simulator sends a tick's observation again (the same bytes) to
+      # an agent whose action has not come, and then again as often until action_timeout_s: a
+      # stranger flooding a topic can push a message out of a reader's queue, and the agent
+      # answers a repeat with the action it sent for that tick.
+      resend_s: 0.25
       # What a missing action becomes: 'hover' = Stay at the power level that UAV used last (the
       # lowest level before its first action). Every fallback is counted in sim/fallbacks.
       fallback: hover
@@ -150,7 +155,7 @@
       # The trainer node also checkpoints this often (wall time, when it has new data), on top
       # of ``training.checkpoint_every`` env steps: a crashed trainer loses no more work.
       checkpoint_period_s: 60.0
-      # The mission key (32 random bytes, mode 0600) that tags weights, actions and transitions
+      # The mission key (32 random bytes, mode 0600) that tags every message a node acts on
       # (uav_common.auth); run_swarm.sh makes one per mission or takes --key-file. '' =
       # unauthenticated (nodes started by hand; each logs a warning).
       key_file: ''

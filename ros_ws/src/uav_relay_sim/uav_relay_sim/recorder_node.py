@@ -23,13 +23,13 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from uav_common import graph, scheduling
-from uav_common.auth import AuthError, DropCounter, mission_key
+from uav_common.auth import AuthError, DropCounter, mission_key, sign_message
 from uav_common.bags import BagError, message_class, qos_from_profile, SplitBagWriter
 from uav_common.node_lifecycle import start_node, stop_node
 from uav_common.params import ConfigError
 from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import metrics_message
-from uav_msgs.msg import Action, Metrics, PolicyWeights, Transition
+from uav_msgs.msg import Action, Metrics, Observation, PolicyWeights, Transition, WorldState
 
 DEPTH = 1000
 
@@ -61,7 +61,7 @@ def subscription_qos(offered):
                                   else DurabilityPolicy.VOLATILE))
 
 
-TAGGED = (Action, PolicyWeights, Transition)
+TAGGED = (Action, Metrics, Observation, PolicyWeights, Transition, WorldState)
 """The message types that carry a mission tag (uav_common.auth)."""
 
 
@@ -77,10 +77,14 @@ class RecorderNode(Node):
         sections = node_sections(params)
         world, swarm = sections['world'], sections['swarm']
         self.scheduling = scheduling.apply_to_node(self, swarm.scheduling)
-        # With the mission key, weights, actions and transitions that fail their tag are
-        # not recorded (counted, the first few logged): a bag holds the mission's own.
+        # With the mission key, tagged messages that fail their tag are not recorded
+        # (counted, the first few logged): a bag holds the mission's own. A message equal to
+        # the one before it on its topic (the simulator sending an observation again to an
+        # agent that has not answered) is recorded once.
         self.key = mission_key(swarm.key_file, swarm.mission_id)
-        self.drops = DropCounter(self.get_logger().warning)
+        self.drops = DropCounter(self.get_logger().warning, alarm=self.get_logger().error)
+        self.previous = {}  # topic -> the bytes of the last message recorded there
+        self.reports = 0  # status reports sent: each one's number is its Metrics.tick
         bag = own.bag
         if not bag:
             raise ConfigError('recorder_node needs -p bag:=PATH (a new folder)')
@@ -142,12 +146,14 @@ class RecorderNode(Node):
                 matched += 1
             else:
                 unmatched += 1
-        self.status_pub.publish(metrics_message(
-            'recorder', 0, 0, {'recorder/matched_topics': matched,
-                               'recorder/unmatched_topics': unmatched,
-                               'recorder/default_topics': float(self.default_topics),
-                               'recorder/messages': sum(self.writer.counts.values()),
-                               'recorder/dropped_messages': self.drops.total()}, 0.0))
+        # Numbered (Metrics.tick) and tagged: the simulator takes only a newer report.
+        self.reports += 1
+        self.status_pub.publish(sign_message(self.key, metrics_message(
+            'recorder', self.reports, 0,
+            {'recorder/matched_topics': matched, 'recorder/unmatched_topics': unmatched,
+             'recorder/default_topics': float(self.default_topics),
+             'recorder/messages': sum(self.writer.counts.values()),
+             'recorder/dropped_messages': self.drops.total()}, 0.0)))
 
     def take_all(self):
         """
@@ -171,6 +177,10 @@ class RecorderNode(Node):
                     except AuthError as error:
                         self.drops.drop(topic, 'auth', str(error))
                         continue
+                    self.drops.passed(topic)
+                if data == self.previous.get(topic):
+                    continue  # sent again (resent observation or world state): kept once
+                self.previous[topic] = data
                 self.writer.write(topic, info.get('received_timestamp') or time.time_ns(),
                                   data)
                 taken += 1

@@ -12,11 +12,16 @@ agent whose action of tick t has not come within ``swarm.action_timeout_s`` hove
 at the power level it used last; counted in ``sim/fallbacks``) and the mission goes on,
 unless more than ``swarm.stall_fraction`` of the agents fall back on every tick for
 ``swarm.stall_timeout_s``: then it ends, naming the silent agents (exit 3).
-Actions must carry the mission's tag (``uav_common.auth``, under ``swarm.key_file``); the
-first valid action of an agent for the current tick is the one flown, and a forged,
-replayed or duplicate action is dropped, counted per topic (``dropped_messages`` in
-summary.json) and changes nothing.
-Transitions go out tagged with the same key. Transitions carry the
+Everything it sends goes out tagged under the mission key (``uav_common.auth``, under
+``swarm.key_file``), and everything it acts on must carry the tag: the first valid action
+of an agent for the current tick that names the observation sent to that agent for the
+tick (``Action.observation_tag``, the tag of that Observation) is the one flown; the
+recorder's status and the trainer's progress are taken from their tagged reports, in
+order. A forged, replayed, duplicate or misnamed message is dropped, counted per topic
+and reason (``dropped_messages`` in summary.json) and changes nothing. An agent whose
+action has not come ``swarm.resend_s`` after its observation is sent the same bytes again
+(a flood of a stranger can push a message out of a reader's queue); the agent answers a
+repeat with its action again. Transitions carry the
 unweighted reward terms; the trainer's curriculum weights them. At the end it writes
 ``summary.json`` (the keys of ``uav_evaluate --json``) and ``mission.npz`` (world 0's
 trajectories, power, relay links and pair rates per tick, every world's throughput) into
@@ -40,15 +45,16 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from uav_common import graph
-from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
+from uav_common.auth import (AuthError, DropCounter, mission_key, open_message,
+                             sign_message, sign_serialized)
 from uav_common.node_lifecycle import (CANNOT_PROGRESS, CANNOT_PROGRESS_TEXT, CannotProgress,
                                        executor_for, publish, QoSWatch, start_node,
                                        stop_node, stopped)
 from uav_common.params import check, ConfigError
 from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import (MessageError, metrics_message, observation_bytes,
-                                       read_action, read_metrics, transition_message,
-                                       world_state_message)
+                                       OBSERVATION_TAG, read_action, read_metrics,
+                                       transition_message, world_state_message)
 from uav_msgs.msg import Action, Metrics, Observation, Transition, WorldState
 from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS, summarize
 from uav_relay_sim.tick_phases import TickPhases
@@ -145,7 +151,8 @@ class SimNode(Node):
         if self.record:
             self.recorder_status_topic = self.create_subscription(
                 Metrics, 'recorder/status', self._on_recorder_status,
-                graph.qos_profile('recorder/status', 'reader')).topic_name
+                graph.qos_profile('recorder/status', 'reader'), raw=True).topic_name
+        self.recorder_report = -1  # the newest status report taken (its sequence number)
         # Pacing on the trainer (swarm.trainer_lag_ticks): its latest progress report.
         self.pace = self.mode == 'train' and sc.trainer_lag_ticks > 0
         self.trainer_learned_tick, self.trainer_idle_at = -1, None
@@ -153,7 +160,7 @@ class SimNode(Node):
         if self.pace:
             self.progress_topic = self.create_subscription(
                 Metrics, 'trainer/progress', self._on_trainer_progress,
-                graph.qos_profile('trainer/progress', 'reader')).topic_name
+                graph.qos_profile('trainer/progress', 'reader'), raw=True).topic_name
         self.clock_pub = self.create_publisher(Clock, '/clock',
                                                graph.qos_profile('/clock', 'writer'))
         self.tick = 0
@@ -167,9 +174,16 @@ class SimNode(Node):
         self.fallbacks_by_agent = [0] * wc.num_uavs  # world-steps hovered, per agent
         self.key = mission_key(sc.key_file, sc.mission_id)
         if self.key is None:
-            self.get_logger().warning('no swarm.key_file: actions and transitions are NOT '
-                                      'authenticated (any process on this domain can send them)')
-        self.drops = DropCounter(self.get_logger().warning)
+            self.get_logger().warning('no swarm.key_file: what the simulator sends and reads is '
+                                      'NOT authenticated (any process on this domain can send '
+                                      'it)')
+        self.drops = DropCounter(self.get_logger().warning, alarm=self.get_logger().error)
+        # What went out this tick to each agent: its Observation's bytes (sent again to an
+        # agent that has not answered in swarm.resend_s) and tag (what its action must name).
+        self.sent_observations = [b''] * wc.num_uavs
+        self.sent_tags = [bytes(32)] * wc.num_uavs
+        self.sent_state = None
+        self.counts['resent_observations'] = 0
         self.agent_drops = [0] * wc.num_uavs  # as each agent last reported it
         # What summary.json and mission.npz are made of, allocated (and touched) for the
         # whole mission now: a long mission's memory is known at its start and flat after.
@@ -201,8 +215,18 @@ class SimNode(Node):
         except AuthError as error:
             self.drops.drop(topic, 'auth', str(error))
             return
+        if self.key is None:
+            self.drops.unkeyed(topic, serialized)
+        else:
+            self.drops.passed(topic)
         if message.tick != self.tick:
             self.counts['late_actions'] += 1
+            return
+        if self.key is not None and serialized[OBSERVATION_TAG] != self.sent_tags[agent]:
+            # Tagged by the agent, but not an answer to what this simulator sent it for the
+            # tick: it read an observation from somewhere else. Never flown.
+            self.drops.drop(topic, 'observation', f'an action for tick {message.tick} that '
+                            'answers an observation this simulator did not send')
             return
         if agent in self.pending:  # one action per agent and tick: the first valid one
             self.drops.drop(topic, 'duplicate', f'a second action for tick {message.tick}')
@@ -263,15 +287,42 @@ class SimNode(Node):
         return [f'{p.topic_name} recorder' for p, count in readers
                 if p.get_subscription_count() < count]
 
-    def _on_recorder_status(self, message):
+    def _open(self, topic, serialized, msg_type):
+        """Return the message of tagged bytes received on ``topic``, or None (counted)."""
+        try:
+            message = open_message(self.key, serialized, msg_type)
+        except AuthError as error:
+            self.drops.drop(topic, 'auth', str(error))
+            return None
+        if self.key is None:
+            self.drops.unkeyed(topic, serialized)
+        else:
+            self.drops.passed(topic)
+        return message
+
+    def _on_recorder_status(self, serialized):
+        topic = self.recorder_status_topic
+        message = self._open(topic, serialized, Metrics)
+        if message is None:
+            return
         try:
             if message.source != 'recorder':
                 raise MessageError(f'status from {message.source!r}, not the recorder')
-            self.recorder_status = read_metrics(message)
+            status = read_metrics(message)
         except MessageError as error:
-            self.drops.drop(self.recorder_status_topic, 'invalid', str(error))
+            self.drops.drop(topic, 'invalid', str(error))
+            return
+        # The recorder numbers its reports (Metrics.tick): an older one is a replay.
+        if message.tick <= self.recorder_report:
+            self.drops.drop(topic, 'replay', f'report {message.tick}, after report '
+                            f'{self.recorder_report}')
+            return
+        self.recorder_report, self.recorder_status = message.tick, status
 
-    def _on_trainer_progress(self, message):
+    def _on_trainer_progress(self, serialized):
+        message = self._open(self.progress_topic, serialized, Metrics)
+        if message is None:
+            return
         try:
             if message.source != 'trainer':
                 raise MessageError(f'progress from {message.source!r}, not the trainer')
@@ -335,27 +386,44 @@ class SimNode(Node):
         now = self.sim_time()
         current = self.current
         for i, publisher in enumerate(self.obs_pubs):
-            publish(self, publisher, observation_bytes(
+            data = sign_serialized(self.key, observation_bytes(
                 self.tick, i, current.observations[:, i], current.action_mask[:, i],
-                self.episode_start, now))
-        snapshot = None
+                self.episode_start, now), Observation)
+            self.sent_observations[i], self.sent_tags[i] = data, data[4:36]
+            publish(self, publisher, data)
+        snapshot = self.sent_state = None
         if self.state_pub.get_subscription_count():
             snapshot = self.world.snapshot()
-            publish(self, self.state_pub, world_state_message(
+            self.sent_state = sign_message(self.key, world_state_message(
                 self.tick, snapshot, self.world_config.jammer_power_w, now))
+            publish(self, self.state_pub, self.sent_state)
         if self.viz_pub.get_subscription_count():  # nothing is built for nobody
             snapshot = self.world.snapshot() if snapshot is None else snapshot
             publish(self, self.viz_pub, markers_message(
                 snapshot, self.viz_world, self.world_config, now, self.last_info))
 
+    def resend_tick(self):
+        """Send this tick's observation (and world state) again to every agent not heard."""
+        for agent, publisher in enumerate(self.obs_pubs):
+            if agent not in self.pending:
+                publish(self, publisher, self.sent_observations[agent])
+                self.counts['resent_observations'] += 1
+        if self.sent_state is not None and self.mode == 'baseline':
+            publish(self, self.state_pub, self.sent_state)
+
     def collect_actions(self, executor, timeout_s):
         """Spin until every agent's action of this tick is in or ``timeout_s`` passed."""
         deadline = time.monotonic() + timeout_s
+        resend = time.monotonic() + self.swarm.resend_s
         while len(self.pending) < self.num_uavs:
-            remaining = deadline - time.monotonic()
+            now = time.monotonic()
+            remaining = deadline - now
             if remaining <= 0:
                 break
-            executor.spin_once(timeout_sec=remaining)
+            if now >= resend:
+                self.resend_tick()
+                resend = now + self.swarm.resend_s
+            executor.spin_once(timeout_sec=min(remaining, resend - now))
         actions = self.last_power_level.copy()  # hover = move 0 at the last level
         self.silent = [a for a in range(self.num_uavs) if self.pending.get(a) is None]
         for agent in range(self.num_uavs):
@@ -463,8 +531,8 @@ class SimNode(Node):
             'sim/dropped_messages': self.drops.total(),
             'sim/agent_dropped_messages': sum(self.agent_drops),
         }
-        publish(self, self.metrics_pub, metrics_message(
-            'sim', self.tick, self.tick * self.num_worlds, values, self.sim_time()))
+        publish(self, self.metrics_pub, sign_message(self.key, metrics_message(
+            'sim', self.tick, self.tick * self.num_worlds, values, self.sim_time())))
 
     def run(self, executor):
         """Fly the mission: ``training.mission_ticks`` ticks in lock step with the agents."""

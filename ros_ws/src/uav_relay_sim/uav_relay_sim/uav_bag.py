@@ -8,7 +8,9 @@ uav_bag: inspect, repair and replay the swarm's bags (rosbag2 v9, MCAP).
 ``play`` publishes the recorded messages as they were (raw CDR) with each topic's recorded
 QoS (reliability and durability; transient_local topics keep their last message latched)
 and the recorded timing scaled by ``--rate``, and publishes ``/clock`` with the bag's time,
-for nodes started with ``use_sim_time``. There is no ``ros2 bag`` in these wheels; a stock
+for nodes started with ``use_sim_time``. A topic whose recorded message definition is not
+this build's (a bag recorded before observations, world states and metrics were tagged)
+is refused, naming the fields that changed. There is no ``ros2 bag`` in these wheels; a stock
 ROS 2 Jazzy ``ros2 bag info/play`` reads the same folders.
 """
 
@@ -87,11 +89,18 @@ def play(path, rate=1.0, topics=None, clock=True, delay_s=1.0):
     import rclpy
     from rclpy.duration import Duration
     from rosgraph_msgs.msg import Clock
-    from uav_common.bags import message_class
+    from uav_common.bags import changed_definition, message_class
 
     meta = {e['topic_metadata']['name']: e['topic_metadata']
             for e in read_metadata(path)['topics_with_message_count']}
     reader, connections = open_reader(path, topics)
+    changed = sorted({f'{c.topic} ({changed_definition(c.msgtype, c.msgdef.data)})'
+                      for c in connections if changed_definition(c.msgtype, c.msgdef.data)})
+    if changed:
+        reader.close()
+        raise BagError(f'{path}: recorded with other message definitions than this build has: '
+                       f'{", ".join(changed)}; its bytes there would be dropped by every '
+                       f'node; play the other topics with --topics')
     rclpy.init()
     node = rclpy.create_node('player')
     publishers = {}

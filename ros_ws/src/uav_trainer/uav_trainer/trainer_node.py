@@ -19,9 +19,9 @@ the version saved there. Its epoch is its start time (ns), so even a trainer res
 without a checkpoint publishes weights the agents take as newer. Transitions must carry the
 mission's tag and a tick newer than the last one taken (``uav_common.auth``): a forged or
 replayed one is dropped, counted (``train/dropped_messages``) and never learned from; the
-weights go out tagged with the same key. It checkpoints every ``training.checkpoint_every``
-env steps and on a stop, publishes its losses and versions on ``metrics``, and after the
-last tick
+weights, its metrics and its progress reports go out tagged with the same key. It
+checkpoints every ``training.checkpoint_every`` env steps and on a stop, publishes its
+losses and versions on ``metrics``, and after the last tick
 (``training.mission_ticks``, or when the simulator has left) finishes the owed updates,
 writes ``policy.pt`` and exits.
 """
@@ -266,9 +266,9 @@ class TrainerNode(Node):
         if progress == self.reported and not force:
             return
         self.reported = progress
-        publish(self, self.progress_pub, metrics_message(
+        publish(self, self.progress_pub, sign_message(self.key, metrics_message(
             'trainer', max(self.last_tick, 0), self.env_steps,
-            {'train/learned_tick': progress[0], 'train/owed_updates': progress[1]}, 0.0))
+            {'train/learned_tick': progress[0], 'train/owed_updates': progress[1]}, 0.0)))
 
     def learn(self, keep_going):
         """
@@ -356,8 +356,8 @@ class TrainerNode(Node):
                            'train/dropped_messages': self.drops.total()})
             tick, env_steps = self.last_tick, self.env_steps
         values = {k: v for k, v in values.items() if v == v}  # NaN: nothing to report yet
-        publish(self, self.metrics_pub, metrics_message('trainer', max(tick, 0), env_steps,
-                                                        values, 0.0))
+        publish(self, self.metrics_pub, sign_message(self.key, metrics_message(
+            'trainer', max(tick, 0), env_steps, values, 0.0)))
 
     def save_checkpoint(self):
         """Write checkpoints/step_<n>.pt and latest.pt atomically; return the path."""
