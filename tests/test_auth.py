@@ -164,3 +164,36 @@ def test_signed_weights_open_past_their_padding(obs_dim):
     opened = key.open(key.sign_serialized(plain, PolicyWeights), PolicyWeights)
     assert opened.architecture == 'mlp:64-64' and opened.obs_dim == obs_dim
     assert opened.digest == weights_of('mlp:64-64', obs_dim).digest
+
+
+def test_a_topic_on_which_nothing_verifies_is_named_in_one_line():
+    """Twenty failed tags and none passed: one alarm naming the topic; none once one passed."""
+    lines, alarms = [], []
+    drops = DropCounter(lines.append, alarm=alarms.append)
+    for _ in range(19):
+        drops.drop('/uav_1/observation', 'auth', 'bad authentication tag')
+    assert not alarms
+    for _ in range(30):
+        drops.drop('/uav_1/observation', 'auth', 'bad authentication tag')
+    assert len(alarms) == 1 and '/uav_1/observation' in alarms[0], alarms
+    assert 'swarm.key_file' in alarms[0] and '\n' not in alarms[0]
+    drops.passed('/uav_2/observation')
+    for _ in range(50):
+        drops.drop('/uav_2/observation', 'auth', 'bad authentication tag')
+    assert len(alarms) == 1  # a stranger beside a working sender: counted, no alarm
+
+
+def test_an_unkeyed_node_says_once_that_what_it_reads_is_tagged():
+    """Without a key: tagged bytes on a topic are named once; untagged ones never."""
+    from uav_common.swarm_messages import observation_bytes
+    from uav_msgs.msg import Observation
+    alarms = []
+    drops = DropCounter(lambda line: None, alarm=alarms.append)
+    plain = observation_bytes(0, 0, np.zeros((1, 3), np.float32), np.ones((1, 2), bool),
+                              np.ones(1, bool), 0.0)
+    drops.unkeyed('/uav_0/observation', plain)
+    assert not alarms
+    signed = MissionKey(SECRET, 'm1').sign_serialized(plain, Observation)
+    for _ in range(3):
+        drops.unkeyed('/uav_0/observation', signed)
+    assert len(alarms) == 1 and 'no swarm.key_file' in alarms[0], alarms

@@ -511,3 +511,17 @@ def test_uav_bag_info_and_play_with_the_recorded_qos(mission, ros_node, ros_doma
     assert f'played {TICKS} messages' in output
     assert [m.tick for m in received] == list(range(TICKS))
     assert qos is not None and qos.reliability == ReliabilityPolicy.RELIABLE
+
+
+def test_a_definition_recorded_before_a_change_is_named():
+    """An Observation recorded before it carried a tag: ``auth_tag added``; today's: ''."""
+    from uav_common.bags import changed_definition, uav_msgs_dir
+    current = (uav_msgs_dir() / 'Observation.msg').read_text()
+    assert changed_definition('uav_msgs/msg/Observation', current) == ''
+    before = current.replace('uint8[32] auth_tag\n', '')
+    assert changed_definition('uav_msgs/msg/Observation', before) == (
+        'uav_msgs/msg/Observation: auth_tag added')
+    action = (uav_msgs_dir() / 'Action.msg').read_text()
+    assert changed_definition('uav_msgs/msg/Action', action.replace(
+        'uint8[32] observation_tag', '')) == 'uav_msgs/msg/Action: observation_tag added'
+    assert changed_definition('visualization_msgs/msg/MarkerArray', 'anything') == ''

@@ -210,7 +210,8 @@ def test_garbage_on_every_topic_crashes_nothing_and_is_not_kept(processes, ros_d
     assert trainer['dropped_messages']['/transition']['auth'] > 0, trainer
     for agent in range(5):
         log = (run_dir / 'logs' / f'agent_{agent}.log').read_text()
-        assert f'dropped a message on /uav_{agent}/observation (invalid' in log
+        # The garbage fails its tag before anything else is read.
+        assert f'dropped a message on /uav_{agent}/observation (auth' in log
         assert log.count('dropped a message on') < 40  # the first few, not every one
     recorder_log = (run_dir / 'logs' / 'recorder.log').read_text()
     assert re.search(r'; [1-9]\d* dropped \(bad tags\)', recorder_log), recorder_log[-2000:]

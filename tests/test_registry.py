@@ -109,3 +109,39 @@ def test_readme_topic_table_is_the_graph_contract():
     assert table == graph.readme_table(), '\n'.join(graph.readme_table())
     for name in graph.TOPICS:
         assert re.search(re.escape(name.lstrip('/')), '\n'.join(table)), name
+
+
+NODE_MODULES = {'sim': SRC / 'uav_relay_sim' / 'uav_relay_sim' / 'sim_node.py',
+                'agent': SRC / 'uav_agent' / 'uav_agent' / 'agent_node.py',
+                'trainer': SRC / 'uav_trainer' / 'uav_trainer' / 'trainer_node.py',
+                'monitor': SRC / 'uav_bringup' / 'uav_bringup' / 'monitor_node.py'}
+
+
+def test_every_topic_a_node_acts_on_is_tagged_and_checked_on_its_bytes():
+    """
+    The contract's authenticated column is what the messages carry; no node acts on the rest.
+
+    Every subscription of the nodes that act on messages (the recorder only records, and
+    checks the tagged types) is to a type that carries ``auth_tag`` first, taken raw (the tag
+    is checked on the received bytes); every untagged topic says why.
+    """
+    import ast
+    from uav_common.bags import message_class
+    for spec in graph.TOPICS.values():
+        fields = list(message_class(spec.msg_type).get_fields_and_field_types())
+        assert spec.authenticated == (fields[0] == 'auth_tag'), spec.name
+        assert spec.authenticated or len(spec.untagged) > 20, spec.name
+    untagged_types = {spec.msg_type.split('/')[-1] for spec in graph.TOPICS.values()
+                      if not spec.authenticated}
+    for node, path in NODE_MODULES.items():
+        subscriptions = [call for call in ast.walk(ast.parse(path.read_text()))
+                         if isinstance(call, ast.Call)
+                         and getattr(call.func, 'attr', '') == 'create_subscription']
+        assert subscriptions, node
+        for call in subscriptions:
+            msg_type = call.args[0].id
+            assert msg_type not in untagged_types, (node, msg_type)
+            fields = list(message_class(f'uav_msgs/msg/{msg_type}').get_fields_and_field_types())
+            assert fields[0] == 'auth_tag', (node, msg_type)
+            raw = {k.arg: k.value for k in call.keywords}.get('raw')
+            assert isinstance(raw, ast.Constant) and raw.value is True, (node, msg_type)

@@ -200,3 +200,28 @@ def test_node_parameters_build_the_sections_strictly():
         sections_from_parameters({'swarm.transition_dept': 8}, {'swarm': SwarmConfig})
     with pytest.raises(ConfigError, match='swarm.action_timeout_s: must be > 0'):
         sections_from_parameters({'swarm.action_timeout_s': 0.0}, {'swarm': SwarmConfig})
+
+
+def test_an_action_names_the_observation_it_answers():
+    """``Action.observation_tag`` holds the Observation's tag, where the simulator reads it."""
+    from rclpy.serialization import deserialize_message
+    from uav_common.auth import MissionKey
+    from uav_common.swarm_messages import OBSERVATION_TAG
+    from uav_msgs.msg import Action, Observation
+    key = MissionKey(bytes(range(32)), 'mission-7')
+    obs = np.zeros((2, 5), np.float32)
+    observation = key.sign_serialized(observation_bytes(
+        4, 1, obs, np.ones((2, 21), bool), np.zeros(2, bool), 0.4), Observation)
+    assert deserialize_message(observation, Observation).tick == 4  # the tag comes first
+    tag = observation[4:36]
+    action = key.sign_serialized(action_bytes(4, 1, np.array([2, 3]), 0, 0.0, 'ctde', 0.4,
+                                              observation_tag=tag), Action)
+    assert action[OBSERVATION_TAG] == tag
+    message = deserialize_message(action, Action)
+    assert bytes(message.observation_tag) == tag and list(message.actions) == [2, 3]
+    assert deserialize_message(action_bytes(4, 1, np.array([2]), 0, 0.0, 'ctde', 0.4),
+                               Action).observation_tag.tolist() == [0] * 32
+    assert action_message(4, 1, np.array([2]), 0, 0.0, 'ctde', 0.4,
+                          observation_tag=tag).observation_tag.tobytes() == tag
+    with pytest.raises(ValueError, match='32 bytes, got 3'):
+        action_bytes(4, 1, np.array([2]), 0, 0.0, 'ctde', 0.4, observation_tag=b'abc')

@@ -1,11 +1,13 @@
 """
-The mission's authenticated control plane: HMAC-SHA256 tags on weights, actions, transitions.
+The mission's authenticated graph: HMAC-SHA256 tags on every message a node acts on.
 
 The Fast DDS wheel has no DDS Security plugins (and there is no sros2 wheel), so a process
-on the same ROS domain could otherwise publish weights, actions or transitions of its own.
-Every ``PolicyWeights``, ``Action`` and ``Transition`` therefore starts with ``uint8[32]
-auth_tag``: HMAC-SHA256 (Python's ``hmac``) under the mission key, a file of 32 random bytes
-that never goes on the wire, into a bag, a log or a checkpoint, over
+on the same ROS domain could otherwise publish messages of its own on any topic. Every
+``PolicyWeights``, ``Action``, ``Transition``, ``Observation``, ``WorldState`` and
+``Metrics`` therefore starts with ``uint8[32] auth_tag`` (``graph.Topic.untagged`` says why
+the two stock types are not tagged): HMAC-SHA256 (Python's ``hmac``) under the mission
+key, a file of 32 random bytes that never goes on the wire, into a bag, a log or a
+checkpoint, over
 
     b'uav-relay-marl/auth/1' 0 mission_id 0 type_name 0 CDR[:4] CDR[36:]
 
@@ -16,8 +18,9 @@ its value) and everything else. The tag thus covers every field, including the m
 own sequence number (``Action.tick``, ``Transition.tick``) or order (``PolicyWeights``'
 epoch and version), and the mission id ties it to one mission: a message recorded in
 another mission with the same key does not verify. What a receiver does with the order is
-its own rule (the simulator takes one action per agent for the current tick, the trainer
-one transition per new tick, an agent only newer weights); a message that fails is dropped,
+its own rule (the simulator takes one action per agent for the current tick that names
+the observation it sent, the trainer one transition per new tick, an agent only newer
+weights and observations of a newer tick); a message that fails is dropped,
 counted per topic (``DropCounter``) and never changes state.
 
 ``MissionKey.sign`` / ``open`` work on rclpy messages and serialized bytes (rclpy is
