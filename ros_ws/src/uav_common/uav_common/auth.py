@@ -1,11 +1,13 @@
 """
-The mission's authenticated control plane: HMAC-SHA256 tags on weights, actions, transitions.
+The mission's authenticated graph: HMAC-SHA256 tags on every message a node acts on.
 
 The Fast DDS wheel has no DDS Security plugins (and there is no sros2 wheel), so a process
-on the same ROS domain could otherwise publish weights, actions or transitions of its own.
-Every ``PolicyWeights``, ``Action`` and ``Transition`` therefore starts with ``uint8[32]
-auth_tag``: HMAC-SHA256 (Python's ``hmac``) under the mission key, a file of 32 random bytes
-that never goes on the wire, into a bag, a log or a checkpoint, over
+on the same ROS domain could otherwise publish messages of its own on any topic. Every
+``PolicyWeights``, ``Action``, ``Transition``, ``Observation``, ``WorldState`` and
+``Metrics`` therefore starts with ``uint8[32] auth_tag`` (``graph.Topic.untagged`` says why
+the two stock types are not tagged): HMAC-SHA256 (Python's ``hmac``) under the mission
+key, a file of 32 random bytes that never goes on the wire, into a bag, a log or a
+checkpoint, over
 
     b'uav-relay-marl/auth/1' 0 mission_id 0 type_name 0 CDR[:4] CDR[36:]
 
@@ -16,8 +18,9 @@ its value) and everything else. The tag thus covers every field, including the m
 own sequence number (``Action.tick``, ``Transition.tick``) or order (``PolicyWeights``'
 epoch and version), and the mission id ties it to one mission: a message recorded in
 another mission with the same key does not verify. What a receiver does with the order is
-its own rule (the simulator takes one action per agent for the current tick, the trainer
-one transition per new tick, an agent only newer weights); a message that fails is dropped,
+its own rule (the simulator takes one action per agent for the current tick that names
+the observation it sent, the trainer one transition per new tick, an agent only newer
+weights and observations of a newer tick); a message that fails is dropped,
 counted per topic (``DropCounter``) and never changes state.
 
 ``MissionKey.sign`` / ``open`` work on rclpy messages and serialized bytes (rclpy is
@@ -223,29 +226,65 @@ def mission_key(key_file, mission_id):
     return MissionKey.from_file(key_file, mission_id)
 
 
-class DropCounter:
-    """Messages dropped per topic and reason; the first few of each topic are logged."""
+def carries_tag(serialized):
+    """Return True if serialized tagged-type bytes hold a non-zero tag (a keyed sender)."""
+    return len(serialized) >= _TAG.stop and any(serialized[_TAG])
 
-    def __init__(self, log, first=5):
+
+class DropCounter:
+    """
+    Messages dropped per topic and reason; the first few of each topic are logged.
+
+    It also says, in one line per topic, when a node cannot be talking to its mission: none
+    of the first ``alarm_after`` messages of a topic passed its tag (this node or the sender
+    holds another key or mission id, or none), or, on a node without a key, the messages it
+    reads carry a tag (the mission is authenticated, so what this node sends is dropped).
+    """
+
+    def __init__(self, log, first=5, alarm=None, alarm_after=20):
         """
         Count from zero.
 
         :param log: callable taking one line (e.g. a node logger's ``warning``).
         :param first: how many drops of each topic to log (then every 1000th).
+        :param alarm: callable taking the one-line alarms (default ``log``).
+        :param alarm_after: failed tags in a row, none passed yet, before the alarm.
         """
         self.log, self.first = log, first
+        self.alarm, self.alarm_after = alarm or log, alarm_after
         self.counts = {}
         self.last = {}  # topic -> (reason, detail) of its latest drop
+        self.verified = set()  # topics on which a message passed its tag
+        self.alarmed = set()  # topics whose one-line alarm was given
 
     def drop(self, topic, reason, detail=''):
         """Count one dropped message of ``topic`` for ``reason`` ('auth', 'replay', ...)."""
         per_topic = self.counts.setdefault(topic, {})
-        per_topic[reason] = per_topic.get(reason, 0) + 1
+        count = per_topic[reason] = per_topic.get(reason, 0) + 1
         self.last[topic] = reason, detail
         total = sum(per_topic.values())
         if total <= self.first or total % 1000 == 0:
             self.log(f'dropped a message on {topic} ({reason}, {total} dropped there so far)'
                      + (f': {detail}' if detail else ''))
+        if (reason == 'auth' and count >= self.alarm_after and topic not in self.verified
+                and topic not in self.alarmed):
+            self.alarmed.add(topic)
+            self.alarm(f'no message on {topic} has passed its tag ({count} failed): its sender '
+                       f'and this node hold different mission keys or ids (swarm.key_file, '
+                       f'swarm.mission_id), or one of them has none, or only a stranger '
+                       f'sends on it')
+
+    def passed(self, topic):
+        """Note that a message of ``topic`` passed its tag."""
+        self.verified.add(topic)
+
+    def unkeyed(self, topic, serialized):
+        """On a node without a key: say once per topic if what it reads there is tagged."""
+        if topic not in self.alarmed and carries_tag(serialized):
+            self.alarmed.add(topic)
+            self.alarm(f'the messages on {topic} carry a mission tag but this node has no '
+                       f'swarm.key_file: the mission is authenticated, so what this node '
+                       f'sends is dropped by its readers')
 
     def total(self):
         """Return the number of messages dropped on every topic."""
