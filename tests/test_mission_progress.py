@@ -39,8 +39,11 @@ MODELS = sorted((REPO_ROOT / 'models').glob('*.pt'))
 def test_every_shipped_configuration_trains_through_the_graph(ros_domain, tmp_path, name):
     """Every agent flies trainer weights v2 or later, and no action falls back."""
     run_dir = tmp_path / 'run'
-    result = swarm('train', *CONFIGURATIONS[name], *SHORT_TRAINING, domain_id=ros_domain,
-                   run_dir=run_dir)
+    # A checkpoint every 0.2 s of wall time, none by env steps before the end: the periodic
+    # ones replace latest.pt (each holds the replay), only the last one is kept by its step.
+    result = swarm('train', *CONFIGURATIONS[name], *SHORT_TRAINING, '--set',
+                   'swarm.checkpoint_period_s=0.2', '--set', 'training.checkpoint_every=10000',
+                   domain_id=ros_domain, run_dir=run_dir)
     assert result.returncode == 0, result.stdout + result.stderr + node_logs(run_dir)
     summary = json.loads((run_dir / 'summary.json').read_text())
     assert summary['ticks'] == 240 and summary['fallbacks'] == 0, summary
@@ -49,6 +52,10 @@ def test_every_shipped_configuration_trains_through_the_graph(ros_domain, tmp_pa
     for agent in range(len(summary['policy_versions'])):
         log = (run_dir / 'logs' / f'agent_{agent}.log').read_text()
         assert re.search(r'flying weights v2$', log, re.M), log
+    trainer_log = (run_dir / 'logs' / 'trainer.log').read_text()
+    assert len(re.findall(r'checkpoint \S+/latest\.pt$', trainer_log, re.M)) >= 2, trainer_log
+    assert sorted(p.name for p in (run_dir / 'checkpoints').iterdir()) == [
+        'latest.pt', f'step_{4 * 240:09d}.pt']
 
 
 @pytest.mark.parametrize('model', MODELS, ids=[m.stem for m in MODELS])

@@ -153,7 +153,8 @@
       # History depth of /transition (reliable, keep_last): ticks a slow trainer may lag.
       transition_depth: 1000
       # The trainer node also checkpoints this often (wall time, when it has new data), on top
-      # of ``training.checkpoint_every`` env steps: a crashed trainer loses no more work.
+      # of ``training.checkpoint_every`` env steps: a crashed trainer loses no more work. These
+      # replace checkpoints/latest.pt; step_<n>.pt files come at checkpoint_every only.
       checkpoint_period_s: 60.0
       # The mission key (32 random bytes, mode 0600) that tags every message a node acts on
       # (uav_common.auth); run_swarm.sh makes one per mission or takes --key-file. '' =

@@ -321,7 +321,7 @@ class TrainerNode(Node):
         if by_steps or by_time:
             while self.next_checkpoint <= self.env_steps:
                 self.next_checkpoint += self.config.checkpoint_every
-            self.save_checkpoint()
+            self.save_checkpoint(keep_step=by_steps)
 
     def publish_weights(self):
         """Publish every agent's actor as version + 1."""
@@ -359,8 +359,14 @@ class TrainerNode(Node):
         publish(self, self.metrics_pub, sign_message(self.key, metrics_message(
             'trainer', max(tick, 0), env_steps, values, 0.0)))
 
-    def save_checkpoint(self):
-        """Write checkpoints/step_<n>.pt and latest.pt atomically; return the path."""
+    def save_checkpoint(self, keep_step=True):
+        """
+        Write checkpoints/step_<n>.pt and latest.pt atomically; return the path written.
+
+        :param keep_step: False for a checkpoint of ``swarm.checkpoint_period_s``: it
+            replaces latest.pt only (each holds the replay, ~0.65 GB in the release's
+            configuration: one a minute kept 30 GB of them over a full-budget mission).
+        """
         if self.run_dir is None:
             return None
         with self.lock:
@@ -370,9 +376,10 @@ class TrainerNode(Node):
             'source': 'trainer_node', 'weights_version': version, 'last_tick': self.last_tick,
             'received_ticks': self.received_ticks, 'lost_ticks': self.lost_ticks})
         folder = self.run_dir / 'checkpoints'
-        path = folder / f'step_{payload["env_steps"]:09d}.pt'
+        path = folder / (f'step_{payload["env_steps"]:09d}.pt' if keep_step else 'latest.pt')
         save_atomic(payload, path)
-        save_atomic(payload, folder / 'latest.pt')
+        if keep_step:
+            save_atomic(payload, folder / 'latest.pt')
         self.last_checkpoint_s = time.monotonic()
         self.checkpointed_env_steps = payload['env_steps']
         self.get_logger().info(f'checkpoint {path}')
