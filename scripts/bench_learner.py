@@ -11,11 +11,26 @@ updates per second and training-loop env steps per second, each for the defaults
 the released configuration (``config/ctde_release.yaml``: pairs o_i, smaller MLPs; the
 training loop also with the previous release's extended o_i);
 prioritized replay sample + priority update at batch 320 from a full 200k buffer.
+
+    python scripts/bench_learner.py --baseline 773c7c7 --pairs 4 --steps 8000
+        --json docs/runs/bench_learner_baseline.json
+
+With ``--baseline REV`` it does only this: REV's training loop (a git worktree of REV, its
+packages first on PYTHONPATH) alternated with this tree's (ABBA), each in its own process
+on the released configuration of its own tree, seed 0, CPU, timed over ``--steps`` env
+steps past ``learning_starts``; it prints each side's env-steps/s and updates/s and the
+ratio this / REV with a 95 % interval over the pairs (``pair_statistics``), and the floor:
+this tree's networks' forward + backward + Adam step on random batches in a tight loop
+(``floor_rate``), with the ratio of the training loop's update rate to it.
 """
 
 import argparse
 import json
+import math
+import os
 from pathlib import Path
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -27,6 +42,8 @@ from uav_common.registry import resolve_sections
 from uav_trainer.learner import CTDELearner
 from uav_trainer.replay import PrioritizedReplay
 from uav_trainer.training import Trainer
+
+from profile_learner import cpu_model  # noqa: I100 (a script beside this one)
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -107,14 +124,235 @@ def ctde_update(world, learner_config, batch):
     return lambda: learner.update(data, weights, env_steps=learner.updates * 16)
 
 
+T_975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
+         2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086)
+"""Student's t, 97.5 % quantile, for 1..20 degrees of freedom (1.96 beyond)."""
+
+
+def pair_statistics(this, base):
+    """
+    Return the ratio this / base over paired runs: geometric mean and its 95 % interval.
+
+    Each pair gives log(this_k / base_k); the interval is the mean log ratio +- t * s /
+    sqrt(n) (Student's t, n - 1 degrees of freedom), taken back through exp. One pair has
+    no interval (None).
+    """
+    if len(this) != len(base) or not this:
+        raise ValueError(f'need as many runs of each side, got {len(this)} and {len(base)}')
+    logs = [math.log(a / b) for a, b in zip(this, base)]
+    n = len(logs)
+    mean = sum(logs) / n
+    if n == 1:
+        return {'ratio': math.exp(mean), 'low': None, 'high': None, 'pairs': 1,
+                'per_pair': [math.exp(x) for x in logs]}
+    sd = math.sqrt(sum((x - mean) ** 2 for x in logs) / (n - 1))
+    half = (T_975[n - 2] if n - 1 <= len(T_975) else 1.96) * sd / math.sqrt(n)
+    return {'ratio': math.exp(mean), 'low': math.exp(mean - half),
+            'high': math.exp(mean + half), 'pairs': n, 'per_pair': [math.exp(x) for x in logs]}
+
+
+CHILD = """
+import json, sys, tempfile, time
+from pathlib import Path
+from uav_common.registry import resolve_sections
+from uav_trainer.training import Trainer
+tree, steps = Path(sys.argv[1]), int(sys.argv[2])
+files = [tree / 'ros_ws/src/uav_relay_sim/config/world.yaml',
+         tree / 'ros_ws/src/uav_trainer/config/train.yaml',
+         tree / 'ros_ws/src/uav_trainer/config/ctde_release.yaml']
+sections = resolve_sections(files, ['training.device=cpu', 'training.seed=0'])
+with tempfile.TemporaryDirectory() as tmp:
+    trainer = Trainer(sections, Path(tmp))
+    while trainer.env_steps < sections['training'].learning_starts + 16 * 16:
+        trainer.iterate()  # past learning_starts, and the first updates warm
+    import torch
+    env, updates = trainer.env_steps, trainer.learner.updates
+    cpu, wall = time.process_time(), time.perf_counter()
+    while trainer.env_steps - env < steps:
+        trainer.iterate()
+    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+    out = {'env_steps': trainer.env_steps - env, 'updates': trainer.learner.updates - updates,
+           'wall_s': wall, 'cpu_s': cpu, 'torch_threads': torch.get_num_threads(),
+           'world_kernel': getattr(trainer.world, 'kernel', 'numpy')}
+    if len(sys.argv) > 3:
+        sys.path.insert(0, sys.argv[3])
+        from bench_learner import floor_rate
+        out['floor_updates_per_s'] = floor_rate(trainer.learner, sections, seconds=6.0)
+print('RESULT ' + json.dumps(out))
+"""
+
+
+def floor_rate(learner, sections, seconds):
+    """
+    Return the updates per second of the learner's networks on random batches, in a loop.
+
+    What an update cannot do without: the critic on s and its target on s', the actors on o
+    and (online and target) on o', the losses, one backward pass and both optimizers' steps,
+    on tensors already made: no replay, no world, no bookkeeping.
+    """
+    wc, batch = sections['world'], sections['learner'].batch_size
+    n, o, s, a = wc.num_uavs, wc.obs_dim, wc.state_dim, wc.num_actions
+    generator = torch.Generator().manual_seed(0)
+    state, next_state = torch.randn(batch, s, generator=generator), torch.randn(batch, s)
+    obs, next_obs = torch.randn(n, batch, o, generator=generator), torch.randn(n, batch, o)
+    actions = torch.randint(0, a, (n, batch, 1), generator=generator)
+    reward = torch.randn(batch, generator=generator)
+
+    def update():
+        with torch.no_grad():
+            y_v = reward + 0.95 * learner.target_critic(next_state)
+            best = learner.actors(next_obs).argmax(dim=-1, keepdim=True)
+            y_q = reward + 0.95 * learner.target_actors(next_obs).gather(-1, best)[..., 0]
+        value = learner.critic(state)
+        q = learner.actors(obs).gather(-1, actions)[..., 0]
+        loss = (torch.nn.functional.huber_loss(value, y_v)
+                + torch.nn.functional.huber_loss(q, y_q, reduction='none').mean(dim=1).sum())
+        learner.critic_optimizer.zero_grad(set_to_none=True)
+        learner.actor_optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        learner.critic_optimizer.step()
+        learner.actor_optimizer.step()
+
+    for _ in range(20):
+        update()
+    count, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        update()
+        count += 1
+    return count / (time.perf_counter() - start)
+
+
+def python_path(tree):
+    """Return PYTHONPATH that imports ``tree``'s packages (ros_ws/src/PKG/PKG) first."""
+    own = [str(p.parent.parent) for p in sorted((tree / 'ros_ws' / 'src').glob('*/*/__init__.py'))
+           if p.parent.name == p.parent.parent.name]
+    return os.pathsep.join([*own, os.environ.get('PYTHONPATH', '')])
+
+
+def run_child(tree, steps, floor, threads=None):
+    """
+    Run the training loop of ``tree`` for ``steps`` env steps; return its JSON.
+
+    :param threads: torch's threads there, through ``OMP_NUM_THREADS`` (None: its own).
+    """
+    env = {**os.environ, 'PYTHONPATH': python_path(tree)}
+    if threads is not None:
+        env['OMP_NUM_THREADS'] = str(threads)
+    command = [sys.executable, '-c', CHILD, str(tree), str(steps)]
+    if floor:
+        command.append(str(REPO / 'scripts'))
+    done = subprocess.run(command, env=env, capture_output=True, text=True, cwd=tree)
+    lines = [line for line in done.stdout.splitlines() if line.startswith('RESULT ')]
+    if done.returncode != 0 or not lines:
+        raise SystemExit(f'bench_learner: the run in {tree} failed: '
+                         f'{(done.stderr or done.stdout).strip().splitlines()[-1:]}')
+    return json.loads(lines[-1][len('RESULT '):])
+
+
+def baseline_comparison(ref, pairs, steps, baseline_threads=None):
+    """
+    Alternate REF's training loop and this tree's (ABBA), same config and seed; compare.
+
+    REF is checked out in a git worktree (removed afterwards); both run the released
+    configuration of their own tree through ``Trainer.iterate`` for ``steps`` env steps past
+    ``learning_starts`` (in their own process: each side's thread settings are its own,
+    unless ``baseline_threads`` sets REF's).
+    """
+    commit = subprocess.run(['git', 'rev-parse', '--short', ref], cwd=REPO, text=True,
+                            capture_output=True)
+    if commit.returncode != 0:
+        raise SystemExit(f'bench_learner: --baseline {ref}: {commit.stderr.strip()}')
+    commit = commit.stdout.strip()
+    runs = {'this': [], 'baseline': []}
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = Path(tmp) / 'baseline_tree'
+        subprocess.run(['git', 'worktree', 'add', '--detach', '--force', str(tree), commit],
+                       cwd=REPO, check=True, capture_output=True)
+        try:
+            for pair in range(pairs):
+                order = ('this', 'baseline') if pair % 2 == 0 else ('baseline', 'this')
+                for name in order:
+                    result = run_child(REPO if name == 'this' else tree, steps,
+                                       floor=name == 'this',
+                                       threads=None if name == 'this' else baseline_threads)
+                    runs[name].append(result)
+                    print(f'pair {pair + 1}/{pairs}: {name:8s} '
+                          f"{result['env_steps'] / result['wall_s']:7.0f} env-steps/s "
+                          f"{result['updates'] / result['wall_s']:6.1f} updates/s "
+                          f"(threads {result['torch_threads']}, world "
+                          f"{result['world_kernel']})", flush=True)
+        finally:
+            subprocess.run(['git', 'worktree', 'remove', '--force', str(tree)], cwd=REPO,
+                           capture_output=True)
+    rates = {name: {'env_steps_per_s': [r['env_steps'] / r['wall_s'] for r in rs],
+                    'updates_per_s': [r['updates'] / r['wall_s'] for r in rs],
+                    'env_steps_per_cpu_s': [r['env_steps'] / r['cpu_s'] for r in rs]}
+             for name, rs in runs.items()}
+    floors = [r['floor_updates_per_s'] for r in runs['this']]
+    floor_ratio = pair_statistics(rates['this']['updates_per_s'], floors)
+    return {'ref': ref, 'commit': commit, 'pairs': pairs, 'steps': steps, 'runs': runs,
+            'rates': rates, 'baseline_threads': baseline_threads,
+            'ratio_env_steps_per_cpu_s': pair_statistics(
+                rates['this']['env_steps_per_cpu_s'], rates['baseline']['env_steps_per_cpu_s']),
+            'ratio_env_steps': pair_statistics(rates['this']['env_steps_per_s'],
+                                               rates['baseline']['env_steps_per_s']),
+            'ratio_updates': pair_statistics(rates['this']['updates_per_s'],
+                                             rates['baseline']['updates_per_s']),
+            'floor_updates_per_s': floors, 'update_to_floor': floor_ratio}
+
+
+def interval(stats):
+    """Return '1.23x (95 % 1.10 .. 1.38)'."""
+    if stats['low'] is None:
+        return f"{stats['ratio']:.2f}x (one pair: no interval)"
+    return f"{stats['ratio']:.2f}x (95 % {stats['low']:.2f} .. {stats['high']:.2f})"
+
+
+def report_baseline(result):
+    """Print the comparison."""
+    for name in ('this', 'baseline'):
+        rates = result['rates'][name]
+        label = 'this' if name == 'this' else result['commit']
+        print(f"{label}: env-steps/s {statistics.median(rates['env_steps_per_s']):,.0f}, "
+              f"updates/s {statistics.median(rates['updates_per_s']):,.1f} (medians of "
+              f"{result['pairs']})")
+    print(f"this / {result['commit']}: env-steps/s {interval(result['ratio_env_steps'])}, "
+          f"updates/s {interval(result['ratio_updates'])}; env steps per CPU second "
+          f"{interval(result['ratio_env_steps_per_cpu_s'])}")
+    print(f"floor (the networks' forward + backward + Adam on random batches): "
+          f"{statistics.median(result['floor_updates_per_s']):,.0f} updates/s; the training "
+          f"loop's update rate / floor {interval(result['update_to_floor'])}")
+
+
 def main(argv=None):
     """Measure, print, write the JSON."""
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--hidden', type=int, nargs='+', default=[128, 256])
     parser.add_argument('--count', type=int, default=100, help='updates per measurement')
     parser.add_argument('--repeats', type=int, default=3)
+    parser.add_argument('--baseline', metavar='REV',
+                        help="only compare the released configuration's training loop with "
+                             "REV's (a git worktree of REV), alternated")
+    parser.add_argument('--pairs', type=int, default=4,
+                        help='with --baseline: runs of each side, alternated (ABBA)')
+    parser.add_argument('--steps', type=int, default=8000,
+                        help='with --baseline: env steps timed past learning_starts')
+    parser.add_argument('--baseline-threads', type=int,
+                        help="with --baseline: REV's torch threads (OMP_NUM_THREADS; default: "
+                             'its own choice)')
     parser.add_argument('--json', type=Path)
     args = parser.parse_args(argv)
+    if args.baseline:
+        result = baseline_comparison(args.baseline, args.pairs, args.steps,
+                                     args.baseline_threads)
+        result.update({'command': 'python scripts/bench_learner.py ' + ' '.join(
+            sys.argv[1:] if argv is None else argv), 'date': time.strftime('%Y-%m-%d'),
+            'cpu': cpu_model(), 'load_average': os.getloadavg()})
+        report_baseline(result)
+        if args.json:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps(result, indent=2) + '\n')
+        return 0
     sections = resolve_sections([], [])
     world, learner_config = sections['world'], sections['learner']
     batch = learner_config.batch_size

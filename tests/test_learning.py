@@ -85,7 +85,7 @@ def test_stored_terms_are_weighted_when_sampled():
     core = small_core(1000, 4, 1.0)
     core.add(synthetic_batch(rng, 4))
     seen = []
-    sample, update = core.replay.sample, core.learner.update
+    sample, update = core.replay.sample, core.learner.update_tensors
 
     def sample_spy(size, beta):
         drawn = sample(size, beta)
@@ -95,7 +95,7 @@ def test_stored_terms_are_weighted_when_sampled():
     def update_spy(batch, weights, env_steps=None, **kwargs):
         seen[-1].update(R=batch['global_reward'].copy(), r=batch['individual_rewards'].copy())
         return update(batch, weights, env_steps, **kwargs)
-    core.replay.sample, core.learner.update = sample_spy, update_spy
+    core.replay.sample, core.learner.update_tensors = sample_spy, update_spy
     core.learn_one()
     changed = dict(INITIAL, w_thr=3.0, w_col=0.5, alpha_thr=2.0, alpha_col=0.25)
     core.curriculum.weights = lambda: changed

@@ -49,8 +49,24 @@ class RunningNorm(nn.Module):
 
     def normalize(self, x):
         """Return ``(x - mean) / sqrt(var)``, clipped, in ``x``'s dtype."""
-        scale = torch.sqrt(self.var + 1e-8)
-        return ((x - self.mean.to(x.dtype)) / scale.to(x.dtype)).clamp(-OBS_CLIP, OBS_CLIP)
+        mean, scale = self._in_dtype(x.dtype)
+        return ((x - mean) / scale).clamp(-OBS_CLIP, OBS_CLIP)
+
+    def _in_dtype(self, dtype):
+        """
+        Return the mean and ``sqrt(var + 1e-8)`` in ``dtype``, computed once per change.
+
+        The key is each buffer's identity and version counter, which every in-place write
+        (``update``, ``copy_``, ``load_state_dict``) and every move (``.to``) changes.
+        """
+        key = (dtype, self.mean.device, id(self.mean), self.mean._version, id(self.var),
+               self.var._version)
+        cached = getattr(self, '_cached', None)
+        if cached is None or cached[0] != key:
+            with torch.no_grad():
+                cached = (key, self.mean.to(dtype), torch.sqrt(self.var + 1e-8).to(dtype))
+            self._cached = cached
+        return cached[1], cached[2]
 
 
 class StackedQNetwork(nn.Module):

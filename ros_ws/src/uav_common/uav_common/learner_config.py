@@ -61,6 +61,8 @@ class LearnerConfig:
     """Weight of the teacher term from teacher_fraction of the budget on."""
     teacher_fraction: float = 0.5
     """Fraction of training.total_env_steps over which the teacher's weight moves."""
+    fused_adam: bool = False
+    """Adam: false, for-each (the per-tensor loop's bits); true, fused (faster, to rounding)."""
 
     def __post_init__(self):
         """Check ranges; a bad value is a ConfigError naming the field."""

@@ -40,6 +40,8 @@ class TrainConfig:
     """Environment steps between two checkpoints (also one at the end)."""
     device: str = 'auto'
     """'cpu', 'cuda' or 'auto' (cuda when available)."""
+    torch_threads: int = 1
+    """uav_train's torch threads (0: torch's default); trainer_node sets its own."""
 
     def __post_init__(self):
         """Check ranges; a bad value is a ConfigError naming the field."""
@@ -54,6 +56,7 @@ class TrainConfig:
               'needs 0 <= epsilon_end <= epsilon_start <= 1')
         check(0 <= self.epsilon_fraction <= 1, 'epsilon_fraction', 'must be in [0, 1]')
         check(self.device in ('auto', 'cpu', 'cuda'), 'device', "must be 'auto', 'cpu' or 'cuda'")
+        check(self.torch_threads >= 0, 'torch_threads', 'must be >= 0 (0: torch chooses)')
 
     @property
     def mission_ticks(self):

@@ -12,6 +12,12 @@ import math
 from uav_common.params import build_config, check, load_params
 
 MOVE_NAMES = ('stay', 'north', 'south', 'east', 'west', 'up', 'down')
+WORLD_KERNELS = ('auto', 'numba', 'numpy')
+"""The values of ``world.kernel``. 'numpy' is the reference (``uav_relay_sim.world``), which
+every committed result used; 'numba' the compiled step (``uav_relay_sim.world_kernel``: the
+same trajectories, rewards equal to 1e-12); 'auto' numba where it is installed (faster at
+every B: 66 against 764 us a step at B = 1, 195 against 1,130 at 16). ``$UAV_WORLD_KERNEL``,
+when set, overrides it. The kernel is not part of the world's identity (equality, resume)."""
 OBS_MODES = ('paper', 'extended', 'pairs')
 """The values of ``world.obs_mode`` (see ``WorldConfig.obs_dim``)."""
 PAIR_FEATURES = ('mid_dx', 'mid_dy', 'mid_dz', 'mid_horizontal_m', 'src_dx', 'src_dy',
@@ -116,6 +122,9 @@ class WorldConfig:
     alpha_col: float = 1.0
     """Weight of the shared collision-risk penalty in r_i."""
 
+    kernel: str = dataclasses.field(default='numpy', compare=False)
+    """How a step is computed: 'numpy' (the reference), 'numba' (compiled) or 'auto'."""
+
     def __post_init__(self):
         """Check ranges; a bad value is a ConfigError naming the field."""
         positive = ('area_size_m', 'jammer_power_w', 'path_loss_exponent', 'bandwidth_hz',
@@ -152,6 +161,8 @@ class WorldConfig:
               'ground users must be below the lowest UAV altitude')
         check(self.obs_order in ('distance', 'index'), 'obs_order',
               f"must be 'distance' or 'index', got {self.obs_order!r}")
+        check(self.kernel in WORLD_KERNELS, 'kernel',
+              f'must be one of {", ".join(WORLD_KERNELS)}, got {self.kernel!r}')
         check(self.obs_mode in OBS_MODES, 'obs_mode',
               f'must be one of {", ".join(OBS_MODES)}, got {self.obs_mode!r}')
         check(self.obs_num_uavs >= 0, 'obs_num_uavs', f'must be >= 0, got {self.obs_num_uavs}')

@@ -89,6 +89,8 @@
       alpha_assign: 0.2
       # Weight of the shared collision-risk penalty in r_i.
       alpha_col: 1.0
+      # How a step is computed: 'numpy' (the reference), 'numba' (compiled) or 'auto'.
+      kernel: numpy
     baselines:
       # Safe-Greedy: UAVs closer than this, in m, push each other away.
       repulsion_radius_m: 20.0

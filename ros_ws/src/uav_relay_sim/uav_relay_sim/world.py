@@ -45,6 +45,7 @@ from typing import NamedTuple
 import numpy as np
 from uav_common.policy_interface import move_vectors
 from uav_common.reward_terms import WEIGHT_NAMES, weighted_rewards
+from uav_common.world_config import WORLD_KERNELS
 from uav_relay_sim import channel
 from uav_relay_sim.counter_rng import derive_keys, uniform, uniform_at
 from uav_relay_sim.safety import apply_mask, MoveRule
@@ -135,15 +136,16 @@ class RelayWorld:
             reference and the default: every committed result was made with it),
             ``'numba'`` (``uav_relay_sim.world_kernel``, compiled: the same trajectories,
             rewards equal to 1e-12, see there) or ``'auto'`` (numba where it is installed).
-            None takes ``$UAV_WORLD_KERNEL`` (which every node of a mission inherits, so the
-            graph and an in-process run agree), else ``'numpy'``.
+            None takes ``$UAV_WORLD_KERNEL`` where it is set (which every node of a mission
+            inherits, so the graph and an in-process run agree), else the config's
+            ``world.kernel`` (``'numpy'`` by default).
         :param threads: threads that share a compiled step's blocks of worlds (from two
             full blocks, ``2 * world_kernel.BLOCK`` worlds, on): the same bits with any
             count. None takes ``$UAV_WORLD_THREADS``, else 2 where two CPUs are usable.
         """
         if not isinstance(num_worlds, int) or isinstance(num_worlds, bool) or num_worlds < 1:
             raise ValueError(f'num_worlds must be an integer >= 1, got {num_worlds!r}')
-        self.kernel = choose_kernel(kernel)
+        self.kernel = choose_kernel(kernel, getattr(config, 'kernel', 'numpy'))
         self.threads = choose_threads(threads)
         self.config = config
         self.num_worlds = num_worlds
@@ -840,7 +842,7 @@ class RelayWorld:
             raise RuntimeError('call reset(seed) before using the world')
 
 
-KERNELS = ('auto', 'numba', 'numpy')
+KERNELS = WORLD_KERNELS
 
 
 def choose_threads(threads):
@@ -866,16 +868,21 @@ def choose_threads(threads):
     return threads
 
 
-def choose_kernel(kernel):
+def choose_kernel(kernel, configured='numpy'):
     """
     Resolve ``RelayWorld``'s kernel argument to ``'numba'`` or ``'numpy'``.
 
+    :param kernel: the argument; None takes ``$UAV_WORLD_KERNEL`` where it is set, else
+        ``configured``.
+    :param configured: the world's ``world.kernel``.
     :raises ValueError: for an unknown kernel (naming ``$UAV_WORLD_KERNEL`` if it came from
         there), or ``'numba'`` without numba installed.
     """
     source = 'kernel'
-    if kernel is None:
-        kernel, source = os.environ.get('UAV_WORLD_KERNEL', 'numpy'), '$UAV_WORLD_KERNEL'
+    if kernel is None and 'UAV_WORLD_KERNEL' in os.environ:
+        kernel, source = os.environ['UAV_WORLD_KERNEL'], '$UAV_WORLD_KERNEL'
+    elif kernel is None:
+        kernel, source = configured, 'world.kernel'
     if kernel not in KERNELS:
         raise ValueError(f'{source} must be one of {", ".join(KERNELS)}, got {kernel!r}')
     if kernel == 'numpy':

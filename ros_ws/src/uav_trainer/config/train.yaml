@@ -51,6 +51,8 @@
       teacher_weight_end: 0.0
       # Fraction of training.total_env_steps over which the teacher's weight moves.
       teacher_fraction: 0.5
+      # Adam: false, for-each (the per-tensor loop's bits); true, fused (faster, to rounding).
+      fused_adam: false
     training:
       # *paper*: environment steps of the whole run (summed over worlds).
       total_env_steps: 1200000
@@ -82,3 +84,5 @@
       checkpoint_every: 100000
       # 'cpu', 'cuda' or 'auto' (cuda when available).
       device: auto
+      # uav_train's torch threads (0: torch's default); trainer_node sets its own.
+      torch_threads: 1

@@ -32,9 +32,32 @@ from uav_agent.q_network import masked_argmax, StackedQNetwork
 from uav_trainer.critic import Critic
 
 
+STAT_NAMES = ('critic_loss', 'actor_loss', 'value', 'advantage', 'q_abs')
+"""The scalar diagnostics of an update, in the order of ``update_tensors``'s ``stats``."""
+
+
 def huber(error, delta):
     """Elementwise Huber loss of ``error`` with threshold ``delta``."""
     return functional.huber_loss(error, torch.zeros_like(error), reduction='none', delta=delta)
+
+
+def adam(parameters, lr, fused=False):
+    """
+    Return Adam over ``parameters``: the for-each implementation, or the fused one.
+
+    For-each gives the per-tensor loop's bits in fewer calls (0.68 against 0.86 ms for both
+    optimizers of the released networks on one CPU thread); fused (``learner.fused_adam``)
+    is the same update equal only to rounding, in 0.26 ms (``docs/learner_speed.md``).
+
+    :raises ValueError: if fused is asked for where torch has no fused Adam.
+    """
+    parameters = list(parameters)
+    if not fused:
+        return torch.optim.Adam(parameters, lr=lr, foreach=True)
+    try:
+        return torch.optim.Adam(parameters, lr=lr, fused=True)
+    except (RuntimeError, TypeError) as error:
+        raise ValueError(f'learner.fused_adam: torch has no fused Adam here: {error}') from None
 
 
 @torch.no_grad()
@@ -68,8 +91,10 @@ class CTDELearner:
         self.target_critic = copy.deepcopy(self.critic)
         for network in (self.target_actors, self.target_critic):
             network.requires_grad_(False)
-        self.actor_optimizer = torch.optim.Adam(self.actors.parameters(), lr=config.actor_lr)
-        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr)
+        self.actor_optimizer = adam(self.actors.parameters(), config.actor_lr,
+                                    config.fused_adam)
+        self.critic_optimizer = adam(self.critic.parameters(), config.critic_lr,
+                                     config.fused_adam)
         self.updates = 0
         self.skipped_batches = 0
         self.soft_updates = 0
@@ -84,10 +109,12 @@ class CTDELearner:
         """
         states = torch.as_tensor(states, device=self.device)
         observations = torch.as_tensor(observations, device=self.device)
-        for critic in (self.critic, self.target_critic):
-            critic.state_norm.update(states)
-        for actors in (self.actors, self.target_actors):
-            actors.obs_norm.update(observations)
+        # The targets hold the same statistics: merged once, copied (the same bits).
+        for online, target in ((self.critic.state_norm, self.target_critic.state_norm),
+                               (self.actors.obs_norm, self.target_actors.obs_norm)):
+            online.update(states if online is self.critic.state_norm else observations)
+            for name in ('mean', 'var', 'count'):
+                getattr(target, name).copy_(getattr(online, name))
 
     def targets(self, batch, value=None, next_q_online=None):
         """
@@ -138,8 +165,29 @@ class CTDELearner:
             ``teacher_agreement`` (the share of unmasked argmax actions equal to the
             teacher's: the batch holds no mask at s).
         """
-        batch = {k: torch.as_tensor(v, device=self.device) for k, v in batch.items()}
-        weights = torch.as_tensor(weights, device=self.device, dtype=torch.float32)
+        result = self.update_tensors(batch, weights, env_steps, teacher_weight)
+        if result['skipped']:
+            return {'td_errors': None, 'skipped': True, 'critic_loss': float('nan'),
+                    'actor_loss': float('nan'), 'agent_losses': None,
+                    'value': float('nan'), 'advantage': float('nan'), 'q_abs': float('nan')}
+        stats = result['stats'].tolist()
+        out = dict(zip(STAT_NAMES, stats), td_errors=result['td_errors'], skipped=False,
+                   agent_losses=result['stats'][len(STAT_NAMES):].numpy())
+        if 'teacher' in result:
+            out['teacher_loss'], out['teacher_agreement'] = result['teacher'].tolist()
+        return out
+
+    def update_tensors(self, batch, weights, env_steps=None, teacher_weight=0.0):
+        """
+        ``update`` with its diagnostics left as one tensor (no conversion to Python numbers).
+
+        :return: dict of ``skipped`` (bool), and unless skipped ``td_errors (B,)`` (numpy),
+            ``stats`` ``(len(STAT_NAMES) + N,)`` (the means of ``STAT_NAMES``, then each
+            agent's loss) and with a teacher ``teacher`` ``(2,)`` (loss, agreement).
+        """
+        device = self.device
+        batch = {k: torch.as_tensor(v, device=device) for k, v in batch.items()}
+        weights = torch.as_tensor(weights, device=device, dtype=torch.float32)
         delta = self.config.huber_delta
 
         value = self.critic(batch['state'])
@@ -161,32 +209,37 @@ class CTDELearner:
         self.critic_optimizer.zero_grad(set_to_none=True)
         self.actor_optimizer.zero_grad(set_to_none=True)
         total.backward()
-        if not self._finite(total):
+        # One norm per network serves both the finiteness check and the clipping (the
+        # norms clip_grad_norm_ computes): a non-finite norm sends the batch to the exact
+        # check, as a finite gradient's norm can still overflow.
+        grads = [[p.grad for p in network.parameters() if p.grad is not None]
+                 for network in (self.critic, self.actors)]
+        norms = [torch.nn.utils.get_total_norm(g) for g in grads]
+        finite = torch.isfinite(torch.stack([total.detach(), *norms])).all()
+        if not bool(finite) and not self._finite(total):
             self.skipped_batches += 1
             self.critic_optimizer.zero_grad(set_to_none=True)
             self.actor_optimizer.zero_grad(set_to_none=True)
-            return {'td_errors': None, 'skipped': True, 'critic_loss': float('nan'),
-                    'actor_loss': float('nan'), 'agent_losses': None,
-                    'value': float('nan'), 'advantage': float('nan'), 'q_abs': float('nan')}
+            return {'skipped': True}
         if self.config.max_grad_norm > 0:
-            torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.config.max_grad_norm)
-            torch.nn.utils.clip_grad_norm_(self.actors.parameters(), self.config.max_grad_norm)
+            for network, norm in zip((self.critic, self.actors), norms):
+                torch.nn.utils.clip_grads_with_norm_(network.parameters(),
+                                                     self.config.max_grad_norm, norm)
         self.critic_optimizer.step()
         self.actor_optimizer.step()
         self.updates += 1
         for _ in range(self._soft_updates_due(env_steps)):
             self.soft_update()
-        td = 0.5 * (critic_error.detach().abs() + actor_error.detach().abs().mean(dim=0))
-        extra = {} if teacher is None else {
-            'teacher_loss': float(teacher['loss'].detach()),
-            'teacher_agreement': float(teacher['agreement'])}
-        return {'td_errors': td.cpu().numpy(), 'skipped': False, **extra,
-                'critic_loss': float(critic_loss.detach()),
-                'actor_loss': float(actor_loss.detach()),
-                'agent_losses': agent_losses.detach().cpu().numpy(),
-                'value': float(value.detach().mean()),
-                'advantage': float(target['advantage'].mean()),
-                'q_abs': float(q.detach().abs().mean())}
+        with torch.no_grad():
+            td = 0.5 * (critic_error.abs() + actor_error.abs().mean(dim=0))
+            stats = torch.cat((torch.stack((critic_loss, actor_loss, value.mean(),
+                                            target['advantage'].mean(), q.abs().mean())),
+                               agent_losses)).detach().double()
+        out = {'td_errors': td.cpu().numpy(), 'skipped': False, 'stats': stats.cpu()}
+        if teacher is not None:
+            out['teacher'] = torch.stack((teacher['loss'].detach(),
+                                          teacher['agreement'])).cpu()
+        return out
 
     def _teacher_term(self, q_all, teacher_actions):
         """
@@ -250,8 +303,13 @@ class CTDELearner:
         self.critic.load_state_dict(state['critic'])
         self.target_actors.load_state_dict(state['target_actors'])
         self.target_critic.load_state_dict(state['target_critic'])
-        self.actor_optimizer.load_state_dict(state['actor_optimizer'])
-        self.critic_optimizer.load_state_dict(state['critic_optimizer'])
+        for optimizer, key in ((self.actor_optimizer, 'actor_optimizer'),
+                               (self.critic_optimizer, 'critic_optimizer')):
+            flags = [{k: group[k] for k in ('fused', 'foreach')} for group in
+                     optimizer.param_groups]
+            optimizer.load_state_dict(state[key])
+            for group, flag in zip(optimizer.param_groups, flags):
+                group.update(flag)  # a saved group's own flags would replace them
         self.updates = int(state['updates'])
         self.skipped_batches = int(state['skipped_batches'])
         self.soft_updates = int(state.get('soft_updates', 0))

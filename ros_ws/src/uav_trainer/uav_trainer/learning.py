@@ -33,7 +33,7 @@ from uav_agent.schedules import linear_schedule
 from uav_common.reward_terms import (GLOBAL_TERMS, INDIVIDUAL_TERMS, WEIGHT_NAMES,
                                      weighted_rewards)
 from uav_trainer.curriculum import HomeostaticController
-from uav_trainer.learner import CTDELearner
+from uav_trainer.learner import CTDELearner, STAT_NAMES
 from uav_trainer.n_step import NStepAssembler
 from uav_trainer.replay import PrioritizedReplay
 
@@ -78,9 +78,7 @@ def make_replay(world_config, train_config, learner_config):
 
 def empty_window(num_agents):
     """Return empty sums of the learner's statistics between two log rows."""
-    return {'records': [], 'updates': 0, 'critic_loss': 0.0, 'actor_loss': 0.0,
-            'value': 0.0, 'advantage': 0.0, 'q_abs': 0.0, 'agent_losses': np.zeros(num_agents),
-            'teacher_loss': 0.0, 'teacher_agreement': 0.0, 'teacher_updates': 0}
+    return {'records': [], 'updates': 0, 'stats': None, 'teacher': None, 'teacher_updates': 0}
 
 
 class LearningCore:
@@ -207,20 +205,20 @@ class LearningCore:
                                                      data.pop('individual_terms'),
                                                      self.reward_weights())
         data['global_reward'], data['individual_rewards'] = global_reward, individual
-        result = self.learner.update(data, sample.weights, env_steps=self.env_steps,
-                                     teacher_weight=self.teacher_weight_now())
+        result = self.learner.update_tensors(data, sample.weights, env_steps=self.env_steps,
+                                             teacher_weight=self.teacher_weight_now())
         if result['skipped']:
             return False
         self.replay.update_priorities(sample.indices, result['td_errors'])
         window = self.window
         window['updates'] += 1
-        for key in ('critic_loss', 'actor_loss', 'value', 'advantage', 'q_abs'):
-            window[key] += result[key]
-        window['agent_losses'] = window['agent_losses'] + result['agent_losses']
-        if 'teacher_loss' in result:
+        # Summed as tensors: read as numbers once per log row (take_window).
+        window['stats'] = (result['stats'] if window['stats'] is None
+                           else window['stats'].add_(result['stats']))
+        if 'teacher' in result:
             window['teacher_updates'] += 1
-            window['teacher_loss'] += result['teacher_loss']
-            window['teacher_agreement'] += result['teacher_agreement']
+            window['teacher'] = (result['teacher'] if window['teacher'] is None
+                                 else window['teacher'].add_(result['teacher']))
         return True
 
     def learn_owed(self):
@@ -241,17 +239,19 @@ class LearningCore:
                  'curriculum/set_point': self.curriculum.set_point()}
         stats.update({f'curriculum/{k}': v for k, v in self.curriculum.weights().items()})
         if updates:
-            stats.update({'losses/critic': window['critic_loss'] / updates,
-                          'losses/actor': window['actor_loss'] / updates,
-                          'train/value': window['value'] / updates,
-                          'train/advantage': window['advantage'] / updates,
-                          'train/q_abs': window['q_abs'] / updates})
-            for i, loss in enumerate(window['agent_losses'] / updates):
-                stats[f'agent_{i}/q_loss'] = float(loss)
+            sums = window['stats'].tolist()
+            means = dict(zip(STAT_NAMES, sums))
+            stats.update({'losses/critic': means['critic_loss'] / updates,
+                          'losses/actor': means['actor_loss'] / updates,
+                          'train/value': means['value'] / updates,
+                          'train/advantage': means['advantage'] / updates,
+                          'train/q_abs': means['q_abs'] / updates})
+            for i, loss in enumerate(sums[len(STAT_NAMES):]):
+                stats[f'agent_{i}/q_loss'] = loss / updates
         if window['teacher_updates']:
-            stats['losses/teacher'] = window['teacher_loss'] / window['teacher_updates']
-            stats['train/teacher_agreement'] = (window['teacher_agreement']
-                                                / window['teacher_updates'])
+            loss, agreement = window['teacher'].tolist()
+            stats['losses/teacher'] = loss / window['teacher_updates']
+            stats['train/teacher_agreement'] = agreement / window['teacher_updates']
         if self.learner_config.teacher != 'none':
             stats['train/teacher_weight'] = self.teacher_weight_now()
         return stats, window['records']

@@ -32,12 +32,14 @@ class SumTree:
         indices = np.asarray(indices, dtype=np.int64)
         node = indices + self.leaves
         self.nodes[node] = values  # a repeated index keeps its last value, as numpy assigns
-        node = np.unique(node // 2)
-        while node.size and node[0] >= 1:
-            self.nodes[node] = self.nodes[2 * node] + self.nodes[2 * node + 1]
-            if node[0] == 1:
-                break
-            node = np.unique(node // 2)
+        if not node.size:
+            return
+        # Level by level up to the root. A parent met twice is written twice with the same
+        # sum (its children are final by then), which costs less than deduplicating it.
+        nodes = self.nodes
+        for _ in range(self.leaves.bit_length() - 1):
+            node = node >> 1
+            nodes[node] = nodes[2 * node] + nodes[2 * node + 1]
 
     def get(self, indices):
         """Return the values of leaves ``indices``."""
@@ -52,13 +54,15 @@ class SumTree:
         """
         points = np.array(points, dtype=np.float64)
         node = np.ones(points.shape, dtype=np.int64)
-        while node[0] < self.leaves:
-            left = self.nodes[2 * node]
+        nodes = self.nodes
+        for _ in range(self.leaves.bit_length() - 1):
+            node <<= 1  # the left child
+            left = nodes[node]
             right = points >= left
             # Never step into an empty right subtree through rounding at the very end.
-            right &= self.nodes[2 * node + 1] > 0
-            points = np.where(right, points - left, points)
-            node = 2 * node + right
+            right &= nodes[node + 1] > 0
+            np.subtract(points, left, out=points, where=right)
+            node += right
         return node - self.leaves
 
 

@@ -32,6 +32,24 @@ from uav_trainer.learning import LearningCore, resolve_device, ValueCalibration
 from uav_trainer.metrics_log import append_row, metric_columns, truncate_rows
 
 
+def set_torch_threads(count):
+    """
+    Run torch's operations on ``count`` threads (0: leave torch's default).
+
+    One by default (``training.torch_threads``): the update's operations take a few hundred
+    microseconds each, and a pool of two on two cores shared with anything else waits on
+    a descheduled thread at every one of them (``docs/learner_speed.md``).
+
+    :raises ValueError: naming the count, if torch refuses it.
+    """
+    if count == 0 or count == torch.get_num_threads():
+        return
+    try:
+        torch.set_num_threads(count)
+    except (RuntimeError, ValueError) as error:
+        raise ValueError(f'training.torch_threads={count} cannot be set: {error}') from None
+
+
 class Trainer:
     """Owns the world, the learner, the replay and the run folder of one training run."""
 
@@ -55,6 +73,7 @@ class Trainer:
         self.progress = progress
         c, wc = self.config, self.world_config
         self.device = resolve_device(c.device)
+        set_torch_threads(c.torch_threads)
         self.world = RelayWorld(wc, c.num_worlds)
         teacher = self.learner_config.teacher
         self.teacher = None if teacher == 'none' or not self.labels_transitions else (
@@ -233,9 +252,11 @@ class Trainer:
             current = config_to_params(cfg)
             # A key added after the checkpoint was written held its default then.
             saved = {**config_to_params(type(cfg)()), **payload['configs'].get(name, {})}
-            if name == 'training':
-                saved.pop('total_env_steps', None)
-                current.pop('total_env_steps', None)
+            # Neither the budget nor how the same computation runs must match.
+            for key in {'training': ('total_env_steps', 'torch_threads'),
+                        'world': ('kernel',)}.get(name, ()):
+                saved.pop(key, None)
+                current.pop(key, None)
             if saved != current:
                 changed = sorted(k for k in set(saved) | set(current)
                                  if saved.get(k) != current.get(k))

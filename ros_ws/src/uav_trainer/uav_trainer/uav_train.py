@@ -14,14 +14,21 @@ checkpoints, and at the end the actors alone (policy.pt) and summary.json. With
 (``uav_trainer.bag_training``): the bags are checked whole before anything is written, the
 budget is what they hold, and the config is the recording run's (``BAG/../config.yaml``,
 every section) unless ``--config`` files are given.
+
+The start-up line names the world's kernel (``world.kernel``: numpy, the reference, by
+default; ctde_release.yaml takes 'auto', the compiled one where numba is installed;
+``$UAV_WORLD_KERNEL`` overrides both), torch's threads (``training.torch_threads``) and the
+device. A device or thread count that cannot be had is one line, before anything is written.
 """
 
 import argparse
 import datetime
 import json
+import os
 from pathlib import Path
 import sys
 
+import torch
 from tqdm import tqdm
 from uav_agent.baselines import BASELINES, make_baseline
 from uav_common.bags import BagError
@@ -30,7 +37,8 @@ from uav_common.registry import resolve_sections
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
 from uav_trainer.bag_training import bag_transitions, check_bags, TransitionTrainer
-from uav_trainer.training import Trainer
+from uav_trainer.learning import resolve_device
+from uav_trainer.training import set_torch_threads, Trainer
 
 
 def evaluate_baselines(sections, path):
@@ -48,9 +56,22 @@ def evaluate_baselines(sections, path):
     return results
 
 
+def startup_line(kernel, sections, device):
+    """Return what runs: the world's kernel and where it came from, threads, device."""
+    source = ('$UAV_WORLD_KERNEL' if 'UAV_WORLD_KERNEL' in os.environ
+              else f"world.kernel={sections['world'].kernel}")
+    return (f'world kernel {kernel} ({source}), torch threads {torch.get_num_threads()}, '
+            f'device {device}')
+
+
 def parse_args(argv):
     """Parse the command line."""
-    parser = argparse.ArgumentParser(prog='uav_train', description=__doc__.splitlines()[1])
+    parser = argparse.ArgumentParser(
+        prog='uav_train', description=__doc__.splitlines()[1],
+        epilog='The world kernel: world.kernel (numpy by default, auto in ctde_release.yaml: '
+               'numba where installed); $UAV_WORLD_KERNEL, when set, overrides it '
+               f'(here: {os.environ.get("UAV_WORLD_KERNEL", "unset")}). The start-up line '
+               'says which kernel runs.')
     parser.add_argument('--scenario', help='a named world (config/scenarios/NAME.yaml of '
                         'uav_relay_sim; over --config files, under --set), e.g. contested')
     parser.add_argument('--config', type=Path, action='append', default=[],
@@ -61,6 +82,8 @@ def parse_args(argv):
     parser.add_argument('--resume', type=Path, help='continue from this checkpoint')
     parser.add_argument('--from-bag', type=Path, nargs='+', metavar='BAG',
                         help='train offline from the transitions of recorded bags')
+    parser.add_argument('--device', choices=('auto', 'cpu', 'cuda'),
+                        help="the learner's device (training.device; after --set)")
     args = parser.parse_args(argv)
     if args.resume and args.from_bag:
         parser.error('--resume and --from-bag cannot be combined')
@@ -72,6 +95,8 @@ def parse_args(argv):
 def main(argv=None):
     """Train; print the run folder at the end."""
     args = parse_args(argv)
+    if args.device:
+        args.set = [*args.set, f'training.device={args.device}']
     try:
         if args.resume:
             run_dir = args.run_dir or args.resume.resolve().parent.parent
@@ -96,7 +121,9 @@ def main(argv=None):
             sections = resolve_sections(config_paths,
                                         args.set + [f'training.total_env_steps={total}'],
                                         scenario=args.scenario)
-    except (ConfigError, BagError) as error:
+        device = resolve_device(sections['training'].device)  # before anything is written
+        set_torch_threads(sections['training'].torch_threads)
+    except (ConfigError, BagError, ValueError) as error:
         print(f'uav_train: error: {error}', file=sys.stderr)
         return 2
     if not args.resume and (run_dir / 'metrics.csv').exists():
@@ -123,6 +150,8 @@ def main(argv=None):
                                     progress=progress)
     else:
         trainer = Trainer(sections, run_dir, progress=progress)
+        print(f'uav_train: {startup_line(trainer.world.kernel, sections, device)}',
+              file=sys.stderr)
     try:
         if args.resume:
             trainer.load_checkpoint(args.resume)
