@@ -157,3 +157,28 @@ def test_bad_thread_counts_are_one_line(tmp_path, capsys, monkeypatch):
         'set_num_threads: the pool is already running']
     assert not run.exists()
     training.set_torch_threads(0)  # 0 leaves torch's choice: nothing is called
+
+
+def test_the_critics_half_on_its_own_thread_gives_the_same_bits():
+    """update_threads = 2 runs the critic's half beside the actors': the same updates."""
+    config = LearnerConfig(actor_hidden=(8, 8), critic_hidden=(8,), target_update_every=16,
+                           advantage_weight=0.5)
+    joint, split = (CTDELearner(config, N, OBS, STATE, ACTIONS, seed=5) for _ in range(2))
+    split.update_threads = 2
+    rng = np.random.default_rng(2)
+    for step in range(6):
+        data = batch(rng)
+        for learner in (joint, split):
+            learner.observe(data['next_state'], data['next_observations'])
+        results = [learner.update(data, np.linspace(0.5, 1.0, B), env_steps=16 * step)
+                   for learner in (joint, split)]
+        np.testing.assert_array_equal(results[0]['td_errors'], results[1]['td_errors'])
+        for key in ('critic_loss', 'actor_loss', 'value', 'advantage', 'q_abs'):
+            assert results[0][key] == results[1][key], key
+    for mine, theirs in ((joint.actors, split.actors), (joint.critic, split.critic),
+                         (joint.target_actors, split.target_actors)):
+        for (name, a), b in zip(mine.state_dict().items(), theirs.state_dict().values()):
+            assert torch.equal(a, b), name
+    bad = batch(rng)
+    bad['global_reward'][0] = np.nan
+    assert split.update(bad, np.ones(B))['skipped'] and split.skipped_batches == 1

@@ -42,6 +42,8 @@ class TrainConfig:
     """'cpu', 'cuda' or 'auto' (cuda when available)."""
     torch_threads: int = 1
     """uav_train's torch threads (0: torch's default); trainer_node sets its own."""
+    update_threads: int = 1
+    """uav_train: 2 runs an update's critic half on a thread beside the actors' (same bits)."""
 
     def __post_init__(self):
         """Check ranges; a bad value is a ConfigError naming the field."""
@@ -57,6 +59,7 @@ class TrainConfig:
         check(0 <= self.epsilon_fraction <= 1, 'epsilon_fraction', 'must be in [0, 1]')
         check(self.device in ('auto', 'cpu', 'cuda'), 'device', "must be 'auto', 'cpu' or 'cuda'")
         check(self.torch_threads >= 0, 'torch_threads', 'must be >= 0 (0: torch chooses)')
+        check(self.update_threads in (1, 2), 'update_threads', 'must be 1 or 2')
 
     @property
     def mission_ticks(self):

@@ -86,3 +86,5 @@
       device: auto
       # uav_train's torch threads (0: torch's default); trainer_node sets its own.
       torch_threads: 1
+      # uav_train: 2 runs an update's critic half on a thread beside the actors' (same bits).
+      update_threads: 1

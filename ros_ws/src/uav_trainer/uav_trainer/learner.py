@@ -24,6 +24,7 @@ teacher's weight now (``update``'s ``teacher_weight``). Priorities are the TD er
 whose loss or gradients are not finite is skipped, counted, and never reaches the weights.
 """
 
+import concurrent.futures
 import copy
 
 import torch
@@ -99,6 +100,8 @@ class CTDELearner:
         self.skipped_batches = 0
         self.soft_updates = 0
         self.clock = None  # env steps at the last update (for the env-step target clock)
+        self.update_threads = 1  # 2: the critic's half of an update on a thread of its own
+        self._pool = None
 
     def observe(self, states, observations):
         """
@@ -190,25 +193,30 @@ class CTDELearner:
         weights = torch.as_tensor(weights, device=device, dtype=torch.float32)
         delta = self.config.huber_delta
 
-        value = self.critic(batch['state'])
-        # o' only selects a*: its forward stays out of the graph, so the backward pass
-        # covers the B rows of o alone (a forward of o and o' together backpropagated 2B).
-        q_all = self.actors(batch['observations'].transpose(0, 1))  # (N, B, A)
-        target = self.targets(batch, value=value)
-        critic_error = target['y_v'] - value
-        critic_loss = (weights * huber(critic_error, delta)).mean()
-        q = q_all.gather(-1, batch['actions'].t()[..., None].long())[..., 0]
-        actor_error = target['y_q'] - q  # (N, B)
-        agent_losses = (weights * huber(actor_error, delta)).mean(dim=1)
-        actor_loss = agent_losses.sum()  # each agent's loss touches only its own theta_i
-        teacher, total = None, critic_loss + actor_loss
-        if teacher_weight > 0:
-            teacher = self._teacher_term(q_all, batch['teacher_actions'].t().long())
-            total = total + teacher_weight * teacher['loss']
-
-        self.critic_optimizer.zero_grad(set_to_none=True)
-        self.actor_optimizer.zero_grad(set_to_none=True)
-        total.backward()
+        if self.update_threads > 1 and teacher_weight <= 0:
+            value, target, critic_error, critic_loss, q, actor_error, agent_losses, \
+                actor_loss, total = self._split_backward(batch, weights, delta)
+            teacher = None
+        else:
+            value = self.critic(batch['state'])
+            # o' only selects a*: its forward stays out of the graph, so the backward pass
+            # covers the B rows of o alone (a forward of o and o' together backpropagated
+            # 2B).
+            q_all = self.actors(batch['observations'].transpose(0, 1))  # (N, B, A)
+            target = self.targets(batch, value=value)
+            critic_error = target['y_v'] - value
+            critic_loss = (weights * huber(critic_error, delta)).mean()
+            q = q_all.gather(-1, batch['actions'].t()[..., None].long())[..., 0]
+            actor_error = target['y_q'] - q  # (N, B)
+            agent_losses = (weights * huber(actor_error, delta)).mean(dim=1)
+            actor_loss = agent_losses.sum()  # each agent's loss touches only its own theta_i
+            teacher, total = None, critic_loss + actor_loss
+            if teacher_weight > 0:
+                teacher = self._teacher_term(q_all, batch['teacher_actions'].t().long())
+                total = total + teacher_weight * teacher['loss']
+            self.critic_optimizer.zero_grad(set_to_none=True)
+            self.actor_optimizer.zero_grad(set_to_none=True)
+            total.backward()
         # One norm per network serves both the finiteness check and the clipping (the
         # norms clip_grad_norm_ computes): a non-finite norm sends the batch to the exact
         # check, as a finite gradient's norm can still overflow.
@@ -240,6 +248,62 @@ class CTDELearner:
             out['teacher'] = torch.stack((teacher['loss'].detach(),
                                           teacher['agreement'])).cpu()
         return out
+
+    def _split_backward(self, batch, weights, delta):
+        """
+        Compute both losses and run both backward passes, the critic's on a thread.
+
+        The two graphs share no parameter (A enters y_q detached), so each backward pass
+        alone gives what ``total.backward()`` gives, bit for bit, and the two halves can
+        run at once, on two cores, while torch runs each one's operations on one thread.
+        The actors' forward on o and o' runs while the critic's half computes A.
+
+        :return: what the joint path computes, in the same operations.
+        """
+        gamma = self.config.gamma
+
+        def critic_half():
+            value = self.critic(batch['state'])
+            with torch.no_grad():
+                not_done = 1.0 - batch['terminated'].float()
+                discount = gamma * not_done if 'discount' not in batch else (
+                    batch['discount'] * not_done)
+                y_v = batch['global_reward'] + discount * self.target_critic(
+                    batch['next_state'])
+                advantage = y_v - value.detach()
+            critic_error = y_v - value
+            critic_loss = (weights * huber(critic_error, delta)).mean()
+            self.critic_optimizer.zero_grad(set_to_none=True)
+            critic_loss.backward()
+            return value, y_v, advantage, discount, critic_error, critic_loss
+
+        if self._pool is None:
+            self._pool = concurrent.futures.ThreadPoolExecutor(
+                max_workers=1, thread_name_prefix='critic')
+        critic = self._pool.submit(critic_half)
+        try:
+            q_all = self.actors(batch['observations'].transpose(0, 1))  # (N, B, A)
+            with torch.no_grad():
+                next_obs = batch['next_observations'].transpose(0, 1)  # (N, B, O)
+                next_mask = batch['next_action_mask'].transpose(0, 1)
+                next_q_online = self.actors(next_obs)
+                next_action = masked_argmax(next_q_online.detach(), next_mask)  # (N, B)
+                next_q = self.target_actors(next_obs).gather(-1, next_action[..., None])[..., 0]
+        finally:
+            value, y_v, advantage, discount, critic_error, critic_loss = critic.result()
+        with torch.no_grad():
+            y_q = (batch['individual_rewards'].t() + self.config.advantage_weight * advantage
+                   + discount * next_q)
+        q = q_all.gather(-1, batch['actions'].t()[..., None].long())[..., 0]
+        actor_error = y_q - q  # (N, B)
+        agent_losses = (weights * huber(actor_error, delta)).mean(dim=1)
+        actor_loss = agent_losses.sum()
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        target = {'y_v': y_v, 'advantage': advantage, 'next_action': next_action, 'y_q': y_q}
+        total = critic_loss.detach() + actor_loss.detach()
+        return (value, target, critic_error, critic_loss, q, actor_error, agent_losses,
+                actor_loss, total)
 
     def _teacher_term(self, q_all, teacher_actions):
         """

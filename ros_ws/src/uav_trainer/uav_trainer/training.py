@@ -81,6 +81,7 @@ class Trainer:
         self.core = LearningCore(wc, self.learner_config, c, sections['curriculum'],
                                  device=self.device, teacher_labels=self.teacher is not None)
         self.learner, self.replay = self.core.learner, self.core.replay
+        self.learner.update_threads = c.update_threads
         self.curriculum = self.core.curriculum
         self.generator = torch.Generator().manual_seed(c.seed + 2)
         self.iteration = 0
@@ -253,7 +254,7 @@ class Trainer:
             # A key added after the checkpoint was written held its default then.
             saved = {**config_to_params(type(cfg)()), **payload['configs'].get(name, {})}
             # Neither the budget nor how the same computation runs must match.
-            for key in {'training': ('total_env_steps', 'torch_threads'),
+            for key in {'training': ('total_env_steps', 'torch_threads', 'update_threads'),
                         'world': ('kernel',)}.get(name, ()):
                 saved.pop(key, None)
                 current.pop(key, None)
