@@ -12,7 +12,7 @@ the released configuration (``config/ctde_release.yaml``: pairs o_i, smaller MLP
 training loop also with the previous release's extended o_i);
 prioritized replay sample + priority update at batch 320 from a full 200k buffer.
 
-    python scripts/bench_learner.py --baseline 773c7c7 --pairs 4 --steps 8000
+    python scripts/bench_learner.py --baseline 773c7c7 --pairs 4 --steps 3200
         --json docs/runs/bench_learner_baseline.json
 
 With ``--baseline REV`` it does only this: REV's training loop (a git worktree of REV, its
