@@ -24,6 +24,7 @@ teacher's weight now (``update``'s ``teacher_weight``). Priorities are the TD er
 whose loss or gradients are not finite is skipped, counted, and never reaches the weights.
 """
 
+import concurrent.futures
 import copy
 
 import torch
@@ -32,9 +33,32 @@ from uav_agent.q_network import masked_argmax, StackedQNetwork
 from uav_trainer.critic import Critic
 
 
+STAT_NAMES = ('critic_loss', 'actor_loss', 'value', 'advantage', 'q_abs')
+"""The scalar diagnostics of an update, in the order of ``update_tensors``'s ``stats``."""
+
+
 def huber(error, delta):
     """Elementwise Huber loss of ``error`` with threshold ``delta``."""
     return functional.huber_loss(error, torch.zeros_like(error), reduction='none', delta=delta)
+
+
+def adam(parameters, lr, fused=False):
+    """
+    Return Adam over ``parameters``: the for-each implementation, or the fused one.
+
+    For-each gives the per-tensor loop's bits in fewer calls (0.68 against 0.86 ms for both
+    optimizers of the released networks on one CPU thread); fused (``learner.fused_adam``)
+    is the same update equal only to rounding, in 0.26 ms (``docs/learner_speed.md``).
+
+    :raises ValueError: if fused is asked for where torch has no fused Adam.
+    """
+    parameters = list(parameters)
+    if not fused:
+        return torch.optim.Adam(parameters, lr=lr, foreach=True)
+    try:
+        return torch.optim.Adam(parameters, lr=lr, fused=True)
+    except (RuntimeError, TypeError) as error:
+        raise ValueError(f'learner.fused_adam: torch has no fused Adam here: {error}') from None
 
 
 @torch.no_grad()
@@ -68,12 +92,16 @@ class CTDELearner:
         self.target_critic = copy.deepcopy(self.critic)
         for network in (self.target_actors, self.target_critic):
             network.requires_grad_(False)
-        self.actor_optimizer = torch.optim.Adam(self.actors.parameters(), lr=config.actor_lr)
-        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr)
+        self.actor_optimizer = adam(self.actors.parameters(), config.actor_lr,
+                                    config.fused_adam)
+        self.critic_optimizer = adam(self.critic.parameters(), config.critic_lr,
+                                     config.fused_adam)
         self.updates = 0
         self.skipped_batches = 0
         self.soft_updates = 0
         self.clock = None  # env steps at the last update (for the env-step target clock)
+        self.update_threads = 1  # 2: the critic's half of an update on a thread of its own
+        self._pool = None
 
     def observe(self, states, observations):
         """
@@ -84,10 +112,12 @@ class CTDELearner:
         """
         states = torch.as_tensor(states, device=self.device)
         observations = torch.as_tensor(observations, device=self.device)
-        for critic in (self.critic, self.target_critic):
-            critic.state_norm.update(states)
-        for actors in (self.actors, self.target_actors):
-            actors.obs_norm.update(observations)
+        # The targets hold the same statistics: merged once, copied (the same bits).
+        for online, target in ((self.critic.state_norm, self.target_critic.state_norm),
+                               (self.actors.obs_norm, self.target_actors.obs_norm)):
+            online.update(states if online is self.critic.state_norm else observations)
+            for name in ('mean', 'var', 'count'):
+                getattr(target, name).copy_(getattr(online, name))
 
     def targets(self, batch, value=None, next_q_online=None):
         """
@@ -138,55 +168,142 @@ class CTDELearner:
             ``teacher_agreement`` (the share of unmasked argmax actions equal to the
             teacher's: the batch holds no mask at s).
         """
-        batch = {k: torch.as_tensor(v, device=self.device) for k, v in batch.items()}
-        weights = torch.as_tensor(weights, device=self.device, dtype=torch.float32)
-        delta = self.config.huber_delta
-
-        value = self.critic(batch['state'])
-        # o' only selects a*: its forward stays out of the graph, so the backward pass
-        # covers the B rows of o alone (a forward of o and o' together backpropagated 2B).
-        q_all = self.actors(batch['observations'].transpose(0, 1))  # (N, B, A)
-        target = self.targets(batch, value=value)
-        critic_error = target['y_v'] - value
-        critic_loss = (weights * huber(critic_error, delta)).mean()
-        q = q_all.gather(-1, batch['actions'].t()[..., None].long())[..., 0]
-        actor_error = target['y_q'] - q  # (N, B)
-        agent_losses = (weights * huber(actor_error, delta)).mean(dim=1)
-        actor_loss = agent_losses.sum()  # each agent's loss touches only its own theta_i
-        teacher, total = None, critic_loss + actor_loss
-        if teacher_weight > 0:
-            teacher = self._teacher_term(q_all, batch['teacher_actions'].t().long())
-            total = total + teacher_weight * teacher['loss']
-
-        self.critic_optimizer.zero_grad(set_to_none=True)
-        self.actor_optimizer.zero_grad(set_to_none=True)
-        total.backward()
-        if not self._finite(total):
-            self.skipped_batches += 1
-            self.critic_optimizer.zero_grad(set_to_none=True)
-            self.actor_optimizer.zero_grad(set_to_none=True)
+        result = self.update_tensors(batch, weights, env_steps, teacher_weight)
+        if result['skipped']:
             return {'td_errors': None, 'skipped': True, 'critic_loss': float('nan'),
                     'actor_loss': float('nan'), 'agent_losses': None,
                     'value': float('nan'), 'advantage': float('nan'), 'q_abs': float('nan')}
+        stats = result['stats'].tolist()
+        out = dict(zip(STAT_NAMES, stats), td_errors=result['td_errors'], skipped=False,
+                   agent_losses=result['stats'][len(STAT_NAMES):].numpy())
+        if 'teacher' in result:
+            out['teacher_loss'], out['teacher_agreement'] = result['teacher'].tolist()
+        return out
+
+    def update_tensors(self, batch, weights, env_steps=None, teacher_weight=0.0):
+        """
+        ``update`` with its diagnostics left as one tensor (no conversion to Python numbers).
+
+        :return: dict of ``skipped`` (bool), and unless skipped ``td_errors (B,)`` (numpy),
+            ``stats`` ``(len(STAT_NAMES) + N,)`` (the means of ``STAT_NAMES``, then each
+            agent's loss) and with a teacher ``teacher`` ``(2,)`` (loss, agreement).
+        """
+        device = self.device
+        batch = {k: torch.as_tensor(v, device=device) for k, v in batch.items()}
+        weights = torch.as_tensor(weights, device=device, dtype=torch.float32)
+        delta = self.config.huber_delta
+
+        if self.update_threads > 1 and teacher_weight <= 0:
+            value, target, critic_error, critic_loss, q, actor_error, agent_losses, \
+                actor_loss, total = self._split_backward(batch, weights, delta)
+            teacher = None
+        else:
+            value = self.critic(batch['state'])
+            # o' only selects a*: its forward stays out of the graph, so the backward pass
+            # covers the B rows of o alone (a forward of o and o' together backpropagated
+            # 2B).
+            q_all = self.actors(batch['observations'].transpose(0, 1))  # (N, B, A)
+            target = self.targets(batch, value=value)
+            critic_error = target['y_v'] - value
+            critic_loss = (weights * huber(critic_error, delta)).mean()
+            q = q_all.gather(-1, batch['actions'].t()[..., None].long())[..., 0]
+            actor_error = target['y_q'] - q  # (N, B)
+            agent_losses = (weights * huber(actor_error, delta)).mean(dim=1)
+            actor_loss = agent_losses.sum()  # each agent's loss touches only its own theta_i
+            teacher, total = None, critic_loss + actor_loss
+            if teacher_weight > 0:
+                teacher = self._teacher_term(q_all, batch['teacher_actions'].t().long())
+                total = total + teacher_weight * teacher['loss']
+            self.critic_optimizer.zero_grad(set_to_none=True)
+            self.actor_optimizer.zero_grad(set_to_none=True)
+            total.backward()
+        # One norm per network serves both the finiteness check and the clipping (the
+        # norms clip_grad_norm_ computes): a non-finite norm sends the batch to the exact
+        # check, as a finite gradient's norm can still overflow.
+        grads = [[p.grad for p in network.parameters() if p.grad is not None]
+                 for network in (self.critic, self.actors)]
+        norms = [torch.nn.utils.get_total_norm(g) for g in grads]
+        finite = torch.isfinite(torch.stack([total.detach(), *norms])).all()
+        if not bool(finite) and not self._finite(total):
+            self.skipped_batches += 1
+            self.critic_optimizer.zero_grad(set_to_none=True)
+            self.actor_optimizer.zero_grad(set_to_none=True)
+            return {'skipped': True}
         if self.config.max_grad_norm > 0:
-            torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.config.max_grad_norm)
-            torch.nn.utils.clip_grad_norm_(self.actors.parameters(), self.config.max_grad_norm)
+            for network, norm in zip((self.critic, self.actors), norms):
+                torch.nn.utils.clip_grads_with_norm_(network.parameters(),
+                                                     self.config.max_grad_norm, norm)
         self.critic_optimizer.step()
         self.actor_optimizer.step()
         self.updates += 1
         for _ in range(self._soft_updates_due(env_steps)):
             self.soft_update()
-        td = 0.5 * (critic_error.detach().abs() + actor_error.detach().abs().mean(dim=0))
-        extra = {} if teacher is None else {
-            'teacher_loss': float(teacher['loss'].detach()),
-            'teacher_agreement': float(teacher['agreement'])}
-        return {'td_errors': td.cpu().numpy(), 'skipped': False, **extra,
-                'critic_loss': float(critic_loss.detach()),
-                'actor_loss': float(actor_loss.detach()),
-                'agent_losses': agent_losses.detach().cpu().numpy(),
-                'value': float(value.detach().mean()),
-                'advantage': float(target['advantage'].mean()),
-                'q_abs': float(q.detach().abs().mean())}
+        with torch.no_grad():
+            td = 0.5 * (critic_error.abs() + actor_error.abs().mean(dim=0))
+            stats = torch.cat((torch.stack((critic_loss, actor_loss, value.mean(),
+                                            target['advantage'].mean(), q.abs().mean())),
+                               agent_losses)).detach().double()
+        out = {'td_errors': td.cpu().numpy(), 'skipped': False, 'stats': stats.cpu()}
+        if teacher is not None:
+            out['teacher'] = torch.stack((teacher['loss'].detach(),
+                                          teacher['agreement'])).cpu()
+        return out
+
+    def _split_backward(self, batch, weights, delta):
+        """
+        Compute both losses and run both backward passes, the critic's on a thread.
+
+        The two graphs share no parameter (A enters y_q detached), so each backward pass
+        alone gives what ``total.backward()`` gives, bit for bit, and the two halves can
+        run at once, on two cores, while torch runs each one's operations on one thread.
+        The actors' forward on o and o' runs while the critic's half computes A.
+
+        :return: what the joint path computes, in the same operations.
+        """
+        gamma = self.config.gamma
+
+        def critic_half():
+            value = self.critic(batch['state'])
+            with torch.no_grad():
+                not_done = 1.0 - batch['terminated'].float()
+                discount = gamma * not_done if 'discount' not in batch else (
+                    batch['discount'] * not_done)
+                y_v = batch['global_reward'] + discount * self.target_critic(
+                    batch['next_state'])
+                advantage = y_v - value.detach()
+            critic_error = y_v - value
+            critic_loss = (weights * huber(critic_error, delta)).mean()
+            self.critic_optimizer.zero_grad(set_to_none=True)
+            critic_loss.backward()
+            return value, y_v, advantage, discount, critic_error, critic_loss
+
+        if self._pool is None:
+            self._pool = concurrent.futures.ThreadPoolExecutor(
+                max_workers=1, thread_name_prefix='critic')
+        critic = self._pool.submit(critic_half)
+        try:
+            q_all = self.actors(batch['observations'].transpose(0, 1))  # (N, B, A)
+            with torch.no_grad():
+                next_obs = batch['next_observations'].transpose(0, 1)  # (N, B, O)
+                next_mask = batch['next_action_mask'].transpose(0, 1)
+                next_q_online = self.actors(next_obs)
+                next_action = masked_argmax(next_q_online.detach(), next_mask)  # (N, B)
+                next_q = self.target_actors(next_obs).gather(-1, next_action[..., None])[..., 0]
+        finally:
+            value, y_v, advantage, discount, critic_error, critic_loss = critic.result()
+        with torch.no_grad():
+            y_q = (batch['individual_rewards'].t() + self.config.advantage_weight * advantage
+                   + discount * next_q)
+        q = q_all.gather(-1, batch['actions'].t()[..., None].long())[..., 0]
+        actor_error = y_q - q  # (N, B)
+        agent_losses = (weights * huber(actor_error, delta)).mean(dim=1)
+        actor_loss = agent_losses.sum()
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        target = {'y_v': y_v, 'advantage': advantage, 'next_action': next_action, 'y_q': y_q}
+        total = critic_loss.detach() + actor_loss.detach()
+        return (value, target, critic_error, critic_loss, q, actor_error, agent_losses,
+                actor_loss, total)
 
     def _teacher_term(self, q_all, teacher_actions):
         """
@@ -250,8 +367,13 @@ class CTDELearner:
         self.critic.load_state_dict(state['critic'])
         self.target_actors.load_state_dict(state['target_actors'])
         self.target_critic.load_state_dict(state['target_critic'])
-        self.actor_optimizer.load_state_dict(state['actor_optimizer'])
-        self.critic_optimizer.load_state_dict(state['critic_optimizer'])
+        for optimizer, key in ((self.actor_optimizer, 'actor_optimizer'),
+                               (self.critic_optimizer, 'critic_optimizer')):
+            flags = [{k: group[k] for k in ('fused', 'foreach')} for group in
+                     optimizer.param_groups]
+            optimizer.load_state_dict(state[key])
+            for group, flag in zip(optimizer.param_groups, flags):
+                group.update(flag)  # a saved group's own flags would replace them
         self.updates = int(state['updates'])
         self.skipped_batches = int(state['skipped_batches'])
         self.soft_updates = int(state.get('soft_updates', 0))
