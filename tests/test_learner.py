@@ -214,3 +214,26 @@ def test_teacher_term_pulls_the_teachers_action_up_and_weight_zero_is_the_paper(
     taught = run(5.0).act(batch()['observations'] * 0 + torch.randn(
         B, N, OBS, generator=torch.Generator().manual_seed(2)))
     assert taught.argmax(-1).tolist() == [[1, 2], [4, 0]]
+
+
+def test_no_critic_leaves_it_untrained_and_ranks_by_the_actors_errors():
+    """learner.critic 'none': the critic never moves; priorities are the actors' |TD|."""
+    from uav_common.params import ConfigError
+    with pytest.raises(ConfigError, match="'none' needs learner.advantage_weight 0"):
+        LearnerConfig(critic='none', advantage_weight=0.5)
+    config = LearnerConfig(gamma=0.9, advantage_weight=0.0, critic='none', actor_hidden=(4,),
+                           critic_hidden=(4,), huber_delta=1.0, max_grad_norm=0.0)
+    learner = CTDELearner(config, N, OBS, STATE, ACTIONS)
+    constant_networks(learner, 0.25, 2.0, ONLINE, TARGET)
+    before = {k: v.clone() for k, v in learner.critic.state_dict().items()}
+    actors_before = [w.detach().clone() for w in learner.actors.parameters()]
+    result = learner.update(batch(), np.array([1.0, 0.5]))
+    for name, value in learner.critic.state_dict().items():
+        if not name.startswith('state_norm'):  # the normalizer's statistics still count
+            assert torch.equal(value, before[name]), name
+    assert any(not torch.equal(a, b) for a, b in zip(actors_before,
+                                                      learner.actors.parameters()))
+    y_q = np.array([[0.5 + 0.9 * 4.0, 1.0], [0.25 + 0.9 * 2.0, -1.0]])
+    q_taken = np.array([[ONLINE[0][0], ONLINE[0][2]], [ONLINE[1][1], ONLINE[1][4]]])
+    np.testing.assert_allclose(result['td_errors'], np.abs(y_q - q_taken).mean(axis=0),
+                               rtol=1e-6)

@@ -28,6 +28,11 @@ class LearnerConfig:
     """What target_update_every counts: 'env_steps' (the paper's clock) or 'updates'."""
     advantage_weight: float = 0.5
     """lambda: weight of the global advantage A in the actor target (paper: a hyperparameter)."""
+    critic: str = 'v'
+    """'v' = the paper's centralized critic V_phi(s), trained on R_t, feeding lambda A and the
+    replay's priorities; 'none' = no critic update (independent double-DQN actors on their
+    r_i, priorities from their TD errors alone: the ablation of what the critic buys; needs
+    advantage_weight 0)."""
     actor_hidden: tuple[int, ...] = (128, 128)
     """Hidden layer widths of every actor MLP."""
     critic_hidden: tuple[int, ...] = (256, 256)
@@ -75,6 +80,9 @@ class LearnerConfig:
         check(self.target_update_clock in ('env_steps', 'updates'), 'target_update_clock',
               f"must be 'env_steps' or 'updates', got {self.target_update_clock!r}")
         check(self.advantage_weight >= 0, 'advantage_weight', 'must be >= 0')
+        check(self.critic in ('v', 'none'), 'critic', "must be 'v' or 'none'")
+        check(self.critic == 'v' or self.advantage_weight == 0, 'critic',
+              "'none' needs learner.advantage_weight 0 (no critic, no advantage)")
         for key in ('actor_hidden', 'critic_hidden'):
             check(len(getattr(self, key)) >= 1 and min(getattr(self, key)) >= 1, key,
                   'needs at least one layer of width >= 1')

@@ -20,6 +20,11 @@
       target_update_clock: env_steps
       # lambda: weight of the global advantage A in the actor target (paper: a hyperparameter).
       advantage_weight: 0.5
+      # 'v' = the paper's centralized critic V_phi(s), trained on R_t, feeding lambda A and the
+      # replay's priorities; 'none' = no critic update (independent double-DQN actors on their
+      # r_i, priorities from their TD errors alone: the ablation of what the critic buys; needs
+      # advantage_weight 0).
+      critic: v
       # Hidden layer widths of every actor MLP.
       actor_hidden: [128, 128]
       # Hidden layer widths of the critic MLP.

@@ -193,7 +193,8 @@ class CTDELearner:
         weights = torch.as_tensor(weights, device=device, dtype=torch.float32)
         delta = self.config.huber_delta
 
-        if self.update_threads > 1 and teacher_weight <= 0:
+        independent = self.config.critic == 'none'
+        if self.update_threads > 1 and teacher_weight <= 0 and not independent:
             value, target, critic_error, critic_loss, q, actor_error, agent_losses, \
                 actor_loss, total = self._split_backward(batch, weights, delta)
             teacher = None
@@ -210,7 +211,9 @@ class CTDELearner:
             actor_error = target['y_q'] - q  # (N, B)
             agent_losses = (weights * huber(actor_error, delta)).mean(dim=1)
             actor_loss = agent_losses.sum()  # each agent's loss touches only its own theta_i
-            teacher, total = None, critic_loss + actor_loss
+            if independent:  # no critic step: its loss is reported, never minimized
+                critic_loss, critic_error = critic_loss.detach(), critic_error.detach()
+            teacher, total = None, (actor_loss if independent else critic_loss + actor_loss)
             if teacher_weight > 0:
                 teacher = self._teacher_term(q_all, batch['teacher_actions'].t().long())
                 total = total + teacher_weight * teacher['loss']
@@ -239,7 +242,8 @@ class CTDELearner:
         for _ in range(self._soft_updates_due(env_steps)):
             self.soft_update()
         with torch.no_grad():
-            td = 0.5 * (critic_error.abs() + actor_error.abs().mean(dim=0))
+            td = (actor_error.abs().mean(dim=0) if independent
+                  else 0.5 * (critic_error.abs() + actor_error.abs().mean(dim=0)))
             stats = torch.cat((torch.stack((critic_loss, actor_loss, value.mean(),
                                             target['advantage'].mean(), q.abs().mean())),
                                agent_losses)).detach().double()
