@@ -231,8 +231,8 @@ def test_no_critic_leaves_it_untrained_and_ranks_by_the_actors_errors():
     for name, value in learner.critic.state_dict().items():
         if not name.startswith('state_norm'):  # the normalizer's statistics still count
             assert torch.equal(value, before[name]), name
-    assert any(not torch.equal(a, b) for a, b in zip(actors_before,
-                                                      learner.actors.parameters()))
+    after = list(learner.actors.parameters())
+    assert any(not torch.equal(a, b) for a, b in zip(actors_before, after))
     y_q = np.array([[0.5 + 0.9 * 4.0, 1.0], [0.25 + 0.9 * 2.0, -1.0]])
     q_taken = np.array([[ONLINE[0][0], ONLINE[0][2]], [ONLINE[1][1], ONLINE[1][4]]])
     np.testing.assert_allclose(result['td_errors'], np.abs(y_q - q_taken).mean(axis=0),
