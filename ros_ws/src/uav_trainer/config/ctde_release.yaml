@@ -21,19 +21,23 @@
       # r_i credits a UAV with what the team would lose without it, not with the pairs it
       # happens to relay: taking another UAV's pair no longer pays (P_col 0.14 -> 0.05).
       credit: marginal
-      # The compiled step where numba is installed (its rewards equal numpy's to 1e-12, not
-      # to the bit): a world step at B = 16 costs 195 us against 1,130, a tenth of a
-      # training iteration ($UAV_WORLD_KERNEL, when set, overrides it).
-      kernel: auto
+      # The numpy reference, as the released model was trained: with it and for-each Adam
+      # (below) this overlay retrains models/ctde_default.pt bit for bit. 'auto' (the
+      # compiled step, rewards equal to numpy's to 1e-12: 195 against 1,130 us a step at
+      # B = 16) and fused_adam: true save about a tenth of a run, but the float order then
+      # differs and one seed of that path ended lower on the held-out episodes (2.005
+      # Mbit/s against 2.048-2.066 for this path's three: docs/runs/release_fast); until
+      # more seeds say otherwise the recipe stays on this path.
+      kernel: numpy
     learner:
       # lambda = 0: the lambda A term slowed learning in this world (TRIALS.md).
       advantage_weight: 0.0
       # Smaller MLPs: half the update time on 2 cores; the observation is 71 numbers.
       actor_hidden: [64, 64]
       critic_hidden: [128, 128]
-      # torch's fused Adam: the same update, equal to rounding only, in a third of the time
-      # of the for-each one on a CPU (0.26 against 0.68 ms a step of both optimizers).
-      fused_adam: true
+      # for-each Adam (fused: the same update, equal to rounding only, in a third of the
+      # time, 0.26 against 0.68 ms a step of both optimizers; see kernel above).
+      fused_adam: false
     training:
       # Checkpoints hold the 200k-transition replay (~0.8 GB each): fewer of them.
       checkpoint_every: 400000
