@@ -21,7 +21,7 @@ import yaml
 
 SWITCHES = (('world', 'obs_mode'), ('world', 'credit'), ('world', 'obs_num_users'),
             ('world', 'obs_num_uavs'),
-            ('learner', 'advantage_weight'), ('learner', 'tau'),
+            ('learner', 'advantage_weight'), ('learner', 'critic'), ('learner', 'tau'),
             ('learner', 'target_update_clock'), ('learner', 'actor_hidden'),
             ('learner', 'n_step'), ('learner', 'dueling'), ('learner', 'gamma'),
             ('learner', 'teacher'), ('learner', 'teacher_weight'),
