@@ -1,8 +1,8 @@
 """
 The world's parameters: the paper's values as defaults, and every choice it leaves open.
 
-Fields marked *paper* are fixed by the paper (``shared/docs/SPEC.md`` section 1); all
-others are choices the paper leaves open (section 2), each with its rationale. Values live
+Fields marked *paper* are fixed by the paper (its Section II and Table I); all others are
+choices the paper leaves open, each with its rationale. Values live
 in ``config/world.yaml`` under ``world:``; load them with ``load_world_config``.
 """
 

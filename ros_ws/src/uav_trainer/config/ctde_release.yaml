@@ -1,6 +1,6 @@
 # The released CTDE configuration (models/ctde_default.pt): an overlay on world.yaml and
 # train.yaml. Each value differs from the defaults for the reason given; the evidence is in
-# the README's ablation table (docs/runs/ablations) and ../shared/docs/TRIALS.md.
+# the README's ablation table (docs/runs/ablations).
 #   uav_train --config ros_ws/src/uav_relay_sim/config/world.yaml \
 #             --config ros_ws/src/uav_trainer/config/train.yaml \
 #             --config ros_ws/src/uav_trainer/config/ctde_release.yaml --set training.seed=0
@@ -30,7 +30,7 @@
       # more seeds say otherwise the recipe stays on this path.
       kernel: numpy
     learner:
-      # lambda = 0: the lambda A term slowed learning in this world (TRIALS.md).
+      # lambda = 0: the lambda A term slowed learning in this world (docs/runs/ablations).
       advantage_weight: 0.0
       # Smaller MLPs: half the update time on 2 cores; the observation is 71 numbers.
       actor_hidden: [64, 64]
