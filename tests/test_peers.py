@@ -53,7 +53,7 @@ def test_each_algorithm_trains_and_its_policy_flies(tmp_path, algorithm):
                            text=True, timeout=300)
     assert flown.returncode == 0, flown.stdout + flown.stderr
     evaluated = json.loads((tmp_path / 'eval.json').read_text())
-    assert evaluated[0]['episodes'] == 2 if isinstance(evaluated, list) else evaluated
+    assert evaluated['episodes'] == 2 and evaluated['throughput_mbps']['mean'] > 0
 
 
 def test_bad_algorithm_and_keys_are_named(tmp_path):
