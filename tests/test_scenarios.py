@@ -1,5 +1,6 @@
 """Named scenarios: each a valid overlay that builds and steps; convoy mobility; selection."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -9,7 +10,8 @@ import numpy as np
 import pytest
 from uav_common.params import ConfigError
 from uav_common.registry import resolve_sections
-from uav_common.scenarios import scenario_description, scenario_names, scenario_path
+from uav_common.scenarios import (identify_scenario, model_misfit, scenario_description,
+                                 scenario_names, scenario_path)
 from uav_relay_sim.pettingzoo_env import parallel_env
 from uav_relay_sim.world import RelayWorld
 from world_helpers import check_invariants, config, rollout
@@ -151,3 +153,28 @@ def test_uav_evaluate_flies_a_scenario(tmp_path):
         [sys.executable, '-m', 'uav_bringup.uav_evaluate', '--policy', 'safe_greedy',
          '--scenario', 'crowdd'], capture_output=True, text=True, timeout=120, cwd=REPO_ROOT)
     assert result.returncode == 2 and "unknown scenario 'crowdd'" in result.stderr
+
+
+def test_a_world_says_which_scenario_it_is():
+    """Each scenario's world is named; the learner's view keeps the name; physics does not."""
+    for name in scenario_names():
+        world = resolve_sections([], scenario=name)['world']
+        assert identify_scenario(world) == name
+        relabelled = dataclasses.replace(world, obs_mode='pairs', obs_num_users=10,
+                                         credit='relay', w_col=3.0)
+        assert identify_scenario(relabelled) == name
+    paper = resolve_sections([], scenario='paper')['world']
+    assert identify_scenario(dataclasses.replace(paper, jammer_power_w=2 * paper.jammer_power_w)
+                             ) == 'custom'
+
+
+def test_a_misfit_names_every_size_that_differs():
+    """A model's sizes against a world: None when they fit, else each difference named."""
+    paper = resolve_sections([], scenario='paper')['world']
+    large = resolve_sections([], scenario='large')['world']
+    assert model_misfit(paper.num_uavs, paper.obs_dim, paper.num_actions, paper) is None
+    message = model_misfit(paper.num_uavs, large.obs_dim + 4, paper.num_actions, large)
+    assert message.startswith(f'UAVs: {paper.num_uavs} in the model, {large.num_uavs} in the '
+                              'world')
+    assert f'observation size: {large.obs_dim + 4} in the model, {large.obs_dim}' in message
+    assert 'actions' not in message

@@ -69,3 +69,29 @@ def test_bad_config_file(tmp_path):
     result = run('--policy', 'random', '--episodes', '1', '--config', str(bad))
     assert result.returncode == 2
     assert 'unknown parameter world.jamers' in result.stderr
+
+
+def test_a_model_flies_another_scenario_of_its_shape_and_says_so(tmp_path):
+    """The released (paper) model flies one_pair_per_uav; the output names both scenarios."""
+    out = tmp_path / 'moved.json'
+    result = run('--checkpoint', 'models/ctde_default.pt', '--scenario', 'one_pair_per_uav',
+                 '--episodes', '2', '--seed', '3', '--json', str(out))
+    assert result.returncode == 0, result.stderr
+    assert 'trained on scenario paper, flies scenario one_pair_per_uav' in result.stderr
+    data = json.loads(out.read_text())
+    assert (data['trained_scenario'], data['flown_scenario']) == ('paper', 'one_pair_per_uav')
+    assert data['throughput_mbps']['mean'] > 0
+    home = run('--checkpoint', 'models/ctde_default.pt', '--episodes', '1')
+    assert home.returncode == 0, home.stderr
+    assert 'trained on scenario paper, flies scenario paper' in home.stderr
+
+
+def test_a_model_on_a_world_of_another_shape_is_refused_naming_what_differs(tmp_path):
+    """Five UAVs' actors on the ten-UAV world: refused, naming the sizes, nothing written."""
+    out = tmp_path / 'large.json'
+    result = run('--checkpoint', 'models/ctde_default.pt', '--scenario', 'large',
+                 '--episodes', '1', '--json', str(out))
+    assert result.returncode == 2
+    assert 'does not fit this world (UAVs: 5 in the model, 10 in the world' in result.stderr
+    assert 'observation size:' in result.stderr
+    assert not out.exists()

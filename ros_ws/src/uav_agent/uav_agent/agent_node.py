@@ -57,6 +57,7 @@ from uav_common.node_lifecycle import (CANNOT_PROGRESS, CANNOT_PROGRESS_TEXT, ex
 from uav_common.params import check, ConfigError
 from uav_common.policy_interface import PolicyView
 from uav_common.registry import node_parameters, node_sections
+from uav_common.scenarios import model_misfit
 from uav_common.swarm_messages import (action_bytes, MessageError, read_observation,
                                        read_world_state)
 from uav_common.world_config import load_world_config
@@ -168,10 +169,11 @@ class AgentNode(Node):
         actor, meta, trained_world = load_agent_actor(path, self.agent_id)
         trained = load_world_config(overrides=trained_world)
         wc = self.world_config
-        if (meta['num_agents'], meta['obs_dim'], meta['num_actions']) != (
-                wc.num_uavs, wc.obs_dim, wc.num_actions) or trained.num_uavs != wc.num_uavs:
-            raise ConfigError(f'{path}: actors for {meta["num_agents"]} UAVs with '
-                              f'{meta["obs_dim"]} inputs do not fit this world')
+        misfit = model_misfit(meta['num_agents'], meta['obs_dim'], meta['num_actions'], wc)
+        if misfit is None and trained.num_uavs != wc.num_uavs:
+            misfit = f'UAVs: {trained.num_uavs} where it was trained, {wc.num_uavs} here'
+        if misfit:
+            raise ConfigError(f'{path}: the model does not fit this world ({misfit})')
         self.actor = actor  # this agent's slice only
 
     # ------------------------------------------------------------------ weights

@@ -29,6 +29,8 @@ from uav_agent.policy_file import GreedyActorPolicy, load_actors
 from uav_bringup.planner import PLANNER_NAME, PlannerPolicy
 from uav_common.params import ConfigError
 from uav_common.registry import resolve_sections
+from uav_common.scenarios import identify_scenario, model_misfit
+from uav_common.world_config import load_world_config
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate, MissionTrace
 
@@ -85,23 +87,29 @@ def format_table(results):
 
 
 def resolve_policies(args):
-    """Return the world config and ``[(name, policy)]`` to evaluate."""
+    """Return the world config, ``[(name, policy)]`` to evaluate and the scenario names."""
     if args.checkpoint:
         actors, trained_world = load_actors(args.checkpoint)
         sections = resolve_sections(args.config, scenario=args.scenario,
                                     base={'world': trained_world})
         world_config = sections['world']
-        if (world_config.num_uavs, world_config.obs_dim, world_config.num_actions) != (
-                actors.num_agents, actors.obs_dim, actors.num_actions):
-            raise ConfigError(f'{args.checkpoint}: actors for {actors.num_agents} UAVs with '
-                              f'{actors.obs_dim} inputs do not fit this world')
-        return world_config, [('ctde', GreedyActorPolicy(actors))]
+        misfit = model_misfit(actors.num_agents, actors.obs_dim, actors.num_actions,
+                              world_config)
+        if misfit:
+            raise ConfigError(f'{args.checkpoint}: the model does not fit this world '
+                              f'({misfit})')
+        trained = identify_scenario(load_world_config(overrides=trained_world))
+        flown = identify_scenario(world_config)
+        print(f'uav_evaluate: {args.checkpoint} was trained on scenario {trained}, '
+              f'flies scenario {flown}', file=sys.stderr)
+        return world_config, [('ctde', GreedyActorPolicy(actors))], {
+            'trained_scenario': trained, 'flown_scenario': flown}
     sections = resolve_sections(args.config, scenario=args.scenario)
     world_config = sections['world']
     names = list(POLICIES) if args.policy == 'all' else [args.policy]
     return world_config, [(name, make_policy(name, world_config, sections['baselines'],
                                              args.seed))
-                          for name in names]
+                          for name in names], {'flown_scenario': identify_scenario(world_config)}
 
 
 def make_policy(name, world_config, baseline_config, seed):
@@ -115,7 +123,7 @@ def main(argv=None):
     """Evaluate the requested policies; print the table; write the JSON."""
     args = parse_args(argv)
     try:
-        world_config, policies = resolve_policies(args)
+        world_config, policies, scenarios = resolve_policies(args)
     except (ConfigError, ValueError) as error:
         print(f'uav_evaluate: error: {error}', file=sys.stderr)
         return 2
@@ -136,6 +144,7 @@ def main(argv=None):
                 print(f'wrote {animate_mission(trace.arrays(), args.animate)} ({name}, '
                       f'episode 0)', file=sys.stderr)
             results.append({'policy': name, 'episodes': args.episodes, 'seed': args.seed,
+                            **scenarios,
                             **{k: summary[k] for k in METRIC_KEYS}})
     print(format_table(results))
     if args.json:

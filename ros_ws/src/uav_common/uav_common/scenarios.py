@@ -50,3 +50,49 @@ def scenario_description(name):
             break
         lines.append(line.lstrip('#').strip())
     return ' '.join(lines).removeprefix(f'{name}:').strip()
+
+
+LEARNER_FIELDS = ('obs_num_users', 'obs_order', 'obs_mode', 'obs_num_uavs', 'credit',
+                  'ideal_spacing_m', 'w_thr', 'w_coop', 'w_col', 'w_fly', 'alpha_thr',
+                  'alpha_assign', 'alpha_col', 'kernel')
+"""World fields that shape what a learner sees and is rewarded for, not the world itself."""
+
+
+def identify_scenario(world_config):
+    """
+    Return the name of the scenario whose world ``world_config`` is, or ``'custom'``.
+
+    A world is scenario S's when every field but the learner's view (``LEARNER_FIELDS``:
+    the observation layout, the credit and reward weights, the kernel) equals S laid over
+    the defaults: a policy file records its world, not a name, so this is how a model says
+    where it was trained (the released one's observation layout is its own, its world the
+    paper's).
+    """
+    from uav_common.registry import resolve_sections
+    world = _physical(world_config)
+    for name in scenario_names():
+        if _physical(resolve_sections([], scenario=name)['world']) == world:
+            return name
+    return 'custom'
+
+
+def _physical(world_config):
+    """Return ``world_config``'s fields outside the learner's view, as a dict."""
+    import dataclasses
+    return {f.name: getattr(world_config, f.name) for f in dataclasses.fields(world_config)
+            if f.name not in LEARNER_FIELDS}
+
+
+def model_misfit(num_agents, obs_dim, num_actions, world_config):
+    """
+    Return what keeps a model of these sizes from flying ``world_config``, or None.
+
+    :return: e.g. ``'UAVs: 5 in the model, 10 in the world; observation size: 41 in the
+        model, 81 in the world'``; None when every size agrees.
+    """
+    sizes = (('UAVs', num_agents, world_config.num_uavs),
+             ('observation size', obs_dim, world_config.obs_dim),
+             ('actions', num_actions, world_config.num_actions))
+    differ = [f'{name}: {model} in the model, {world} in the world'
+              for name, model, world in sizes if model != world]
+    return '; '.join(differ) or None
