@@ -69,7 +69,7 @@ def test_the_page_groups_evaluates_once_and_draws(tmp_path, monkeypatch):
 
 
 def test_curves_read_both_metrics_layouts(tmp_path):
-    """ctde's wide metrics.csv and a peer's long one give the same (steps, value) pairs."""
+    """The wide metrics.csv of ctde and a peer's long one give the same (steps, value) pairs."""
     wide = ctde_run(tmp_path / 'a', curve=(0.9, 1.2))
     long = peer_run(tmp_path / 'b', 'mappo')
     assert results_page.curve(wide).tolist() == [[1000.0, 0.9], [2000.0, 1.2]]
