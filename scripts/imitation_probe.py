@@ -11,6 +11,12 @@ not change the dynamics). For each mode it fits the actors' network (``StackedQN
 the released 64x64) to the teacher's actions by cross-entropy and reports the share of the
 teacher's actions it reproduces on held-out steps. A diagnostic for the learner's inputs: a
 policy the actor cannot even imitate is a policy Q-learning will not find either.
+
+``--teacher planner`` imitates the centralized planner reference (global knowledge) from
+the local o_i alone: how much of its coordination a decentralized actor can carry.
+``--fly E`` then flies each imitated actor greedily on E episodes of ``--fly-seed`` (the
+training-time evaluation seed by default: tuning episodes, not the held-out ones) beside the
+teacher itself.
 """
 
 import argparse
@@ -21,8 +27,11 @@ import sys
 
 import numpy as np
 from uav_agent.baselines import make_baseline
+from uav_agent.policy_file import GreedyActorPolicy
+from uav_bringup.planner import PLANNER_NAME, PlannerPolicy
 from uav_common.policy_interface import PolicyView
 from uav_common.registry import resolve_sections
+from uav_relay_sim.evaluation import evaluate
 from uav_relay_sim.world import RelayWorld
 
 CONFIGS = ['ros_ws/src/uav_relay_sim/config/world.yaml',
@@ -37,7 +46,7 @@ def collect(sections, modes, teacher, worlds, steps, noise, seed):
     flown = {mode: RelayWorld(config, worlds, kernel='numpy')
              for mode, config in configs.items()}
     current = {mode: world.reset(seed) for mode, world in flown.items()}
-    policy = make_baseline(teacher, base, sections['baselines'], seed)
+    policy = make_teacher(teacher, base, sections['baselines'], seed)
     rng = np.random.default_rng(seed)
     observations = {mode: [] for mode in modes}
     labels = []
@@ -60,8 +69,15 @@ def collect(sections, modes, teacher, worlds, steps, noise, seed):
             np.concatenate(labels))
 
 
+def make_teacher(name, world_config, baseline_config, seed):
+    """Return a heuristic or the planner reference by name."""
+    if name == PLANNER_NAME:
+        return PlannerPolicy(world_config, baseline_config)
+    return make_baseline(name, world_config, baseline_config, seed)
+
+
 def fit(observations, labels, hidden, iterations, batch, seed, held_out):
-    """Fit the stacked actors by cross-entropy; return the held-out agreement."""
+    """Fit the stacked actors by cross-entropy; return the held-out agreement and them."""
     import torch
     from uav_agent.q_network import StackedQNetwork
     torch.manual_seed(seed)
@@ -85,7 +101,7 @@ def fit(observations, labels, hidden, iterations, batch, seed, held_out):
         optimizer.step()
     with torch.no_grad():
         predicted = net(x[train:].transpose(0, 1)).argmax(-1)
-    return float((predicted == y[train:].t()).float().mean())
+    return float((predicted == y[train:].t()).float().mean()), net.eval()
 
 
 def main(argv=None):
@@ -100,6 +116,10 @@ def main(argv=None):
     parser.add_argument('--hidden', type=int, nargs='+', default=[64, 64])
     parser.add_argument('--seed', type=int, default=7)
     parser.add_argument('--threads', type=int, default=1)
+    parser.add_argument('--fly', type=int, default=0, metavar='E',
+                        help='fly each imitated actor (and the teacher) on E episodes')
+    parser.add_argument('--fly-seed', type=int, default=None,
+                        help='their seed (default: training.eval_seed)')
     parser.add_argument('--json', type=Path)
     args = parser.parse_args(argv)
     import torch
@@ -108,18 +128,39 @@ def main(argv=None):
     observations, labels = collect(sections, args.modes, args.teacher, args.worlds,
                                    args.steps, args.noise, args.seed)
     held_out = max(len(labels) // 8, 1)
-    results = {}
+    results, flown = {}, {}
+    fly_seed = sections['training'].eval_seed if args.fly_seed is None else args.fly_seed
     for mode in args.modes:
-        results[mode] = fit(observations[mode], labels, tuple(args.hidden), args.iterations,
-                            320, args.seed, held_out)
+        results[mode], net = fit(observations[mode], labels, tuple(args.hidden),
+                                 args.iterations, 320, args.seed, held_out)
         print(f'imitation_probe: {mode} (o_i of {observations[mode].shape[-1]} numbers): '
               f'{results[mode]:.3f} of {args.teacher} actions reproduced on '
               f'{held_out * labels.shape[1]} held-out decisions', flush=True)
+        if args.fly:
+            config = dataclasses.replace(sections['world'], obs_mode=mode)
+            flown[mode] = fly(GreedyActorPolicy(net), config, args.fly, fly_seed)
+    if args.fly:
+        teacher = make_teacher(args.teacher, sections['world'], sections['baselines'],
+                               fly_seed)
+        flown[args.teacher] = fly(teacher, sections['world'], args.fly, fly_seed)
+        for name, summary in flown.items():
+            print(f'imitation_probe: flown {name}: throughput '
+                  f'{summary["throughput_mbps"]["mean"]:.3f} ± '
+                  f'{summary["throughput_mbps"]["ci95"]:.3f} Mbit/s, collision penalty '
+                  f'{summary["collision_penalty"]["mean"]:.3f} ({args.fly} episodes of seed '
+                  f'{fly_seed})', flush=True)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({**vars(args), 'json': str(args.json),
-                                         'agreement': results}, indent=2) + '\n')
+                                         'agreement': results, 'flown': flown},
+                                        indent=2) + '\n')
     return 0
+
+
+def fly(policy, world_config, episodes, seed):
+    """Return the throughput and collision penalty of ``policy`` over the episodes."""
+    _, summary = evaluate(policy, world_config, episodes, seed, num_worlds=min(episodes, 64))
+    return {k: summary[k] for k in ('throughput_mbps', 'collision_penalty', 'collision_rate')}
 
 
 if __name__ == '__main__':

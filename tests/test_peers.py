@@ -1,5 +1,6 @@
 """The field's algorithms (BenchMARL) train on our world from uav_train and fly as ours do."""
 
+import csv
 import json
 import os
 import subprocess
@@ -42,9 +43,16 @@ def test_each_algorithm_trains_and_its_policy_flies(tmp_path, algorithm):
     assert summary['algorithm'] == algorithm and summary['env_steps'] == 400
     # The exported MLP computes BenchMARL's actor outputs (float32 rounding apart).
     assert summary['export_max_abs_difference'] < 1e-4
-    rows = (run_dir / 'metrics.csv').read_text().splitlines()
-    assert rows[0] == 'wall_s,env_steps,key,value'
-    assert any(',eval/throughput_mbps,' in row for row in rows[1:])
+    with open(run_dir / 'metrics.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == ['env_steps', 'wall_s', 'team/throughput_mbps',
+                             'eval/throughput_mbps', 'eval/episode_reward']
+    collected = [float(r['team/throughput_mbps']) for r in rows
+                 if r['team/throughput_mbps'] != 'nan']
+    greedy = [float(r['eval/throughput_mbps']) for r in rows
+              if r['eval/throughput_mbps'] != 'nan']
+    assert collected and greedy and all(v > 0 for v in collected + greedy)
+    assert int(rows[-1]['env_steps']) == 400
     used = json.loads((run_dir / 'benchmarl.json').read_text())
     assert used['experiment']['gamma'] == 0.95 and used['changes'] == CHANGES
     flown = subprocess.run([sys.executable, '-m', 'uav_bringup.uav_evaluate', '--checkpoint',

@@ -94,11 +94,15 @@ class RelayTask(TaskClass):
 
 
 class Progress(Callback):
-    """Write each evaluation's greedy throughput and reward to metrics.csv; report progress."""
+    """Write the collected and the greedy throughput to metrics.csv; report progress."""
+
+    COLUMNS = ('env_steps', 'wall_s', 'team/throughput_mbps', 'eval/throughput_mbps',
+               'eval/episode_reward')
+    """metrics.csv's columns: those of ``uav_train``'s own metrics.csv that a peer has."""
 
     def __init__(self, path, total, progress=None):
         """
-        Start metrics.csv (``wall_s, env_steps, key, value``).
+        Start metrics.csv: a row per collection (``team/*``) and per evaluation (``eval/*``).
 
         :param progress: callable ``(env_steps, total, status)`` after every collection.
         """
@@ -106,7 +110,7 @@ class Progress(Callback):
         self.path, self.total, self.progress = path, total, progress
         self.started = time.monotonic()
         with open(path, 'w', newline='') as f:
-            csv.writer(f).writerow(['wall_s', 'env_steps', 'key', 'value'])
+            csv.writer(f).writerow(self.COLUMNS)
 
     def __getstate__(self):
         """Pickle without the progress function (BenchMARL pickles its callbacks)."""
@@ -116,21 +120,25 @@ class Progress(Callback):
         """Return the env steps collected so far."""
         return int(self.experiment.total_frames)
 
+    def write(self, **values):
+        """Append one row: env steps, wall time and ``values`` (the other columns nan)."""
+        row = {'env_steps': self.frames(), 'wall_s': f'{time.monotonic() - self.started:.3f}',
+               **values}
+        with open(self.path, 'a', newline='') as f:
+            csv.writer(f).writerow([row.get(name, 'nan') for name in self.COLUMNS])
+
     def on_batch_collected(self, batch):
-        """Report the collection's progress."""
+        """Log and report the collection's throughput (the exploring policy's)."""
+        throughput = batch.get(('next', 'throughput_mbps')).mean().item()
+        self.write(**{'team/throughput_mbps': throughput})
         if self.progress is not None:
-            throughput = batch.get(('next', 'throughput_mbps')).mean().item()
             self.progress(self.frames(), self.total,
                           f'collected throughput {throughput:.3f} Mbit/s')
 
     def on_evaluation_end(self, rollouts):
-        """Append the evaluation's greedy throughput and episode reward."""
+        """Log the evaluation's greedy throughput and episode reward."""
         throughput = np.mean([r.get(('next', 'throughput_mbps')).mean().item()
                               for r in rollouts])
         reward = np.mean([r.get(('next', 'global_reward')).sum(-2).mean().item()
                           for r in rollouts])
-        wall = time.monotonic() - self.started
-        with open(self.path, 'a', newline='') as f:
-            writer = csv.writer(f)
-            writer.writerow([f'{wall:.3f}', self.frames(), 'eval/throughput_mbps', throughput])
-            writer.writerow([f'{wall:.3f}', self.frames(), 'eval/episode_reward', reward])
+        self.write(**{'eval/throughput_mbps': throughput, 'eval/episode_reward': reward})

@@ -26,9 +26,9 @@ KEY=VALUE`` changes one BenchMARL value (``experiment.lr=1e-4``, ``algorithm.ent
 0.01``, ``task.reward=individual``); an unknown key is an error naming it.
 
 The run folder gets ``config.yaml`` (our sections), ``benchmarl.json`` (every BenchMARL
-value used), BenchMARL's own folder (its csv logs and checkpoint), ``metrics.csv`` (greedy
-throughput and reward of BenchMARL's evaluations against env steps, as ``uav_train``
-writes them), ``policy.pt`` and ``summary.json`` (the greedy policy on the training-time
+value used), BenchMARL's own folder (its csv logs and checkpoint), ``metrics.csv`` (the
+collected throughput and BenchMARL's greedy evaluations against env steps, in ``uav_train``'s
+columns), ``policy.pt`` and ``summary.json`` (the greedy policy on the training-time
 evaluation episodes, as ``uav_train``).
 """
 
