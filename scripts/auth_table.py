@@ -2,15 +2,15 @@
 """
 Tabulate every recorded run of ``bench_swarm.py --only auth`` (the key's cost at B = 1).
 
-    python scripts/auth_table.py [docs/runs/bench_auth*.json ...]
+    python scripts/auth_table.py [docs/runs/bench/auth/*.json ...]
 
 One Markdown row per run, in the runs' order: pairs, the B = 1 tick rates without the key,
 the ratio of the medians with its per-side bootstrap interval, the median of the pair ratios
 with its interval over the pairs (both recomputed here from the runs' ticks/s, with
 ``bench_swarm``'s own functions, for runs made before the script printed them) and the
-in-process work of one weight push. The README's Trust section is drawn from it.
+in-process work of one weight push. docs/security.md's cost table is drawn from it.
 
-    python scripts/auth_table.py --pool bench_auth_11 bench_auth_12
+    python scripts/auth_table.py --pool actions_1 actions_2
 
 adds one row of those runs' pairs taken together (runs of the same code: a pair's ratio is
 its own, so pairs of different runs, days or machines pool; the ratio of the medians does
@@ -24,7 +24,7 @@ import re
 import statistics
 import sys
 
-RUNS = Path(__file__).resolve().parent.parent / 'docs' / 'runs'
+RUNS = Path(__file__).resolve().parent.parent / 'docs' / 'runs' / 'bench' / 'auth'
 
 
 def run_order(path):
@@ -70,7 +70,7 @@ def pooled_row(bench, paths, runs):
 
 
 def main(argv=None):
-    """Print the table of the runs given (default: every ``docs/runs/bench_auth*.json``)."""
+    """Print the table of the runs given (default: every ``docs/runs/bench/auth/*.json``)."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('runs', nargs='*', type=Path)
     parser.add_argument('--pool', nargs='+', metavar='RUN', default=[],
@@ -79,7 +79,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     pool = [Path(name) if Path(name).suffix == '.json' else RUNS / f'{name}.json'
             for name in args.pool]
-    paths = args.runs or sorted((p for p in RUNS.glob('bench_auth*.json')
+    paths = args.runs or sorted((p for p in RUNS.glob('*.json')
                                  if 'tagging' not in p.stem), key=run_order)
     if not paths:
         parser.error(f'no runs given and none in {RUNS}')

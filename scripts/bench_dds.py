@@ -2,7 +2,9 @@
 """
 Measure what one observation -> action exchange costs through Fast DDS, beside in-process.
 
-    python scripts/bench_dds.py [--sizes 1 256] [--rounds 2000] [--json docs/runs/bench_dds.json]
+    python scripts/bench_dds.py [--sizes 1 256] [--rounds 2000] [--json OUT.json]
+
+(the committed run: ``--json docs/runs/bench/dds/exchange.json``).
 
 The lock-step tick sends, per UAV, one Observation (simulator -> agent) and one Action
 (agent -> simulator). This measures that exchange alone, without the world or a forward

@@ -13,7 +13,7 @@ training loop also with the previous release's extended o_i);
 prioritized replay sample + priority update at batch 320 from a full 200k buffer.
 
     python scripts/bench_learner.py --baseline 773c7c7 --pairs 4 --steps 3200
-        --json docs/runs/bench_learner_baseline.json
+        --json docs/runs/bench/learner/baseline.json
 
 With ``--baseline REV`` it does only this: REV's training loop (a git worktree of REV, its
 packages first on PYTHONPATH) alternated with this tree's (ABBA), each in its own process

@@ -2,7 +2,7 @@
 """
 Can an actor represent a heuristic from its o_i? Supervised imitation per observation mode.
 
-    python scripts/imitation_probe.py --json docs/runs/imitation_probe.json
+    python scripts/imitation_probe.py --json docs/runs/probes/imitation_probe.json
 
 Flies ``--teacher`` (safe_greedy) with ``--noise`` of its actions replaced by uniform ones
 (so the states are not only the teacher's own), in worlds of the released configuration

@@ -2,7 +2,7 @@
 """
 Profile in-process training (``uav_train``'s loop): where one run's time goes, by part.
 
-    python scripts/profile_learner.py --steps 8000 --json docs/runs/learner_profile.json
+    python scripts/profile_learner.py --steps 8000 --json docs/runs/bench/learner/profile.json
 
 Runs ``Trainer.run`` of the released configuration (world.yaml, train.yaml,
 ctde_release.yaml; ``--set`` overrides) for ``learning_starts + --steps`` env steps, with

@@ -32,7 +32,7 @@ def test_forgeries_are_dropped_counted_and_change_nothing(processes, ros_domain,
                '--set', 'swarm.weights_every_updates=25',
                '--set', 'swarm.action_timeout_s=5.0',
                # Under the flood a slow machine connects the graph late (60 s was too short
-               # with the test capped at 0.6 of a core: docs/runs/sched_throttled_14).
+               # with the test capped at 0.6 of a core: docs/runs/bench/sched/throttled).
                '--set', f'swarm.startup_timeout_s={patience(60):g}']
     launcher = subprocess.Popen([str(c) for c in command], env=ros_environment(ros_domain),
                                 cwd=REPO_ROOT, stdout=subprocess.PIPE,

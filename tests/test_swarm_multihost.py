@@ -1,8 +1,8 @@
 """
 The swarm across two hosts: the agents in one network namespace, the rest in another.
 
-Two network namespaces joined by a veth pair stand in for two machines (README.md,
-"Several machines"): host A runs the agents, host B the simulator, the trainer and the
+Two network namespaces joined by a veth pair stand in for two machines (docs/deployment.md,
+"Several hosts"): host A runs the agents, host B the simulator, the trainer and the
 monitor, in train mode. Both launchers run with ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4`` (the
 namespaces share ``/dev/shm``: a shared-memory path, Fast DDS's default on one host, would
 bypass the veth) and ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET``: SPDP multicast crosses the

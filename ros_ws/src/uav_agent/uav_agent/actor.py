@@ -116,7 +116,8 @@ class Actor:
         if whole:
             # The whole blocks as one stack (blocks, rows, in): numpy's matmul multiplies
             # each block by its own BLAS call, the same call as for a block alone, without
-            # a Python loop over the blocks (greedy 1.55x at B = 256: docs/runs/bench_actor.log).
+            # a Python loop over the blocks (greedy 1.55x at B = 256:
+            # docs/runs/bench/actor/stacked_blocks.log).
             parts.append(self._forward(x[:whole].reshape(-1, rows, self.obs_dim))
                          .reshape(whole, self.num_actions))
         if whole < len(x):

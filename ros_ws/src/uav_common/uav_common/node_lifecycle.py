@@ -29,7 +29,7 @@ itself: faulthandler prints ``Timeout (...)!`` and every thread's stack, then ex
 
 With Jazzy's wheels (rclpy 7.1.6, rmw_fastrtps, Fast DDS 2.14) the teardown hung for good in
 about one mission in fifty on a 2-core machine, at the stop, when every node leaves at once
-(``docs/runs/teardown_hang_14``): the rcl node's destruction (reached from an agent's
+(``docs/runs/faults/teardown_hang``): the rcl node's destruction (reached from an agent's
 EventsExecutor shutdown, or the monitor's ``destroy_node``) destroys the DDS participant,
 whose ``set_listener`` waits for its listener, while Fast DDS's discovery thread, inside
 that listener for a peer that was leaving, waits for a lock. The launcher waited out its

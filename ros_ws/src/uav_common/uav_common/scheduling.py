@@ -17,7 +17,7 @@ It shortened the tick by about a tenth on an idle two-core machine, but while it
 default one CI run of the test suite, on a machine several times slower than usual, took
 over 70 minutes and timed four training missions out, and with the CPU capped at 0.6 of a
 core a flooded training mission took 1.7x as long under it as under SCHED_OTHER (one pair,
-``docs/runs/sched_throttled_14``): with the cores scarce, the simulator waited longer for
+``docs/runs/bench/sched/throttled``): with the cores scarce, the simulator waited longer for
 one. No default should make a slow machine slower.
 
 A policy set on a thread is inherited by the threads it starts later (and by child

@@ -1,6 +1,6 @@
 # The released CTDE configuration (models/ctde_default.pt): an overlay on world.yaml and
 # train.yaml. Each value differs from the defaults for the reason given; the evidence is in
-# the README's ablation table (docs/runs/ablations).
+# docs/ablations.md (runs in docs/runs/ablations).
 #   uav_train --config ros_ws/src/uav_relay_sim/config/world.yaml \
 #             --config ros_ws/src/uav_trainer/config/train.yaml \
 #             --config ros_ws/src/uav_trainer/config/ctde_release.yaml --set training.seed=0
