@@ -10,7 +10,7 @@ with its interval over the pairs (both recomputed here from the runs' ticks/s, w
 ``bench_swarm``'s own functions, for runs made before the script printed them) and the
 in-process work of one weight push. docs/security.md's cost table is drawn from it.
 
-    python scripts/auth_table.py --pool actions_1 actions_2
+    python scripts/auth_table.py --pool RUN_A RUN_B
 
 adds one row of those runs' pairs taken together (runs of the same code: a pair's ratio is
 its own, so pairs of different runs, days or machines pool; the ratio of the medians does

@@ -100,9 +100,9 @@ def test_qos_profiles_come_from_the_table():
         graph.qos_profile('transitions', 'writer')
 
 
-def test_readme_topic_table_is_the_graph_contract():
-    """The README's topic table is exactly graph.readme_table() (regenerated from there)."""
-    text = (REPO_ROOT / 'README.md').read_text()
+def test_docs_topic_table_is_the_graph_contract():
+    """docs/interfaces.md's topic table is exactly graph.readme_table() (generated from it)."""
+    text = (REPO_ROOT / 'docs' / 'interfaces.md').read_text()
     section = text.split('## Topics', 1)[1]
     table = [line for line in section.splitlines() if line.startswith('|')]
     table = table[:len(graph.readme_table())]
