@@ -8,6 +8,7 @@ import sys
 
 from conftest import REPO_ROOT
 import pytest
+from test_swarm import node_logs, swarm
 from uav_common.params import ConfigError
 from uav_trainer.peers import ALGORITHMS, apply_peer_sets, CHANGES
 
@@ -84,3 +85,21 @@ def test_bad_algorithm_and_keys_are_named(tmp_path):
                                                   'task.reward=individual'])
     assert experiment.lr == 0.001 and algorithm.entropy_coef == 0.01
     assert task == {'reward': 'individual'}
+
+
+@pytest.mark.slow  # a BenchMARL experiment, then a mission through the ROS graph
+def test_a_peer_policy_flies_through_the_graph(ros_domain, tmp_path):
+    """The exported actors of IQL fly a mission on the agent nodes: no fallback, no drop."""
+    run_dir = tmp_path / 'iql'
+    result = uav_train('--algorithm', 'iql', *TINY, '--run-dir', run_dir)
+    assert result.returncode == 0, result.stdout + result.stderr
+    mission = tmp_path / 'mission'
+    flown = swarm('execute', '--checkpoint', run_dir / 'policy.pt', '--worlds', 2, '--steps',
+                  30, domain_id=ros_domain, run_dir=mission)
+    assert flown.returncode == 0, flown.stdout + flown.stderr + node_logs(mission)
+    summary = json.loads((mission / 'summary.json').read_text())
+    assert summary['policy'] == 'ctde' and summary['ticks'] == 30
+    assert summary['fallbacks'] == 0 and summary['dropped_messages'] == {}
+    for agent in range(5):  # the paper's five UAVs, each its own node and its own slice
+        log = (mission / 'logs' / f'agent_{agent}.log').read_text()
+        assert str(run_dir / 'policy.pt') in log, log
