@@ -1,0 +1,65 @@
+"""The scenario recipe: seeds trained side by side, a model chosen by its rule, held out."""
+
+import json
+
+import pytest
+import train_scenario
+
+pytestmark = pytest.mark.slow  # two tiny training runs in processes of their own
+
+TINY = ['training.total_env_steps=640', 'training.num_worlds=8',
+        'training.learning_starts=96', 'training.buffer_size=2000',
+        'training.log_every=160', 'training.eval_every=320', 'training.eval_episodes=2',
+        'training.checkpoint_every=320', 'learner.batch_size=32',
+        'learner.actor_hidden=[16]', 'learner.critic_hidden=[16]']
+
+
+def test_two_seeds_are_trained_chosen_evaluated_and_released(tmp_path):
+    """choice.json follows the rule, heldout covers both seeds, a rerun trains nothing."""
+    out, models = tmp_path / 'crowded', tmp_path / 'models'
+    models.mkdir()
+    argv = ['--scenario', 'crowded', '--seeds', '0', '1', '--out', str(out), '--episodes',
+            '2', '--release', '--models', str(models)]
+    for item in TINY:
+        argv += ['--set', item]
+    assert train_scenario.main(argv) == 0
+    choice = json.loads((out / 'choice.json').read_text())
+    values = {int(s): v for s, v in choice['training_time_throughput_mbps'].items()}
+    assert set(values) == {0, 1} and choice['chosen_seed'] == max(values, key=values.get)
+    for seed in (0, 1):
+        summary = json.loads((out / f'seed_{seed}' / 'summary.json').read_text())
+        assert summary['throughput_mbps']['mean'] == values[seed]
+    heldout = json.loads((out / 'heldout.json').read_text())
+    assert heldout['scenario'] == heldout['trained_scenario'] == 'crowded'
+    assert heldout['seeds'] == ['ctde (seed_0)', 'ctde (seed_1)']
+    assert heldout['episodes'] == 2 and heldout['best_heuristic']
+    chosen = out / f'seed_{choice["chosen_seed"]}'
+    assert (models / 'crowded.pt').read_bytes() == (chosen / 'policy.pt').read_bytes()
+    assert (models / 'crowded.yaml').read_text() == (chosen / 'config.yaml').read_text()
+    # A finished seed is kept: the second call trains nothing and chooses the same.
+    stamps = {s: (out / f'seed_{s}' / 'policy.pt').stat().st_mtime_ns for s in (0, 1)}
+    assert train_scenario.main(argv) == 0
+    assert {s: (out / f'seed_{s}' / 'policy.pt').stat().st_mtime_ns for s in (0, 1)} == stamps
+    assert json.loads((out / 'choice.json').read_text()) == choice
+
+
+def test_an_unknown_scenario_lists_the_known_ones(capsys):
+    """Nothing is trained for a name that is not a scenario."""
+    with pytest.raises(SystemExit):
+        train_scenario.main(['--scenario', 'crowdd'])
+    assert "unknown scenario 'crowdd' (known: " in capsys.readouterr().err
+
+
+def test_the_command_resumes_an_interrupted_seed(tmp_path):
+    """A seed with a latest checkpoint resumes; a fresh one gets the recipe and its seed."""
+    fresh = train_scenario.command('paper', [], ['learner.n_step=3'], 4, tmp_path / 'a')
+    assert fresh[:3] == ['uav_train', '--scenario', 'paper']
+    configs = [fresh[i + 1] for i, a in enumerate(fresh) if a == '--config']
+    assert [p.rsplit('/', 1)[-1] for p in configs] == ['world.yaml', 'train.yaml',
+                                                       'ctde_release.yaml']
+    assert 'learner.n_step=3' in fresh and 'training.seed=4' in fresh
+    latest = tmp_path / 'b' / 'checkpoints' / 'latest.pt'
+    latest.parent.mkdir(parents=True)
+    latest.write_bytes(b'')
+    assert train_scenario.command('paper', [], [], 4, tmp_path / 'b') == [
+        'uav_train', '--resume', str(latest)]
