@@ -124,6 +124,9 @@ def scenario_section(scenario, payloads, references):
         thr = summary['throughput_mbps']
         seeds = ', '.join(f'{payload["results"][s]["throughput_mbps"]["mean"]:.3f}'
                           for s in payload['seeds'])
+        if len(payload['seeds']) == 1:  # one seed: its interval over the episodes
+            only = payload['results'][payload['seeds'][0]]['throughput_mbps']
+            seeds = f'{fmt(**only)} (over episodes)'
         walls = [r['wall_s'] for r in payload['runs'] if r.get('wall_s')]
         wall = f'{np.mean(walls) / 60:.0f}' if walls else '-'
         ratio = f'{thr["mean"] / best_thr:.2f}x' if best_thr else '-'
@@ -146,7 +149,10 @@ def bar_figure(scenario, payloads, references, path):
     names, means, errors, colors = [], [], [], []
     for method, payload in payloads:
         thr = payload['ctde_across_seeds']['throughput_mbps']
-        names.append(f'{method}\n({len(payload["seeds"])} seeds)')
+        if len(payload['seeds']) == 1:  # one seed: its interval over the episodes
+            thr = payload['results'][payload['seeds'][0]]['throughput_mbps']
+        count = len(payload['seeds'])
+        names.append(f'{method}\n({count} seed{"s" if count > 1 else ", episodes"})')
         means.append(thr['mean'])
         errors.append(thr['ci95'] or 0.0)
         colors.append('tab:blue' if method == 'ctde' else 'tab:orange')
@@ -160,8 +166,8 @@ def bar_figure(scenario, payloads, references, path):
     ax.bar(range(len(names)), means, yerr=errors, color=colors, capsize=3)
     ax.set_xticks(range(len(names)), names, fontsize=7)
     ax.set_ylabel('held-out throughput (Mbit/s)')
-    ax.set_title(f'{scenario}: methods (95 % CI over seeds), heuristics and planner '
-                 '(over episodes)', fontsize=9)
+    ax.set_title(f'{scenario}: methods (95 % CI over seeds; one seed: over episodes), '
+                 'heuristics and planner (over episodes)', fontsize=9)
     ax.grid(axis='y', alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

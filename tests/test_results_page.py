@@ -57,7 +57,7 @@ def test_the_page_groups_evaluates_once_and_draws(tmp_path, monkeypatch):
     assert ctde['results']['ctde (seed_1)']['throughput_mbps']['mean'] == thr
     assert iql['ctde_across_seeds']['throughput_mbps']['mean'] == pytest.approx(thr)
     assert f'| **ctde** | 2 | {thr:.3f} ± 0.000 | {thr:.3f}, {thr:.3f} |' in page
-    assert f'| **iql** | 1 | {thr:.3f} | {thr:.3f} |' in page
+    assert f'| **iql** | 1 | {thr:.3f} | {thr:.3f} ± ' in page and '(over episodes)' in page
     assert '| planner (reference) |' in page and '| safe_greedy |' in page
     for name in ('results_paper.png', 'learning_curves_paper.png'):
         assert (figures / name).stat().st_size > 1000
