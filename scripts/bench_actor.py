@@ -57,8 +57,8 @@ def main(argv=None):
     os.environ['OPENBLAS_NUM_THREADS'] = args.blas_threads
     import numpy as np
     from uav_agent.actor import Actor
-    from uav_agent.actor_file import agent_tensors, read_actors
-    meta, state, _ = read_actors(args.checkpoint)
+    from uav_agent.policy_format import agent_tensors, read_policy
+    meta, state, _ = read_policy(args.checkpoint)
     tensors = agent_tensors(state, meta['hidden'], args.agent, meta['num_actions'])
     with tempfile.TemporaryDirectory() as folder:
         previous_module = load_previous(args.previous, folder)

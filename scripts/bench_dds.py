@@ -219,9 +219,9 @@ def main(argv=None):
         return echo(args)
     if args.rounds < 10 or args.repeats < 1 or args.gap_ms < 0 or min(args.sizes) < 1:
         parser.error('--rounds >= 10, --repeats >= 1, --gap-ms >= 0 and sizes >= 1')
-    from uav_agent.actor_file import read_actors
+    from uav_agent.policy_format import read_policy
     try:
-        meta = read_actors(args.checkpoint)[0]
+        meta = read_policy(args.checkpoint)[0]
     except (OSError, ValueError) as error:
         parser.error(f'--checkpoint {args.checkpoint}: {error}')
     key = os.urandom(32)  # the echo's copy goes through its environment (BENCH_DDS_KEY)

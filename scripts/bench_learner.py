@@ -37,9 +37,9 @@ import time
 
 import numpy as np
 import torch
-from uav_agent.q_network import layer_sizes, StackedQNetwork
 from uav_common.registry import resolve_sections
 from uav_trainer.learner import CTDELearner
+from uav_trainer.q_network import layer_sizes, StackedQNetwork
 from uav_trainer.replay import PrioritizedReplay
 from uav_trainer.training import Trainer
 

@@ -113,12 +113,12 @@ import time
 
 import numpy as np
 import torch
-from uav_agent.policy_file import GreedyActorPolicy, load_actors
 from uav_common.policy_interface import PolicyView
 from uav_common.swarm_config import SwarmConfig
 from uav_common.world_config import load_world_config
 from uav_relay_sim.tick_phases import format_summary
 from uav_relay_sim.world import RelayWorld
+from uav_trainer.policy_file import GreedyActorPolicy, load_actors
 
 SIZES = (1, 16, 64, 256)
 STEPS = {1: 1000, 16: 600, 64: 500, 256: 250}  # 2-5 s of ticks each on 2 cores

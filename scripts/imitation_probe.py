@@ -79,7 +79,7 @@ def make_teacher(name, world_config, baseline_config, seed):
 def fit(observations, labels, hidden, iterations, batch, seed, held_out):
     """Fit the stacked actors by cross-entropy; return the held-out agreement and them."""
     import torch
-    from uav_agent.q_network import StackedQNetwork
+    from uav_trainer.q_network import StackedQNetwork
     torch.manual_seed(seed)
     x = torch.as_tensor(observations)
     y = torch.as_tensor(labels)

@@ -28,11 +28,11 @@ import matplotlib.pyplot as plt  # noqa: E402,I100
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 from uav_agent.baselines import BASELINES, make_baseline  # noqa: E402
-from uav_agent.policy_file import GreedyActorPolicy, load_actors  # noqa: E402
 from uav_bringup.planner import PLANNER_NAME, PlannerPolicy  # noqa: E402
 from uav_common.registry import resolve_sections  # noqa: E402
 from uav_common.scenarios import scenario_description, scenario_names  # noqa: E402
 from uav_relay_sim.evaluation import evaluate  # noqa: E402
+from uav_trainer.policy_file import GreedyActorPolicy, load_actors  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 MODELS = REPO / 'models'

@@ -30,13 +30,13 @@ import sys
 import numpy as np
 from tqdm import tqdm
 from uav_agent.baselines import BASELINES, make_baseline
-from uav_agent.policy_file import GreedyActorPolicy, load_actors
 from uav_bringup.planner import PLANNER_NAME, PlannerPolicy
 from uav_common.baseline_config import BaselineConfig
 from uav_common.registry import resolve_sections
 from uav_common.scenarios import identify_scenario, model_misfit
 from uav_common.world_config import load_world_config
 from uav_relay_sim.evaluation import evaluate
+from uav_trainer.policy_file import GreedyActorPolicy, load_actors
 import yaml
 
 KEYS = ('throughput_mbps', 'collision_rate', 'collision_penalty', 'jammer_distance_m',

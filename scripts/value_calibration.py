@@ -17,13 +17,13 @@ import json
 from pathlib import Path
 import sys
 
-from uav_agent.checkpoint_io import load_checkpoint
-from uav_agent.policy_file import GreedyActorPolicy
 from uav_common.registry import resolve_sections
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
+from uav_trainer.checkpoint_io import load_checkpoint
 from uav_trainer.checkpoints import load_core
 from uav_trainer.learning import LearningCore, ValueCalibration
+from uav_trainer.policy_file import GreedyActorPolicy
 
 
 def calibration(path, episodes, seed):

@@ -29,12 +29,12 @@ from rclpy.node import Node
 import torch
 from uav_agent.actor import architecture_name
 from uav_agent.policy_weights import weights_message
-from uav_agent.q_network import StackedQNetwork
 from uav_common import graph
 from uav_common.auth import MissionKey
 from uav_common.registry import resolve_sections
 from uav_common.swarm_messages import action_message, transition_message
 from uav_msgs.msg import Action, Observation, PolicyWeights, Transition
+from uav_trainer.q_network import StackedQNetwork
 
 
 class Rogue(Node):

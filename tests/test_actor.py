@@ -1,4 +1,4 @@
-"""The torch-free actor an agent flies, and the torch-free reader of its file."""
+"""The torch-free actor an agent flies, the published policy format and its reader."""
 
 import collections
 import datetime
@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 import torch
 from uav_agent.actor import Actor, masked_argmax
-from uav_agent.actor_file import load_agent_actor
-from uav_agent.checkpoint_io import load_checkpoint, save_atomic
-from uav_agent.policy_file import agent_actor, GreedyActorPolicy, load_actors, save_policy
-from uav_agent.q_network import StackedQNetwork
+from uav_agent.policy_format import load_agent_actor, NoPolicy, read_policy
 from uav_agent.torch_file import read_torch_file
 from uav_common.policy_interface import PolicyView
+from uav_trainer.checkpoint_io import load_checkpoint, save_atomic
+from uav_trainer.policy_file import agent_actor, GreedyActorPolicy, load_actors, save_policy
+from uav_trainer.q_network import StackedQNetwork
 
-from workspace import REPO_ROOT
+from workspace import python_modules, REPO_ROOT
 
 MODEL = REPO_ROOT / 'models' / 'ctde_default.pt'
 
@@ -195,21 +195,55 @@ def test_an_agent_reads_its_own_slice_as_the_evaluation_does(tmp_path):
                           agent_actor(small, 1).q_values(obs[:, :6]))
     not_ours = tmp_path / 'other.pt'
     torch.save({'format': 'something-else'}, not_ours)
-    with pytest.raises(ValueError, match='not a uav-relay-marl checkpoint'):
+    with pytest.raises(ValueError, match='not a uav-relay-marl policy or checkpoint'):
         load_agent_actor(not_ours, 0)
 
 
-def test_an_agent_node_does_not_import_torch():
-    """The agent process, whatever it flies, starts and exits without torch."""
-    code = ('import sys, uav_agent.agent_node, uav_agent.actor_file\n'
-            'assert "torch" not in sys.modules, sorted(m for m in sys.modules if "torch" in m)')
-    subprocess.run([sys.executable, '-c', code], check=True, timeout=120)
+def test_the_policy_format_is_versioned(tmp_path):
+    """Released files (no version field) read as version 1; an unknown version is refused."""
+    released = read_torch_file(MODEL)
+    assert 'format_version' not in released  # written before the field was
+    assert read_policy(MODEL)[0]['num_agents'] == released['num_agents']
+    small = trained_like_actors(2, hidden=(8,))
+    path = tmp_path / 'policy.pt'
+    save_policy(path, small, {'num_uavs': 2})
+    assert read_torch_file(path)['format_version'] == 1
+    future = tmp_path / 'future.pt'
+    save_atomic({**torch.load(path, weights_only=True), 'format_version': 2}, future)
+    with pytest.raises(ValueError, match='format version 2; this reader knows version 1'):
+        load_agent_actor(future, 0)
+    with pytest.raises(NoPolicy, match='carries no published policy'):
+        read_policy(_write(tmp_path / 'other.pt', {'format': 'uav-relay-marl/ctde-foo'}))
+
+
+def _write(path, payload):
+    """Save ``payload`` with torch.save; return ``path``."""
+    torch.save(payload, path)
+    return path
+
+
+def test_every_uav_agent_module_imports_without_torch():
+    """A UAV host installs no torch: no module of uav_agent (its node included) imports it."""
+    modules = [name for name, _ in python_modules('uav_agent')]
+    assert 'uav_agent.agent_node' in modules and 'uav_agent.policy_format' in modules
+    code = ('import importlib, sys\n'
+            f'for name in {modules!r}:\n'
+            '    importlib.import_module(name)\n'
+            'leaked = sorted(m for m in sys.modules if m.split(".")[0] == "torch")\n'
+            'sys.exit("torch imported: " + ", ".join(leaked[:5]) if leaked else 0)\n')
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stderr
+    probe = subprocess.run([sys.executable, '-c', code.replace(
+        f'{modules!r}', "['uav_trainer.q_network']")], capture_output=True, text=True,
+        timeout=120)
+    assert 'torch imported' in probe.stderr  # the probe sees torch when a module imports it
 
 
 def test_q_values_do_not_depend_on_the_blas_thread_count():
     """An agent runs one OpenBLAS thread, an evaluation the default: the same bits."""
     code = ('import hashlib, numpy as np\n'
-            'from uav_agent.actor_file import load_agent_actor\n'
+            'from uav_agent.policy_format import load_agent_actor\n'
             f'actor = load_agent_actor({str(MODEL)!r}, 2)[0]\n'
             'rng, digest = np.random.default_rng(0), hashlib.sha256()\n'
             'for b in (1, 3, 64, 256, 1024):\n'

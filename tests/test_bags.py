@@ -374,7 +374,7 @@ def in_process_transitions(world_config, policy_name, worlds, ticks, seed):
 @pytest.mark.graph  # the module-scoped mission fixture flies one
 def test_offline_training_from_the_bag_equals_in_process_training(mission, tmp_path):
     """uav_train --from-bag = the learner fed the same transitions in-process, bit for bit."""
-    from uav_agent.policy_file import load_actors
+    from uav_trainer.policy_file import load_actors
     from uav_trainer.bag_training import TransitionTrainer
     from uav_common.registry import resolve_sections
     sets = ['training.learning_starts=64', 'learner.batch_size=16',

@@ -8,13 +8,13 @@ import sys
 import time
 
 import pytest
-from uav_agent.checkpoint_io import load_checkpoint
-from uav_agent.policy_file import load_actors, save_policy
-from uav_agent.q_network import StackedQNetwork
+from uav_trainer.checkpoint_io import load_checkpoint
+from uav_trainer.policy_file import load_actors, save_policy
+from uav_trainer.q_network import StackedQNetwork
 
 WRITER = """
 import sys, torch
-from uav_agent.checkpoint_io import save_atomic
+from uav_trainer.checkpoint_io import save_atomic
 path = sys.argv[1]
 big = {"format": "uav-relay-marl/checkpoint", "replay": torch.ones(400_000_000 // 4)}
 print("writing", flush=True)
@@ -42,7 +42,7 @@ def kill_mid_write(path, tmp_path):
 @pytest.mark.slow
 def test_a_killed_checkpoint_write_leaves_the_previous_checkpoint(tmp_path):
     """latest.pt written, then a SIGKILL mid-way through the next write: it still loads."""
-    from uav_agent.checkpoint_io import save_atomic
+    from uav_trainer.checkpoint_io import save_atomic
     path = tmp_path / 'checkpoints' / 'latest.pt'
     save_atomic({'format': 'uav-relay-marl/checkpoint', 'env_steps': 123}, path)
     kill_mid_write(path, tmp_path)

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 import torch
-from uav_agent.q_network import epsilon_greedy, masked_argmax
 from uav_common.learner_config import LearnerConfig
 from uav_trainer.learner import CTDELearner, polyak
+from uav_trainer.q_network import epsilon_greedy, masked_argmax
 
 N, OBS, STATE, ACTIONS, B = 2, 3, 4, 5, 2
 

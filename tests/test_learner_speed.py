@@ -4,13 +4,13 @@ import bench_learner  # scripts/, on sys.path by conftest
 import numpy as np
 import pytest
 import torch
-from uav_agent.q_network import RunningNorm
 from uav_common.learner_config import LearnerConfig
 from uav_common.params import ConfigError
 from uav_common.world_config import WorldConfig
 from uav_relay_sim.world import RelayWorld
 from uav_trainer import training, uav_train
 from uav_trainer.learner import CTDELearner
+from uav_trainer.q_network import RunningNorm
 
 N, OBS, STATE, ACTIONS, B = 3, 6, 5, 4, 16
 

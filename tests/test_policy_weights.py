@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from uav_agent.actor import Actor, architecture_name
 from uav_agent.policy_weights import check_weights, weights_digest, WeightsRejected
-from uav_agent.q_network import StackedQNetwork
+from uav_trainer.q_network import StackedQNetwork
 
 
 def message(version=3, agent=1, epoch=0, **changes):

@@ -21,10 +21,10 @@ from test_fastdds_shm import assert_no_segment_left
 from test_scheduling import thread_policies
 import torch
 from uav_agent.baselines import make_baseline
-from uav_agent.policy_file import load_actors
 from uav_common.world_config import WorldConfig
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
+from uav_trainer.policy_file import load_actors
 
 POLICY = REPO_ROOT / 'models' / 'ctde_default.pt'
 LAUNCH_TIMEOUT_S = patience(180)
@@ -125,6 +125,28 @@ def test_a_checkpoint_flies_a_scenario_in_its_own_observation():
     args = parse_args(['execute', '--scenario', 'large', '--checkpoint', str(POLICY)])
     with pytest.raises(ValueError, match='do not fit a world of 10 UAVs'):
         mission_sections(args, 'execute', POLICY)
+
+
+def test_a_checkpoint_older_than_the_published_policy_flies_exported(tmp_path):
+    """A v2 training checkpoint carries no policy agents read: the launcher exports one."""
+    from uav_agent.policy_format import load_agent_actor
+    from uav_bringup.uav_swarm import agents_checkpoint, mission_sections, parse_args
+    released = torch.load(POLICY, weights_only=True)
+    old = tmp_path / 'latest.pt'  # the layout of a v2 checkpoint's actors and world
+    torch.save({'format': 'uav-relay-marl/ctde-checkpoint-v2',
+                'actors_meta': {k: released[k] for k in ('num_agents', 'obs_dim',
+                                                         'num_actions', 'hidden')},
+                'learner': {'actors': released['actors']},
+                'configs': {'world': released['world']}}, old)
+    args = parse_args(['execute', '--checkpoint', str(old)])
+    assert mission_sections(args, 'execute', old)['world'] == mission_sections(
+        parse_args(['execute', '--checkpoint', str(POLICY)]), 'execute', POLICY)['world']
+    assert agents_checkpoint(POLICY, tmp_path) == POLICY  # a policy file flies as it is
+    flown = agents_checkpoint(old, tmp_path)
+    assert flown == tmp_path / 'flown_policy.pt'
+    obs = np.random.default_rng(1).normal(size=(32, released['obs_dim'])).astype(np.float32)
+    assert np.array_equal(load_agent_actor(flown, 3)[0].q_values(obs),
+                          load_agent_actor(POLICY, 3)[0].q_values(obs))
 
 
 def test_execute_from_checkpoint_equals_uav_evaluate(ros_domain, tmp_path):
@@ -417,7 +439,7 @@ def test_rejected_weights_leave_the_agent_flying_its_previous_ones(processes, ro
                                                                    ros_node):
     """Wrong shape, NaN, a bad digest or an old version: logged, and v1 keeps flying."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from uav_agent.policy_file import agent_actor
+    from uav_trainer.policy_file import agent_actor
     from uav_agent.policy_weights import weights_digest, weights_message
     from uav_msgs.msg import Action, Observation, PolicyWeights
     from uav_common import graph
@@ -441,7 +463,7 @@ def test_rejected_weights_leave_the_agent_flying_its_previous_ones(processes, ro
         assert time.monotonic() < deadline, processes.logs()
         ros_node.executor.spin_once(timeout_sec=0.1)
 
-    from uav_agent.q_network import StackedQNetwork
+    from uav_trainer.q_network import StackedQNetwork
     world = WorldConfig()
     # Actors of the agent's own default architecture in the world.yaml world (the released
     # model flies another observation), with their normalisation statistics set.

@@ -5,7 +5,6 @@ import types
 import numpy as np
 import pytest
 from uav_agent.actor import Actor
-from uav_agent.policy_file import agent_actor, load_actors
 from uav_agent.policy_weights import check_weights, read_weights_message, weights_message
 from uav_agent.policy_weights import WeightsRejected
 from uav_common.params import ConfigError, sections_from_parameters
@@ -17,6 +16,7 @@ from uav_common.swarm_messages import (action_bytes, action_message, MessageErro
                                        transition_message, world_state_message)
 from uav_common.world_config import load_world_config, WorldConfig
 from uav_relay_sim.world import RelayWorld
+from uav_trainer.policy_file import agent_actor, load_actors
 from workspace import REPO_ROOT
 
 OBS_DIM = WorldConfig().obs_dim

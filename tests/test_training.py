@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 import torch
-from uav_agent.checkpoint_io import load_checkpoint
-from uav_agent.policy_file import load_actors
 from uav_common.registry import resolve_sections
+from uav_trainer.checkpoint_io import load_checkpoint
+from uav_trainer.policy_file import load_actors
 from uav_trainer.training import Trainer
 from workspace import REPO_ROOT
 
@@ -180,6 +180,39 @@ def test_old_checkpoints_resume_with_the_defaults_of_keys_added_since(tmp_path):
     other = Trainer(tiny_sections('learner.teacher=safe_greedy'), tmp_path / 'other')
     with pytest.raises(ValueError, match='teacher'):
         other.load_checkpoint(old)
+
+
+def test_a_checkpoint_carries_the_policy_agents_fly_and_a_v2_one_still_loads(tmp_path):
+    """v3 carries its actors as a published policy; a v2 file resumes, exports, is named."""
+    from uav_agent.policy_format import load_agent_actor, NoPolicy
+    from uav_trainer.policy_file import agent_actor, export_policy
+    whole = Trainer(tiny_sections(), tmp_path / 'whole')
+    whole.run()
+    path = tmp_path / 'whole' / 'checkpoints' / 'step_000000320.pt'
+    payload = torch.load(path, weights_only=True)
+    assert payload['format'] == 'uav-relay-marl/ctde-checkpoint-v3'
+    actors, world = load_actors(path)
+    assert world == payload['configs']['world']
+    obs = np.random.default_rng(0).normal(size=(16, actors.obs_dim)).astype(np.float32) * 9
+    for agent in (0, 4):
+        flown = load_agent_actor(path, agent)[0]  # what an agent node reads, no torch
+        assert np.array_equal(flown.q_values(obs), agent_actor(actors, agent).q_values(obs))
+    legacy = {k: v for k, v in payload.items() if k != 'policy'}
+    legacy['format'] = 'uav-relay-marl/ctde-checkpoint-v2'  # as written before v3
+    old = tmp_path / 'v2.pt'
+    torch.save(legacy, old)
+    with pytest.raises(NoPolicy, match='ctde-checkpoint-v2 file carries no published policy'):
+        load_agent_actor(old, 0)
+    old_actors, old_world = load_actors(old)
+    assert old_world == world
+    for a, b in zip(actors.state_dict().values(), old_actors.state_dict().values()):
+        assert torch.equal(a, b)
+    export_policy(old, tmp_path / 'exported.pt')
+    assert np.array_equal(load_agent_actor(tmp_path / 'exported.pt', 2)[0].q_values(obs),
+                          agent_actor(actors, 2).q_values(obs))
+    resumed = Trainer(tiny_sections(), tmp_path / 'resumed')
+    resumed.load_checkpoint(old)
+    assert resumed.env_steps == 320
 
 
 def test_teacher_labels_are_the_heuristics_actions_at_the_stored_state(tmp_path):

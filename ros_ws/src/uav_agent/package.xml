@@ -3,12 +3,11 @@
 <package format="3">
   <name>uav_agent</name>
   <version>0.1.0</version>
-  <description>Decentralized per-UAV Q-network actor (pure torch) and the agent node that flies it on local observations only.</description>
+  <description>Decentralized per-UAV actor (a numpy Q-network, no torch), the published policy format it reads, the heuristic baselines, and the agent node that flies them on local observations only.</description>
   <maintainer email="maintainers@uav-relay-marl.org">uav-relay-marl maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-torch</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>uav_common</exec_depend>
   <exec_depend>uav_msgs</exec_depend>

@@ -3,7 +3,7 @@
 <package format="3">
   <name>uav_trainer</name>
   <version>0.1.0</version>
-  <description>Centralized critic, prioritized replay and the CTDE learner (pure torch), and the trainer node.</description>
+  <description>The CTDE learner (pure torch): the stacked Q-networks, centralized critic, prioritized replay, checkpoints and policy files; the trainer node, uav_train and the BenchMARL peers.</description>
   <maintainer email="maintainers@uav-relay-marl.org">uav-relay-marl maintainers</maintainer>
   <license>Apache-2.0</license>
 

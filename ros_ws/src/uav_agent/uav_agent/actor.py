@@ -3,7 +3,7 @@ One agent's actor as it flies: a numpy MLP Q-network over its own observation.
 
 An agent node holds only this (no torch: it starts in a fraction of the time and exits
 without torch's native teardown), and every in-process evaluation flies the same class
-(``uav_agent.policy_file.GreedyActorPolicy``), so a mission through the ROS graph and an
+(``uav_trainer.policy_file.GreedyActorPolicy``), so a mission through the ROS graph and an
 in-process evaluation choose the same actions bit for bit. The tensors are those the
 trainer exports (``StackedQNetwork.agent_tensors``, ``torch.nn.Linear`` layout:
 ``net.<2k>.weight`` ``(out, in)``, ``net.<2k>.bias`` ``(out,)``, ``obs_norm.mean`` and

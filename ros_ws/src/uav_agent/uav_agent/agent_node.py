@@ -10,8 +10,9 @@ the tick, tagged with the policy version it flew. Modes:
 
 * ``train``: epsilon-greedy over the allowed actions (epsilon follows the training
   section's schedule over env steps = tick x B); weights come from the trainer.
-* ``execute``: greedy (epsilon = 0) from ``checkpoint`` (a policy file or a training
-  checkpoint; only this agent's slice is kept) or from the trainer's weights.
+* ``execute``: greedy (epsilon = 0) from ``checkpoint`` (a file in the published policy
+  format, ``uav_agent.policy_format``: a policy file, or a training checkpoint that carries
+  one; only this agent's slice is kept) or from the trainer's weights.
 * ``baseline``: flies the heuristic ``policy`` (``uav_agent.baselines``); heuristics
   read global positions by definition, so this mode alone subscribes to ``world_state``.
 
@@ -30,7 +31,8 @@ flying what it had. Its actions are tagged with the same key and name the observ
 they answer (``Action.observation_tag``, that observation's tag).
 
 No agent imports torch: a learned actor is a numpy MLP (``uav_agent.actor``) read from its
-file without torch (``uav_agent.actor_file``), the very code an in-process evaluation flies.
+file without torch (``uav_agent.policy_format``), the very code an in-process evaluation
+flies.
 That saves several seconds of start-up on 2 cores, and torch's native teardown at exit
 (about 2.5 s there).
 """
@@ -44,8 +46,8 @@ import numpy as np  # noqa: I100
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from uav_agent.actor import Actor
-from uav_agent.actor_file import load_agent_actor
 from uav_agent.baselines import BASELINES, make_baseline
+from uav_agent.policy_format import load_agent_actor
 from uav_agent.policy_weights import check_weights, read_weights_message, WeightsRejected
 from uav_agent.schedules import linear_schedule
 from uav_common import graph, scheduling

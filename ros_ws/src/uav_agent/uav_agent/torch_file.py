@@ -2,7 +2,7 @@
 Read a file written by ``torch.save`` without importing torch: tensors become numpy arrays.
 
 An agent node loads its actor from a policy file or a training checkpoint
-(``uav_agent.checkpoint_io.save_atomic`` writes both with ``torch.save``); importing torch
+(``uav_trainer.checkpoint_io.save_atomic`` writes both with ``torch.save``); importing torch
 for that costs several seconds of start-up on two cores and about 2.5 s of native
 teardown at exit. This reader understands torch's zip format (``torch.save``'s default
 since torch 1.6): ``<archive>/data.pkl`` is a pickle whose persistent ids name the raw

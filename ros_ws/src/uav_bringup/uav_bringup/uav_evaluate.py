@@ -25,7 +25,6 @@ import sys
 
 from tqdm import tqdm
 from uav_agent.baselines import BASELINES, make_baseline
-from uav_agent.policy_file import GreedyActorPolicy, load_actors
 from uav_bringup.planner import PLANNER_NAME, PlannerPolicy
 from uav_common.params import ConfigError
 from uav_common.registry import resolve_sections
@@ -33,6 +32,7 @@ from uav_common.scenarios import identify_scenario, model_misfit
 from uav_common.world_config import load_world_config
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate, MissionTrace
+from uav_trainer.policy_file import GreedyActorPolicy, load_actors
 
 POLICIES = (*BASELINES, PLANNER_NAME)
 TABLE_KEYS = ('throughput_mbps', 'collision_rate', 'collision_penalty', 'jammer_distance_m',

@@ -43,6 +43,7 @@ import argparse
 import contextlib
 import dataclasses
 import datetime
+import functools
 import json
 import os
 from pathlib import Path
@@ -173,6 +174,55 @@ def yaml_value(value):
         '...').strip()
 
 
+def checkpoint_actors(checkpoint):
+    """
+    Return ``(meta, trained world, published)`` of the actors in ``--checkpoint``, read once.
+
+    ``published`` is whether the file carries the published policy agents read (a policy
+    file, a training checkpoint since v3). An older training checkpoint carries none: its
+    actors are read by the trainer's reader then (torch, only for such a file).
+
+    :raises ConfigError: naming the file, if it holds no actors of ours.
+    """
+    try:
+        stat = os.stat(checkpoint)
+    except OSError as error:
+        raise ConfigError(f'--checkpoint {checkpoint}: {error}') from None
+    return _checkpoint_actors(checkpoint, stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=4)
+def _checkpoint_actors(checkpoint, mtime_ns, size):
+    """``checkpoint_actors`` of one version of a file (a checkpoint's replay is large)."""
+    del mtime_ns, size  # the cache's key only
+    from uav_agent.policy_format import NoPolicy, read_policy  # no torch in the launcher
+    try:
+        try:
+            meta, _, world = read_policy(checkpoint)
+            return meta, world, True
+        except NoPolicy:
+            from uav_trainer.policy_file import read_actors
+            meta, _, world = read_actors(checkpoint)
+            return meta, world, False
+    except (OSError, ValueError, KeyError) as error:
+        raise ConfigError(f'--checkpoint {checkpoint}: {error}') from None
+
+
+def agents_checkpoint(checkpoint, run_dir):
+    """
+    Return the file the agents fly: ``checkpoint``, or its exported policy when it has none.
+
+    A training checkpoint older than v3 carries no published policy: its actors are
+    written to ``RUN/flown_policy.pt`` (``uav_trainer.policy_file.export_policy``).
+    """
+    if checkpoint_actors(checkpoint)[2]:
+        return checkpoint
+    from uav_trainer.policy_file import export_policy
+    path = run_dir / 'flown_policy.pt'
+    export_policy(checkpoint, path)
+    return path
+
+
 def mission_sections(args, mode, checkpoint, key_file=None, mission_id=None):
     """Resolve the run's config: files, then the flags, then ``--set`` overrides."""
     overrides = []
@@ -181,11 +231,7 @@ def mission_sections(args, mode, checkpoint, key_file=None, mission_id=None):
                       f'swarm.mission_id={yaml_value(mission_id)}']
     actors, base = None, None
     if mode == 'execute' and checkpoint is not None:
-        from uav_agent.actor_file import read_actors  # no torch in the launcher
-        try:
-            actors, _, trained_world = read_actors(checkpoint)
-        except (OSError, ValueError, KeyError) as error:
-            raise ConfigError(f'--checkpoint {checkpoint}: {error}') from None
+        actors, trained_world, _ = checkpoint_actors(checkpoint)
         # Fly it in the world it was trained in, as uav_evaluate does: that world is the
         # layer under the files, the scenario and the flags.
         base = {'world': trained_world}
@@ -362,8 +408,15 @@ class Swarm:
         self.remove_left_segments()
 
 
-def node_arguments(config_path, run_dir, mode, sections, args, checkpoint, baseline):
-    """Return ``{process name: (module, ros args)}`` of the nodes this host starts."""
+def node_arguments(config_path, run_dir, mode, sections, args, checkpoint, baseline,
+                   flown=None):
+    """
+    Return ``{process name: (module, ros args)}`` of the nodes this host starts.
+
+    Agents start from ``flown`` (``agents_checkpoint``; ``checkpoint`` if None), a trainer
+    from ``checkpoint``.
+    """
+    flown = checkpoint if flown is None else flown
     common = ['--params-file', str(config_path)]
     wc = sections['world']
     chosen = {}
@@ -383,8 +436,8 @@ def node_arguments(config_path, run_dir, mode, sections, args, checkpoint, basel
             extra = ['-p', f'agent_id:={i}', '-p', f'mode:={mode}']
             if mode == 'baseline':
                 extra += ['-p', f'policy:={baseline}']
-            elif checkpoint is not None:
-                extra += ['-p', f'checkpoint:={Path(checkpoint).resolve()}']
+            elif flown is not None:
+                extra += ['-p', f'checkpoint:={Path(flown).resolve()}']
             chosen[f'agent_{i}'] = (MODULES['agent'], ['-r', f'__ns:=/uav_{i}', '-r',
                                                        '__node:=agent', *common, *extra])
     if 'trainer' in args.nodes and mode == 'train':
@@ -563,8 +616,12 @@ def fly(args, mode, run_dir, env, checkpoint=None, baseline=None, plotter=None,
             create_key_file(key_file)
     config_path = run_dir / 'config.yaml'
     dump_params(sections, config_path, header=f'Resolved config of this swarm run ({mode}).')
+    flown = None
+    if checkpoint is not None and mode != 'baseline' and 'agents' in args.nodes:
+        flown = agents_checkpoint(checkpoint, run_dir)
     swarm = Swarm(run_dir, env, args.spawn)
-    nodes = node_arguments(config_path, run_dir, mode, sections, args, checkpoint, baseline)
+    nodes = node_arguments(config_path, run_dir, mode, sections, args, checkpoint, baseline,
+                           flown)
     print(f'run_swarm: {mode} {baseline or ""} on ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}, '
           f'mission {mission_id} (key {key_file}): starting {", ".join(nodes)}; logs in '
           f'{run_dir / "logs"}', flush=True)

@@ -1,7 +1,7 @@
 """The centralized critic V_phi(s) over the global state, with its own state statistics."""
 
 from torch import nn
-from uav_agent.q_network import RunningNorm
+from uav_trainer.q_network import RunningNorm
 
 
 class Critic(nn.Module):

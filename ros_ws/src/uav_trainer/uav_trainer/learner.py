@@ -29,8 +29,8 @@ import copy
 
 import torch
 from torch.nn import functional
-from uav_agent.q_network import masked_argmax, StackedQNetwork
 from uav_trainer.critic import Critic
+from uav_trainer.q_network import masked_argmax, StackedQNetwork
 
 
 STAT_NAMES = ('critic_loss', 'actor_loss', 'value', 'advantage', 'q_abs')

@@ -39,13 +39,13 @@ import time
 
 import numpy as np
 import torch
-from uav_agent.policy_file import GreedyActorPolicy, save_policy
-from uav_agent.q_network import StackedQNetwork
 from uav_common.params import config_to_params, ConfigError
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
 from uav_relay_sim.torchrl_env import GROUP, RelayTorchEnv, REWARDS
 from uav_relay_sim.world import RelayWorld
+from uav_trainer.policy_file import GreedyActorPolicy, save_policy
+from uav_trainer.q_network import StackedQNetwork
 
 ALGORITHMS = ('mappo', 'ippo', 'qmix', 'vdn', 'iql')
 NORM_SEED = 987_654

@@ -42,9 +42,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 import torch
 from uav_agent.actor import architecture_name
-from uav_agent.actor_file import CHECKPOINT_FORMAT, POLICY_FORMAT
-from uav_agent.checkpoint_io import load_checkpoint, save_atomic
-from uav_agent.policy_file import save_policy
+from uav_agent.policy_format import POLICY_FORMAT, policy_of
 from uav_agent.policy_weights import weights_message
 from uav_common import graph, scheduling
 from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
@@ -53,8 +51,10 @@ from uav_common.params import config_to_params
 from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import MessageError, metrics_message, read_transition
 from uav_msgs.msg import Metrics, PolicyWeights, Transition
-from uav_trainer.checkpoints import checkpoint_payload, load_core
+from uav_trainer.checkpoint_io import load_checkpoint, save_atomic
+from uav_trainer.checkpoints import CHECKPOINT_FORMATS, checkpoint_payload, load_core
 from uav_trainer.learning import LearningCore, resolve_device
+from uav_trainer.policy_file import save_policy
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,7 +142,7 @@ class TrainerNode(Node):
 
     def _load(self, path, resume=False):
         payload = load_checkpoint(path)
-        if payload['format'] == CHECKPOINT_FORMAT:
+        if payload['format'] in CHECKPOINT_FORMATS:
             own = payload.get('source') == 'trainer_node'
             if resume and not own:
                 raise ValueError(f'{path}: resume needs a checkpoint of trainer_node')
@@ -163,8 +163,9 @@ class TrainerNode(Node):
             # Go on from the version agents of that run hold: older ones are refused.
             self.version = int(payload.get('weights_version', 0))
         elif payload['format'] == POLICY_FORMAT:
-            self.learner.actors.load_state_dict(payload['actors'])
-            self.learner.target_actors.load_state_dict(payload['actors'])
+            actors = policy_of(payload, path)['actors']
+            self.learner.actors.load_state_dict(actors)
+            self.learner.target_actors.load_state_dict(actors)
         else:
             raise ValueError(f'{path}: holds no actors ({payload["format"]})')
         self.get_logger().info(f'starting from {path}'

@@ -16,20 +16,19 @@ import time
 
 import numpy as np
 import torch
-from uav_agent.actor_file import CHECKPOINT_FORMAT
 from uav_agent.baselines import make_baseline
-from uav_agent.checkpoint_io import load_checkpoint, save_atomic, to_arrays, to_tensors
-from uav_agent.policy_file import GreedyActorPolicy, save_policy
-from uav_agent.q_network import epsilon_greedy
 from uav_agent.schedules import linear_schedule
 from uav_common.params import config_to_params
 from uav_common.policy_interface import PolicyView
 from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
 from uav_relay_sim.world import RelayWorld
-from uav_trainer.checkpoints import checkpoint_payload, load_core
+from uav_trainer.checkpoint_io import load_checkpoint, save_atomic, to_arrays, to_tensors
+from uav_trainer.checkpoints import CHECKPOINT_FORMATS, checkpoint_payload, load_core
 from uav_trainer.learning import LearningCore, resolve_device, ValueCalibration
 from uav_trainer.metrics_log import append_row, metric_columns, truncate_rows
+from uav_trainer.policy_file import GreedyActorPolicy, save_policy
+from uav_trainer.q_network import epsilon_greedy
 
 
 def set_torch_threads(count):
@@ -246,7 +245,7 @@ class Trainer:
         :raises ValueError: if the file is not a training checkpoint or its configs differ
             from this trainer's (other than the training budget).
         """
-        payload = load_checkpoint(path, CHECKPOINT_FORMAT)
+        payload = load_checkpoint(path, CHECKPOINT_FORMATS)
         for name, cfg in self.sections.items():
             if name == 'swarm':
                 continue  # how the graph runs does not shape in-process training

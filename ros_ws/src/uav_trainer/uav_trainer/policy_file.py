@@ -1,19 +1,21 @@
 """
-Trained policies on disk, and the greedy policy that flies them.
+Trained policies on disk as the trainer writes and reads them, and the greedy policy.
 
-A policy file (``models/ctde_default.pt``) holds only what execution needs: the stacked
-actors' tensors, their sizes, and the world config they were trained in. A full training
-checkpoint holds the same actors (plus critic, replay, ...); both load here as a
-StackedQNetwork (torch), and both load one agent at a time without torch in
-``uav_agent.actor_file`` (what an agent node does).
+A policy file (``models/ctde_default.pt``) holds only what execution needs, in the
+published format of ``uav_agent.policy_format``: the stacked actors' tensors, their sizes,
+and the world config they were trained in. A training checkpoint holds the same actors
+(plus critic, replay, ...); both load here as a StackedQNetwork (torch). An agent node
+reads one agent at a time from the same files without torch (``uav_agent.policy_format``).
 """
 
 import numpy as np
 import torch
 from uav_agent.actor import Actor
-from uav_agent.actor_file import POLICY_FORMAT, read_actors
-from uav_agent.checkpoint_io import save_atomic
-from uav_agent.q_network import StackedQNetwork
+from uav_agent.policy_format import make_policy, NoPolicy, policy_of, unpack_policy
+from uav_agent.torch_file import read_torch_file
+from uav_trainer.checkpoint_io import save_atomic
+from uav_trainer.checkpoints import CHECKPOINT_FORMATS, checkpoint_policy
+from uav_trainer.q_network import StackedQNetwork
 
 
 def save_policy(path, actors, world_params, extra=None):
@@ -24,11 +26,32 @@ def save_policy(path, actors, world_params, extra=None):
     :param world_params: the ``world`` section (plain dict) the actors were trained in.
     :param extra: plain values to keep beside (e.g. the command that trained it).
     """
-    save_atomic({'format': POLICY_FORMAT, 'num_agents': actors.num_agents,
-                 'obs_dim': actors.obs_dim, 'num_actions': actors.num_actions,
-                 'hidden': list(actors.hidden),
-                 'actors': {k: v.detach().cpu().clone() for k, v in actors.state_dict().items()},
-                 'world': dict(world_params), 'extra': dict(extra or {})}, path)
+    state = {k: v.detach().cpu().clone() for k, v in actors.state_dict().items()}
+    save_atomic(make_policy(actors.num_agents, actors.obs_dim, actors.num_actions,
+                            actors.hidden, state, world_params, extra), path)
+
+
+def read_actors(path):
+    """
+    Return ``(meta, state, world)`` of the actors in a policy file or any training checkpoint.
+
+    A checkpoint of every readable version (``CHECKPOINT_FORMATS``) is read, older ones
+    without their own published policy included.
+
+    :raises ValueError: naming the file, if it is unreadable or holds no actors of ours.
+    """
+    payload = read_torch_file(path)
+    try:
+        policy = policy_of(payload, path)
+    except NoPolicy as error:
+        if error.file_format not in CHECKPOINT_FORMATS:
+            raise ValueError(f'{path}: holds no actors ({error.file_format})') from None
+        try:
+            policy = checkpoint_policy(payload)
+        except KeyError as missing:
+            raise ValueError(f'{path}: a {error.file_format} file without {missing}') \
+                from None
+    return unpack_policy(policy, path)
 
 
 def load_actors(path):
@@ -37,7 +60,7 @@ def load_actors(path):
 
     :raises ValueError: naming the file, if it is not one of ours or its tensors do not fit.
     """
-    meta, state, world = read_actors(path)  # the format's one reading, shared with agents
+    meta, state, world = read_actors(path)
     actors = StackedQNetwork(meta['num_agents'], meta['obs_dim'], meta['num_actions'],
                              meta['hidden'], dueling=meta['dueling'])
     try:
@@ -50,6 +73,19 @@ def load_actors(path):
             raise ValueError(f'{path}: tensor {name} has non-finite values')
     actors.eval()
     return actors, world
+
+
+def export_policy(source, path):
+    """
+    Write the actors of a policy file or training checkpoint as a policy file at ``path``.
+
+    For a checkpoint written before checkpoints carried a published policy (v2): what an
+    agent node flies from it.
+
+    :raises ValueError: naming ``source``, as ``load_actors`` does.
+    """
+    actors, world = load_actors(source)
+    save_policy(path, actors, world, extra={'exported_from': str(source)})
 
 
 def agent_actor(actors, agent):

@@ -5,8 +5,8 @@ The N actors keep separate parameters theta_i but store them stacked, ``(N, in, 
 layer, so all actors' forward and backward run as one batched matmul in the trainer
 (``StackedQNetwork``). Each agent's slice exports alone as plain named float32 tensors in
 ``torch.nn.Linear`` layout; ``uav_agent.actor.Actor`` (numpy, no torch) loads and flies it,
-which is all an agent node holds. Each actor normalises its observations with its own
-running statistics, stored with it.
+which is all an agent node holds (read from a policy file by ``uav_agent.policy_format``).
+Each actor normalises its observations with its own running statistics, stored with it.
 """
 
 import math
@@ -14,7 +14,7 @@ import math
 import torch
 from torch import nn
 from uav_agent.actor import layer_sizes, OBS_CLIP
-from uav_agent.actor_file import agent_tensors
+from uav_agent.policy_format import agent_tensors
 
 
 class RunningNorm(nn.Module):
@@ -129,7 +129,7 @@ class StackedQNetwork(nn.Module):
         :return: ``{'net.<k>.weight': (out, in), 'net.<k>.bias': (out,),
             'obs_norm.mean': (obs_dim,), 'obs_norm.var': (obs_dim,)}`` (detached copies).
         """
-        # The slicing of uav_agent.actor_file, which an agent node uses on the same state
+        # The slicing of uav_agent.policy_format, which an agent node uses on the same state
         # read from a file: one recipe, so both give the same float32 values.
         state = {name: value.detach().cpu().numpy() for name, value in self.state_dict().items()}
         return {name: torch.from_numpy(value) for name, value in

@@ -69,7 +69,7 @@ def load_checkpoint(path, kind=None):
     """
     Read a checkpoint written by this project (weights_only: no code is unpickled).
 
-    :param kind: expected ``format`` field, or None for any of ours.
+    :param kind: expected ``format`` field (or a tuple of them), or None for any of ours.
     :raises ValueError: for a missing, truncated or foreign file, naming it.
     """
     path = Path(path)
@@ -82,6 +82,7 @@ def load_checkpoint(path, kind=None):
     fmt = payload.get('format', '') if isinstance(payload, dict) else ''
     if not fmt.startswith('uav-relay-marl/'):
         raise ValueError(f'{path}: not a uav-relay-marl checkpoint')
-    if kind is not None and fmt != kind:
-        raise ValueError(f'{path}: a {fmt} file, expected {kind}')
+    kinds = (kind,) if isinstance(kind, str) else kind
+    if kinds is not None and fmt not in kinds:
+        raise ValueError(f'{path}: a {fmt} file, expected {" or ".join(kinds)}')
     return payload
