@@ -33,6 +33,7 @@ import previous_revision  # beside this script
 from uav_common.world_config import WorldConfig
 from uav_relay_sim import world_kernel
 from uav_relay_sim.world import RelayWorld
+from uav_relay_sim.world_constants import packing
 
 KERNEL_PATH = 'ros_ws/src/uav_relay_sim/uav_relay_sim/world_kernel.py'
 
@@ -74,6 +75,21 @@ def load_previous(revision, folder):
     return previous_revision.load_previous('bench_world', KERNEL_PATH, revision, folder)
 
 
+def packed(module, world):
+    """
+    Return ``module.pack_constants``'s arrays for ``world``.
+
+    Today's kernel packs a world's ``WorldConstants``; one from before them (a previous
+    revision's) packed the RelayWorld itself, reading its private constants and
+    ``world._packing``, which are given to it here.
+    """
+    if module is world_kernel:
+        return module.pack_constants(world.constants)
+    from uav_relay_sim import world as world_module
+    world_module._packing = packing
+    return module.pack_constants(world)
+
+
 def run_kernel(module, config, num_worlds, actions, seed):
     """
     Step B worlds through ``actions`` by calling ``module.step`` directly.
@@ -83,7 +99,7 @@ def run_kernel(module, config, num_worlds, actions, seed):
     """
     world = RelayWorld(config, num_worlds, kernel='numba')
     world.reset(seed)
-    constants = module.pack_constants(world)
+    constants = packed(module, world)
     mask, rewards = world._mask, []
     start = time.perf_counter()
     for step_actions in actions:

@@ -284,7 +284,7 @@ def test_step_before_reset_and_bad_seed():
 
 def test_pairs_observation_lists_every_pair_nearest_midpoint_first():
     """obs_mode pairs: own five, then per pair (nearest midpoint first) PAIR_FEATURES, UAVs."""
-    from uav_common.world_config import PAIR_FEATURES
+    from uav_common.world_layout import PAIR_FEATURES
     c = config(obs_mode='pairs', obs_num_uavs=2)
     assert c.obs_dim == 5 + len(PAIR_FEATURES) * c.num_pairs + 3 * 2
     world = RelayWorld(c, 3)

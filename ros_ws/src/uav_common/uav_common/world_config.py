@@ -10,6 +10,7 @@ import dataclasses
 import math
 
 from uav_common.params import build_config, check, load_params
+from uav_common.world_layout import observation_layout
 
 MOVE_NAMES = ('stay', 'north', 'south', 'east', 'west', 'up', 'down')
 WORLD_KERNELS = ('auto', 'numba', 'numpy')
@@ -20,10 +21,6 @@ every B: 66 against 764 us a step at B = 1, 195 against 1,130 at 16). ``$UAV_WOR
 when set, overrides it. The kernel is not part of the world's identity (equality, resume)."""
 OBS_MODES = ('paper', 'extended', 'pairs')
 """The values of ``world.obs_mode`` (see ``WorldConfig.obs_dim``)."""
-PAIR_FEATURES = ('mid_dx', 'mid_dy', 'mid_dz', 'mid_horizontal_m', 'src_dx', 'src_dy',
-                 'src_dz', 'dst_dx', 'dst_dy', 'dst_dz', 'src_gain_db', 'dst_gain_db')
-"""One ground pair in the 'pairs' o_i: offsets (m) from the UAV to the pair's midpoint, its
-horizontal distance, the offsets to S_n and D_n, and the gains of both links (dB)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -200,24 +197,28 @@ class WorldConfig:
         return min(self.obs_num_uavs, self.num_uavs - 1) if self.obs_mode != 'paper' else 0
 
     @property
-    def obs_dim(self):
+    def layout(self):
         """
-        Own x, y, z, energy, tau_stay; then dx, dy, dz, gain_db per observed user.
+        Return where each number of o_i and s sits (``uav_common.world_layout``).
 
-        The 'extended' o_i appends, per observed user, its role (+1 source, -1 destination)
-        and its partner's dx, dy, dz; then dx, dy, dz of the M nearest other UAVs. The
-        'pairs' o_i has, after the own five, one entry of PAIR_FEATURES per ground pair
-        (every pair, the nearest midpoint first; no per-user part), then the M UAVs.
+        o_i: own x, y, z, energy, tau_stay; then dx, dy, dz, gain_db per observed user. The
+        'extended' o_i appends, per observed user, its role (+1 source, -1 destination) and
+        its partner's dx, dy, dz; then dx, dy, dz of the M nearest other UAVs. The 'pairs'
+        o_i has, after the own five, one entry of PAIR_FEATURES per ground pair (every pair,
+        the nearest midpoint first; no per-user part), then the M UAVs.
         """
-        if self.obs_mode == 'pairs':
-            return 5 + len(PAIR_FEATURES) * self.num_pairs + 3 * self.obs_uavs
-        extended = self.obs_mode == 'extended'
-        return 5 + 4 * self.obs_num_users * (1 + extended) + 3 * self.obs_uavs
+        return observation_layout(self.obs_mode, self.num_uavs, self.num_pairs,
+                                  self.obs_num_users, self.obs_uavs)
+
+    @property
+    def obs_dim(self):
+        """Return the length of o_i (``layout``)."""
+        return self.layout.obs_dim
 
     @property
     def state_dim(self):
         """UAV x, y, z, energy, tau_stay for every UAV; x, y, z of every ground user."""
-        return 5 * self.num_uavs + 6 * self.num_pairs
+        return self.layout.state_dim
 
     def grid_cells(self):
         """Return the side of the start grid: UAVs start one per cell of it."""

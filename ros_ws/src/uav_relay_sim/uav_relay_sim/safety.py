@@ -74,6 +74,19 @@ class MoveRule:
         allowed &= alive
         return allowed
 
+    def table(self):
+        """
+        Return the rule as one ``(6, 7)`` float table, and the squared clearance.
+
+        Per move but Stay: its bound axis, bound sign, bound step, bound limit, move axis,
+        offset factor (-2 v) and v^2 (what the compiled world step reads).
+        """
+        table = np.column_stack((self._bound_axis, self._bound_sign.reshape(-1),
+                                 self._bound_step.reshape(-1), self._bound_limit.reshape(-1),
+                                 self._move_axis, self._offset_factor.reshape(-1),
+                                 self._move_squared.reshape(-1)))
+        return np.ascontiguousarray(table, dtype=np.float64), self._clearance_squared
+
 
 def apply_mask(actions, mask, num_power_levels, row_offsets=None):
     """

@@ -36,19 +36,18 @@ Choices the paper leaves open, all set in ``WorldConfig``:
   ceil(N_C / N_U).
 """
 
-import functools
 import importlib.util
 import math
 import os
 from typing import NamedTuple
 
 import numpy as np
-from uav_common.policy_interface import move_vectors
 from uav_common.reward_terms import WEIGHT_NAMES, weighted_rewards
-from uav_common.world_config import WORLD_KERNELS
+from uav_common.world_config import WORLD_KERNELS, WorldConfig
 from uav_relay_sim import channel
 from uav_relay_sim.counter_rng import derive_keys, uniform, uniform_at
-from uav_relay_sim.safety import apply_mask, MoveRule
+from uav_relay_sim.safety import apply_mask
+from uav_relay_sim.world_constants import packing, WorldConstants
 
 _INIT_STREAM = 0
 _WAYPOINT_STREAM = 1 << 32
@@ -98,7 +97,7 @@ def nearest_indices(squared_distances, k, out=None):
     :param out: optional C-contiguous int64 scratch array of ``squared_distances``' shape
         for the packed keys (its content is overwritten).
     """
-    low, high, index = _packing(squared_distances.shape[-1])
+    low, high, index = packing(squared_distances.shape[-1])
     if out is None:
         out = np.empty(squared_distances.shape, dtype=np.int64)
     # Reading the floats' bits in place packs straight into ``out``, in its (C) order.
@@ -107,14 +106,6 @@ def nearest_indices(squared_distances, k, out=None):
     packed |= index
     packed.sort(axis=-1)
     return packed[..., :k] & low
-
-
-@functools.lru_cache(maxsize=None)
-def _packing(count):
-    """Index mask, value mask and indices for packing ``count`` indices into float bits."""
-    bits = max(1, (count - 1).bit_length())
-    low = np.int64((1 << bits) - 1)
-    return low, ~low, np.arange(count, dtype=np.int64)
 
 
 class RelayWorld:
@@ -150,31 +141,23 @@ class RelayWorld:
         self.config = config
         self.num_worlds = num_worlds
         c = config
+        # Worked out once, read by both step paths (the compiled one packs them).
+        k = self.constants = WorldConstants.from_config(config)
+        self.layout = k.layout
         self.num_uavs, self.num_pairs = c.num_uavs, c.num_pairs
-        self.num_power_levels = len(c.power_levels_w)
+        self.num_power_levels = k.num_power_levels
         self.num_actions = c.num_actions
-        self.obs_dim, self.state_dim = c.obs_dim, c.state_dim
-        self.moves = move_vectors(c.move_step_m, c.climb_step_m)
-        self.power_levels = np.asarray(c.power_levels_w, dtype=float)
-        self.jammers = np.asarray(c.jammer_positions_m, dtype=float).reshape(-1, 3)
-        self.reward_weights = {k: float(getattr(c, k)) for k in WEIGHT_NAMES}
-        extra = np.array([0.0, 1, 1, 1, 1, 0, 0]) * c.move_power_w
-        extra[5] = c.climb_power_w
-        self._extra_energy = extra * c.step_duration_s
-        self._hover_energy = c.hover_power_w * c.step_duration_s
-        # Hover plus move energy of each move, the same sum a step would do.
-        self._move_cost = self._hover_energy + self._extra_energy
-        self._max_extra = max(float(extra.max()) * c.step_duration_s, 1e-12)
+        self.obs_dim, self.state_dim = k.layout.obs_dim, k.layout.state_dim
+        self.moves, self.power_levels, self.jammers = k.moves, k.power_levels, k.jammers
+        self.reward_weights = {name: float(getattr(c, name)) for name in WEIGHT_NAMES}
+        self._extra_energy, self._move_cost = k.extra_energy, k.move_cost
+        self._max_extra, self._move_rule, self._fair_share = (k.max_extra, k.move_rule,
+                                                              k.fair_share)
+        self._jammer_power, self._convoy = k.jammer_power, k.convoy
         self._move_table = np.ascontiguousarray(self.moves.T)  # (3, 7)
-        self._move_rule = MoveRule(self.moves, c.area_size_m, c.altitude_min_m,
-                                   c.altitude_max_m, c.collision_distance_m, c.safety_mask)
-        self._fair_share = math.ceil(c.num_pairs / c.num_uavs)
         self._uav_index = np.arange(c.num_uavs)[:, None, None]
         # The jammers' positions in every world, (3, J, B): origins of links like the UAVs.
         self._jammer_origins = np.repeat(self.jammers.T[:, :, None], num_worlds, axis=2)
-        self._jammer_power = np.broadcast_to(np.asarray(c.jammer_power_w, dtype=float),
-                                             (len(self.jammers),))[:, None, None].copy()
-        self._convoy = c.user_mobility == 'convoy'
         self._init_indices(num_worlds)
         self._seed = None
         self._compiled = None
@@ -182,7 +165,7 @@ class RelayWorld:
         if self.kernel == 'numba':
             from uav_relay_sim import world_kernel
             self._kernel_module = world_kernel
-            self._compiled = world_kernel.pack_constants(self)
+            self._compiled = world_kernel.pack_constants(k)
             self._wide = num_worlds // world_kernel.BLOCK * world_kernel.BLOCK
             self.threads = min(self.threads, self._wide // world_kernel.BLOCK) or 1
         self._weight_vector = np.array([self.reward_weights[k] for k in WEIGHT_NAMES])
@@ -212,8 +195,7 @@ class RelayWorld:
         self._rel_base = np.repeat(base, self.config.obs_num_users, axis=3)
         # The extended o_i: each user's partner (S_n <-> D_n), and the M nearest UAVs as nodes
         # (users + j) of the same offsets, (3, B, N, M).
-        self._partner = np.concatenate((np.arange(self.num_pairs) + self.num_pairs,
-                                        np.arange(self.num_pairs)))
+        self._partner = self.constants.partner
         self._uav_rel_base = np.repeat(base, self.config.obs_uavs, axis=3) + users * b
         self._packed_uav = np.empty((b, n, n), dtype=np.int64)
         # Action mask (B, N, A) from the move mask (7, N, B): action a is move a // P.
@@ -650,8 +632,9 @@ class RelayWorld:
         moves = np.concatenate((self._stay_allowed, moves))  # Stay, at any power
         self._mask = moves.reshape(-1)[self._mask_index]
 
+        layout = self.layout
         obs = np.empty((b, n, self.obs_dim), dtype=np.float32)
-        obs[..., :5] = self._uav.transpose(2, 1, 0)  # position, energy, tau_stay
+        obs[..., :layout.own] = self._uav.transpose(2, 1, 0)  # position, energy, tau_stay
         if c.obs_mode == 'pairs':
             self._pair_observation(obs, offsets, gain)
         else:
@@ -664,21 +647,22 @@ class RelayWorld:
             at = at[None] + self._rel_base  # (3, B, N, K)
             rel_k = offsets.reshape(-1)[at]
             gain_k = gain.reshape(-1)[at[0]]  # (B, N, K)
-            per_user = obs[..., 5:5 + 4 * k].reshape(b, n, k, 4)
+            per_user = obs[..., layout.user_at:layout.extended_at].reshape(b, n, k, 4)
             per_user[..., :3] = rel_k.transpose(1, 2, 3, 0)
             per_user[..., 3] = channel.to_db(gain_k)
             if c.obs_mode == 'extended':
                 self._extend_observation(obs, order, offsets)
         state = np.empty((b, self.state_dim), dtype=np.float32)
-        state[:, :3 * n].reshape(b, n, 3)[...] = pos.transpose(2, 1, 0)
-        state[:, 3 * n:5 * n].reshape(b, 2, n)[...] = self._uav[3:].transpose(2, 0, 1)
-        state[:, 5 * n:].reshape(b, users, 3)[...] = self._users.transpose(2, 1, 0)
+        state[:, :layout.energy_at].reshape(b, n, 3)[...] = pos.transpose(2, 1, 0)
+        state[:, layout.energy_at:layout.users_at].reshape(b, 2, n)[...] = \
+            self._uav[3:].transpose(2, 0, 1)
+        state[:, layout.users_at:].reshape(b, users, 3)[...] = self._users.transpose(2, 1, 0)
         self._obs, self._state = obs, state
 
     def _extend_observation(self, obs, order, offsets):
         """Fill the extended part of o_i: user roles, their partners, the M nearest UAVs."""
         b, n, k = self.num_worlds, self.num_uavs, self.config.obs_num_users
-        start = 5 + 4 * k
+        start = self.layout.extended_at
         per_user = obs[..., start:start + 4 * k].reshape(b, n, k, 4)
         per_user[..., 0] = np.where(order < self.num_pairs, 1.0, -1.0)
         flat = offsets.reshape(-1)
@@ -705,7 +689,8 @@ class RelayWorld:
         order = nearest_indices(horizontal.transpose(0, 2, 1), p).transpose(0, 2, 1)
         features = np.take_along_axis(features, order[None], axis=2)
         width = features.shape[0] * p
-        obs[..., 5:5 + width] = features.transpose(3, 1, 2, 0).reshape(b, n, width)
+        at = self.layout.pair_at
+        obs[..., at:at + width] = features.transpose(3, 1, 2, 0).reshape(b, n, width)
         self._nearest_uavs(obs, offsets)
 
     def _nearest_uavs(self, obs, offsets):
@@ -714,7 +699,7 @@ class RelayWorld:
         if m:
             nearest = nearest_indices(self._d2_uu.transpose(2, 0, 1), m, out=self._packed_uav)
             at = nearest * b + self._uav_rel_base  # (3, B, N, M)
-            obs[..., self.obs_dim - 3 * m:] = offsets.reshape(-1)[at].transpose(
+            obs[..., self.layout.uav_at:] = offsets.reshape(-1)[at].transpose(
                 1, 2, 3, 0).reshape(b, n, 3 * m)
 
     def current(self):
@@ -892,3 +877,21 @@ def choose_kernel(kernel, configured='numpy'):
             raise ValueError(f'{source} is numba, but numba is not installed')
         return 'numpy'
     return 'numba'
+
+
+def warm_kernel():
+    """Compile every kernel of the numba step (or load numba's cache): step small worlds."""
+    from uav_relay_sim import world_kernel
+    world = RelayWorld(WorldConfig(credit='marginal', obs_mode='extended',
+                                   user_mobility='convoy'), 2, kernel='numba')
+    world.reset(0)
+    world.step(np.zeros((2, world.num_uavs), dtype=np.int64))
+    wide = RelayWorld(world.config, 2 * world_kernel.BLOCK + 1, kernel='numba',
+                      threads=2)  # step_blocks
+    wide.reset(0)
+    wide.step(np.zeros((2 * world_kernel.BLOCK + 1, world.num_uavs), dtype=np.int64))
+    world_kernel.first_outside(np.zeros((1, 1), dtype=np.int64), 1)
+
+
+if __name__ == '__main__':  # scripts/setup.sh: compile once, so no mission waits for it
+    warm_kernel()

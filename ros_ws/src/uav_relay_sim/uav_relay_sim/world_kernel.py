@@ -23,9 +23,10 @@ last full block (all of them when B < BLOCK) go through compact per-world code (
 ``_world`` functions), because a block's loops run at a width of one cost more than a
 whole step of one world; a test checks that both give world b the same bits. Arguments are
 plain arrays (numba unboxes a tuple or a NamedTuple of many fields far more slowly than a
-few arrays): the constants that ``RelayWorld.__init__`` works out once are packed by
-``pack_constants`` into the vectors ``F`` (floats) and ``K`` (integers), indexed by the
-names below, and three small tables. Compiled code is cached
+few arrays): the constants a world works out once (``world_constants.WorldConstants``,
+with its ``ObservationLayout``) are packed by ``pack_constants`` into the vectors ``F``
+(floats) and ``K`` (integers), indexed by the names below, and three small tables. This
+module reads those two objects only, never ``world.py``. Compiled code is cached
 beside this file (numba ``cache=True``; ``scripts/setup.sh`` compiles it once), so a process
 only loads it.
 """
@@ -34,6 +35,9 @@ import math
 
 import numba
 import numpy as np
+from uav_common.world_layout import (EXTENDED_USER_FEATURES, PAIR_FEATURES, UAV_FEATURES,
+                                     USER_FEATURES)
+from uav_relay_sim.world_constants import packing
 
 _jit = numba.njit(cache=True, nogil=True)
 _inline = numba.njit(cache=True, nogil=True, inline='always')  # hot helpers that take arrays:
@@ -49,7 +53,17 @@ issue 10's machine); 64 ran 1.07-1.09x 32 and as fast as 128 there (B = 256, 102
 # K: the integer (and boolean) constants.
 (K_UAVS, K_PAIRS, K_LEVELS, K_OBS_USERS, K_OBS_UAVS, K_ORDER_BY_INDEX, K_EXTENDED,
  K_CAPACITY, K_MAX_PAIRS, K_MARGINAL, K_CONVOY, K_MASK, K_LOW_USERS, K_LOW_UAVS,
- K_EPISODE_LENGTH, K_OBS_DIM, K_STATE_DIM, K_OBS_PAIRS, K_LOW_PAIRS) = range(19)
+ K_EPISODE_LENGTH, K_OBS_DIM, K_STATE_DIM, K_OBS_PAIRS, K_LOW_PAIRS, K_OWN, K_USER_AT,
+ K_EXTENDED_AT, K_PAIR_AT, K_UAV_AT, K_ENERGY_AT, K_TAU_AT, K_USERS_AT) = range(27)
+# The widths of o_i's blocks and the places of the features in them (world_layout).
+USER_WIDTH, PAIR_WIDTH, UAV_WIDTH = len(USER_FEATURES), len(PAIR_FEATURES), len(UAV_FEATURES)
+EXTENDED_WIDTH = len(EXTENDED_USER_FEATURES)
+U_GAIN = USER_FEATURES.index('gain_db')
+E_ROLE, E_PARTNER = (EXTENDED_USER_FEATURES.index('role'),
+                     EXTENDED_USER_FEATURES.index('partner_dx'))
+P_MID, P_HORIZONTAL = PAIR_FEATURES.index('mid_dx'), PAIR_FEATURES.index('mid_horizontal_m')
+P_SRC, P_DST = PAIR_FEATURES.index('src_dx'), PAIR_FEATURES.index('dst_dx')
+P_SRC_GAIN, P_DST_GAIN = PAIR_FEATURES.index('src_gain_db'), PAIR_FEATURES.index('dst_gain_db')
 # MOVES (7, 5): per move, its dx, dy, dz, extra energy and energy cost (hover + extra).
 # RULE (6, 7): per move but Stay, safety.MoveRule's bound axis, bound sign, bound step,
 # bound limit, move axis, offset factor (-2 v) and v^2.
@@ -61,36 +75,34 @@ _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
 
 
-def pack_constants(world):
-    """Return ``(F, K, MOVES, RULE, JAMMERS)`` of a RelayWorld (from its numpy constants)."""
-    from uav_relay_sim.world import _packing
-    c, rule = world.config, world._move_rule
+def pack_constants(constants):
+    """Return ``(F, K, MOVES, RULE, JAMMERS)`` of a ``world_constants.WorldConstants``."""
+    c, layout = constants.config, constants.layout
+    table, clearance_squared = constants.move_rule.table()
     f = np.zeros(13)
     f[[F_AREA, F_USER_TX, F_BANDWIDTH, F_NOISE, F_EXPONENT, F_MIN_D2, F_COLLISION, F_RISK,
        F_SPACING, F_SPEED, F_FAIR, F_MAX_EXTRA, F_CLEARANCE]] = [
         c.area_size_m, c.user_tx_power_w, c.bandwidth_hz, c.noise_power_w,
         -0.5 * c.path_loss_exponent, c.min_link_distance_m * c.min_link_distance_m,
         c.collision_distance_m, c.risk_distance_m, c.ideal_spacing_m,
-        c.user_speed_m_per_step, world._fair_share, world._max_extra,
-        rule._clearance_squared]
-    i = np.zeros(19, dtype=np.int64)
+        c.user_speed_m_per_step, constants.fair_share, constants.max_extra,
+        clearance_squared]
+    i = np.zeros(27, dtype=np.int64)
     i[[K_UAVS, K_PAIRS, K_LEVELS, K_OBS_USERS, K_OBS_UAVS, K_ORDER_BY_INDEX, K_EXTENDED,
        K_CAPACITY, K_MAX_PAIRS, K_MARGINAL, K_CONVOY, K_MASK, K_LOW_USERS, K_LOW_UAVS,
-       K_EPISODE_LENGTH, K_OBS_DIM, K_STATE_DIM, K_OBS_PAIRS, K_LOW_PAIRS]] = [
-        world.num_uavs, world.num_pairs, world.num_power_levels, c.obs_num_users,
-        c.obs_uavs, c.obs_order == 'index', c.obs_mode == 'extended',
-        c.max_pairs_per_uav < world.num_pairs, c.max_pairs_per_uav, c.credit == 'marginal',
-        world._convoy, bool(c.safety_mask), _packing(2 * world.num_pairs)[0],
-        _packing(world.num_uavs)[0], c.episode_length, world.obs_dim, world.state_dim,
-        c.obs_mode == 'pairs', _packing(world.num_pairs)[0]]
-    moves = np.column_stack((world.moves, world._extra_energy, world._move_cost))
-    table = np.column_stack((rule._bound_axis, rule._bound_sign.reshape(-1),
-                             rule._bound_step.reshape(-1), rule._bound_limit.reshape(-1),
-                             rule._move_axis, rule._offset_factor.reshape(-1),
-                             rule._move_squared.reshape(-1)))
-    jammers = np.column_stack((world.jammers, world._jammer_power.reshape(-1)))
-    return (f, i, np.ascontiguousarray(moves, dtype=np.float64),
-            np.ascontiguousarray(table, dtype=np.float64),
+       K_EPISODE_LENGTH, K_OBS_DIM, K_STATE_DIM, K_OBS_PAIRS, K_LOW_PAIRS, K_OWN, K_USER_AT,
+       K_EXTENDED_AT, K_PAIR_AT, K_UAV_AT, K_ENERGY_AT, K_TAU_AT, K_USERS_AT]] = [
+        c.num_uavs, c.num_pairs, constants.num_power_levels, c.obs_num_users,
+        layout.uavs, c.obs_order == 'index', c.obs_mode == 'extended',
+        c.max_pairs_per_uav < c.num_pairs, c.max_pairs_per_uav, c.credit == 'marginal',
+        constants.convoy, bool(c.safety_mask), packing(2 * c.num_pairs)[0],
+        packing(c.num_uavs)[0], c.episode_length, layout.obs_dim, layout.state_dim,
+        c.obs_mode == 'pairs', packing(c.num_pairs)[0], layout.own, layout.user_at,
+        layout.extended_at, layout.pair_at, layout.uav_at, layout.energy_at,
+        layout.tau_stay_at, layout.users_at]
+    moves = np.column_stack((constants.moves, constants.extra_energy, constants.move_cost))
+    jammers = np.column_stack((constants.jammers, constants.jammer_power.reshape(-1)))
+    return (f, i, np.ascontiguousarray(moves, dtype=np.float64), table,
             np.ascontiguousarray(jammers, dtype=np.float64).reshape(-1, 4))
 
 
@@ -224,7 +236,7 @@ def _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2, gain,
             for a in range(p):
                 mask[b, i, (move + 1) * p + a] = allowed
     for i in range(n):  # o_i: own state, the K nearest users (or those K in index order)
-        for f in range(5):
+        for f in range(K[K_OWN]):
             obs[b, i, f] = uav[f, i, b]
         if K[K_OBS_PAIRS]:
             _observe_pairs_world(K, i, b, offsets, gain, obs, row, keys)
@@ -237,27 +249,28 @@ def _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2, gain,
         if K[K_ORDER_BY_INDEX]:
             _sort_small(order, nk)
         for slot in range(nk):
-            user = order[slot]
+            user, at = order[slot], K[K_USER_AT] + USER_WIDTH * slot
             for axis in range(3):
-                obs[b, i, 5 + 4 * slot + axis] = offsets[i, user, axis]
-            obs[b, i, 8 + 4 * slot] = 10.0 * math.log10(gain[i, user])
+                obs[b, i, at + axis] = offsets[i, user, axis]
+            obs[b, i, at + U_GAIN] = 10.0 * math.log10(gain[i, user])
         if K[K_EXTENDED]:
-            start = 5 + 4 * nk
+            start = K[K_EXTENDED_AT]
             for slot in range(nk):  # each user's role and its partner's offset
                 user = order[slot]
                 partner = user + c if user < c else user - c
-                obs[b, i, start + 4 * slot] = 1.0 if user < c else -1.0
+                at = start + EXTENDED_WIDTH * slot
+                obs[b, i, at + E_ROLE] = 1.0 if user < c else -1.0
                 for axis in range(3):
-                    obs[b, i, start + 4 * slot + 1 + axis] = offsets[i, partner, axis]
+                    obs[b, i, at + E_PARTNER + axis] = offsets[i, partner, axis]
             _observe_uavs_world(K, i, b, offsets, d2, obs, row, keys)
     for i in range(n):  # s: positions, then energies, then tau_stay, then the users
         for axis in range(3):
             state[b, 3 * i + axis] = uav[axis, i, b]
-        state[b, 3 * n + i] = uav[3, i, b]
-        state[b, 4 * n + i] = uav[4, i, b]
+        state[b, K[K_ENERGY_AT] + i] = uav[3, i, b]
+        state[b, K[K_TAU_AT] + i] = uav[4, i, b]
     for u in range(nu):
         for axis in range(3):
-            state[b, 5 * n + 3 * u + axis] = users[axis, u, b]
+            state[b, K[K_USERS_AT] + 3 * u + axis] = users[axis, u, b]
     return any_alive
 
 
@@ -272,17 +285,17 @@ def _observe_pairs_world(K, i, b, offsets, gain, obs, row, keys):
     _nearest(row, keys, c, K[K_LOW_PAIRS])
     for slot in range(c):
         pair = keys[slot]
-        at = 5 + 12 * slot
+        at = K[K_PAIR_AT] + PAIR_WIDTH * slot
         for axis in range(3):
             source, destination = offsets[i, pair, axis], offsets[i, c + pair, axis]
-            obs[b, i, at + axis] = 0.5 * (source + destination)
-            obs[b, i, at + 4 + axis] = source
-            obs[b, i, at + 7 + axis] = destination
+            obs[b, i, at + P_MID + axis] = 0.5 * (source + destination)
+            obs[b, i, at + P_SRC + axis] = source
+            obs[b, i, at + P_DST + axis] = destination
         mx = 0.5 * (offsets[i, pair, 0] + offsets[i, c + pair, 0])
         my = 0.5 * (offsets[i, pair, 1] + offsets[i, c + pair, 1])
-        obs[b, i, at + 3] = np.sqrt(mx * mx + my * my)
-        obs[b, i, at + 10] = 10.0 * math.log10(gain[i, pair])
-        obs[b, i, at + 11] = 10.0 * math.log10(gain[i, c + pair])
+        obs[b, i, at + P_HORIZONTAL] = np.sqrt(mx * mx + my * my)
+        obs[b, i, at + P_SRC_GAIN] = 10.0 * math.log10(gain[i, pair])
+        obs[b, i, at + P_DST_GAIN] = 10.0 * math.log10(gain[i, c + pair])
 
 
 @_jit
@@ -291,13 +304,13 @@ def _observe_uavs_world(K, i, b, offsets, d2, obs, row, keys):
     n, nu, m = K[K_UAVS], 2 * K[K_PAIRS], K[K_OBS_UAVS]
     if m == 0:
         return
-    start = K[K_OBS_DIM] - 3 * m
+    start = K[K_UAV_AT]
     for other in range(n):
         row[other] = d2[i, nu + other]
     _nearest(row, keys, n, K[K_LOW_UAVS])
     for slot in range(m):
         for axis in range(3):
-            obs[b, i, start + 3 * slot + axis] = offsets[i, nu + keys[slot], axis]
+            obs[b, i, start + UAV_WIDTH * slot + axis] = offsets[i, nu + keys[slot], axis]
 
 
 @_jit
@@ -581,12 +594,12 @@ def _observe_block(F, K, MOVES, RULE, JAMMERS, uav, users, b0, w, scratch, obs, 
             for bb in range(w):
                 state[b0 + bb, 3 * i + axis] = uav[axis, i, b0 + bb]
         for bb in range(w):
-            state[b0 + bb, 3 * n + i] = uav[3, i, b0 + bb]
-            state[b0 + bb, 4 * n + i] = uav[4, i, b0 + bb]
+            state[b0 + bb, K[K_ENERGY_AT] + i] = uav[3, i, b0 + bb]
+            state[b0 + bb, K[K_TAU_AT] + i] = uav[4, i, b0 + bb]
     for u in range(nu):
         for axis in range(3):
             for bb in range(w):
-                state[b0 + bb, 5 * n + 3 * u + axis] = users[axis, u, b0 + bb]
+                state[b0 + bb, K[K_USERS_AT] + 3 * u + axis] = users[axis, u, b0 + bb]
 
 
 @_inline
@@ -596,22 +609,22 @@ def _observe_uav(K, i, b, bb, geometry, sort, obs, uav):
     rank, rank_uavs, mid, order = sort[1], sort[2], sort[3], sort[5]
     c = K[K_PAIRS]
     nu, nk = 2 * c, K[K_OBS_USERS]
-    for f in range(5):  # own state, then the K nearest users (or those K in index order)
+    for f in range(K[K_OWN]):  # own state, then the K nearest users (or those K in order)
         obs[b, i, f] = uav[f, i, b]
     if K[K_OBS_PAIRS]:  # every pair, nearest midpoint first (world._pair_observation)
         for pair in range(c):
             order[rank[pair, bb]] = pair
         for slot in range(c):
             pair = order[slot]
-            at = 5 + 12 * slot
+            at = K[K_PAIR_AT] + PAIR_WIDTH * slot
             for axis in range(3):
                 source, destination = offsets[i, pair, axis, bb], offsets[i, c + pair, axis, bb]
-                obs[b, i, at + axis] = 0.5 * (source + destination)
-                obs[b, i, at + 4 + axis] = source
-                obs[b, i, at + 7 + axis] = destination
-            obs[b, i, at + 3] = mid[pair, bb]
-            obs[b, i, at + 10] = 10.0 * math.log10(gain[i, pair, bb])
-            obs[b, i, at + 11] = 10.0 * math.log10(gain[i, c + pair, bb])
+                obs[b, i, at + P_MID + axis] = 0.5 * (source + destination)
+                obs[b, i, at + P_SRC + axis] = source
+                obs[b, i, at + P_DST + axis] = destination
+            obs[b, i, at + P_HORIZONTAL] = mid[pair, bb]
+            obs[b, i, at + P_SRC_GAIN] = 10.0 * math.log10(gain[i, pair, bb])
+            obs[b, i, at + P_DST_GAIN] = 10.0 * math.log10(gain[i, c + pair, bb])
         _observe_uavs(K, i, b, bb, offsets, obs, rank_uavs, order)
         return
     if K[K_ORDER_BY_INDEX]:  # the K nearest, in index order
@@ -623,18 +636,19 @@ def _observe_uav(K, i, b, bb, geometry, sort, obs, uav):
         for u in range(nu):
             order[min(rank[u, bb], nk)] = u
     for slot in range(nk):
-        user = order[slot]
+        user, at = order[slot], K[K_USER_AT] + USER_WIDTH * slot
         for axis in range(3):
-            obs[b, i, 5 + 4 * slot + axis] = offsets[i, user, axis, bb]
-        obs[b, i, 8 + 4 * slot] = 10.0 * math.log10(gain[i, user, bb])
+            obs[b, i, at + axis] = offsets[i, user, axis, bb]
+        obs[b, i, at + U_GAIN] = 10.0 * math.log10(gain[i, user, bb])
     if K[K_EXTENDED]:
-        start = 5 + 4 * nk
+        start = K[K_EXTENDED_AT]
         for slot in range(nk):  # each user's role and its partner's offset
             user = order[slot]
             partner = user + c if user < c else user - c
-            obs[b, i, start + 4 * slot] = 1.0 if user < c else -1.0
+            at = start + EXTENDED_WIDTH * slot
+            obs[b, i, at + E_ROLE] = 1.0 if user < c else -1.0
             for axis in range(3):
-                obs[b, i, start + 4 * slot + 1 + axis] = offsets[i, partner, axis, bb]
+                obs[b, i, at + E_PARTNER + axis] = offsets[i, partner, axis, bb]
         _observe_uavs(K, i, b, bb, offsets, obs, rank_uavs, order)
 
 
@@ -644,12 +658,12 @@ def _observe_uavs(K, i, b, bb, offsets, obs, rank_uavs, order):
     n, nu, m = K[K_UAVS], 2 * K[K_PAIRS], K[K_OBS_UAVS]
     if m == 0:
         return
-    start = K[K_OBS_DIM] - 3 * m
+    start = K[K_UAV_AT]
     for other in range(n):  # order[m] takes the rest
         order[min(rank_uavs[other, bb], m)] = other
     for slot in range(m):
         for axis in range(3):
-            obs[b, i, start + 3 * slot + axis] = offsets[i, nu + order[slot], axis, bb]
+            obs[b, i, start + UAV_WIDTH * slot + axis] = offsets[i, nu + order[slot], axis, bb]
 
 
 @_jit
@@ -1114,21 +1128,3 @@ def first_outside(actions, count):
         if flat[j] < 0 or flat[j] >= count:
             return j
     return -1
-
-
-def warm():
-    """Compile every kernel (or load numba's cache) by stepping a small world once."""
-    from uav_common.world_config import WorldConfig
-    from uav_relay_sim.world import RelayWorld
-    world = RelayWorld(WorldConfig(credit='marginal', obs_mode='extended',
-                                   user_mobility='convoy'), 2, kernel='numba')
-    world.reset(0)
-    world.step(np.zeros((2, world.num_uavs), dtype=np.int64))
-    wide = RelayWorld(world.config, 2 * BLOCK + 1, kernel='numba', threads=2)  # step_blocks
-    wide.reset(0)
-    wide.step(np.zeros((2 * BLOCK + 1, world.num_uavs), dtype=np.int64))
-    first_outside(np.zeros((1, 1), dtype=np.int64), 1)
-
-
-if __name__ == '__main__':  # scripts/setup.sh: compile once, so no mission waits for it
-    warm()

@@ -1,0 +1,82 @@
+"""
+Where each number of o_i and s sits: the one layout the world, its kernel and readers share.
+
+o_i starts with the UAV's own ``OWN_FEATURES``. The 'paper' and 'extended' o_i then hold,
+per observed user (the K nearest, ``obs_num_users``), its ``USER_FEATURES``; the
+'extended' one next, per observed user again, its ``EXTENDED_USER_FEATURES``. The 'pairs'
+o_i holds instead one entry of ``PAIR_FEATURES`` per ground pair (nearest midpoint first).
+The 'extended' and 'pairs' o_i end with the ``UAV_FEATURES`` of the M nearest other UAVs.
+s holds every UAV's position, then every energy, every tau_stay, then every ground
+user's position (sources, then destinations).
+"""
+
+import dataclasses
+import functools
+
+OWN_FEATURES = ('x', 'y', 'z', 'energy_j', 'tau_stay')
+"""The UAV's own position (m), battery energy (J) and tau_stay: the first entries of o_i."""
+USER_FEATURES = ('dx', 'dy', 'dz', 'gain_db')
+"""One observed user: offsets (m) from the UAV and the link's gain (dB)."""
+EXTENDED_USER_FEATURES = ('role', 'partner_dx', 'partner_dy', 'partner_dz')
+"""One observed user in the extended o_i: +1 source or -1 destination, its partner's offsets."""
+PAIR_FEATURES = ('mid_dx', 'mid_dy', 'mid_dz', 'mid_horizontal_m', 'src_dx', 'src_dy',
+                 'src_dz', 'dst_dx', 'dst_dy', 'dst_dz', 'src_gain_db', 'dst_gain_db')
+"""One ground pair in the 'pairs' o_i: offsets (m) from the UAV to the pair's midpoint, its
+horizontal distance, the offsets to S_n and D_n, and the gains of both links (dB)."""
+UAV_FEATURES = ('dx', 'dy', 'dz')
+"""One of the M nearest other UAVs: its offsets (m)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ObservationLayout:
+    """The offsets of every block of o_i ``(obs_dim,)`` and s ``(state_dim,)``."""
+
+    own: int
+    """The UAV's own ``OWN_FEATURES``, entries ``[0, own)``."""
+    users: int
+    """K, users observed one by one (0 in the 'pairs' o_i)."""
+    user_at: int
+    """Where the K users' ``USER_FEATURES`` start (user k's at ``user_at + 4 k``)."""
+    extended_at: int
+    """Where the K users' ``EXTENDED_USER_FEATURES`` start (the 'extended' o_i only)."""
+    pairs: int
+    """Ground pairs observed one by one (the 'pairs' o_i only, else 0)."""
+    pair_at: int
+    """Where the pairs' ``PAIR_FEATURES`` start (slot j's at ``pair_at + 12 j``)."""
+    uavs: int
+    """M, the nearest other UAVs observed (0 in the paper's o_i)."""
+    uav_at: int
+    """Where the M UAVs' ``UAV_FEATURES`` start (the last ``3 M`` entries)."""
+    obs_dim: int
+    """Length of o_i."""
+    num_uavs: int
+    """N_U (s)."""
+    energy_at: int
+    """Where the N_U energies start in s (after the positions, ``3 N_U``)."""
+    tau_stay_at: int
+    """Where the N_U tau_stay values start in s."""
+    users_at: int
+    """Where the 2 N_C ground users' positions start in s."""
+    state_dim: int
+    """Length of s."""
+
+
+@functools.lru_cache(maxsize=64)
+def observation_layout(obs_mode, num_uavs, num_pairs, obs_num_users, obs_uavs):
+    """
+    Return the ObservationLayout of a world (``WorldConfig.layout`` calls this).
+
+    :param obs_mode: ``'paper'``, ``'extended'`` or ``'pairs'``.
+    :param obs_uavs: M, the other UAVs observed (``WorldConfig.obs_uavs``).
+    """
+    own = len(OWN_FEATURES)
+    pairs = num_pairs if obs_mode == 'pairs' else 0
+    users = 0 if obs_mode == 'pairs' else obs_num_users
+    extended_at = own + len(USER_FEATURES) * users
+    extended = len(EXTENDED_USER_FEATURES) * users if obs_mode == 'extended' else 0
+    uav_at = extended_at + extended + len(PAIR_FEATURES) * pairs
+    return ObservationLayout(
+        own=own, users=users, user_at=own, extended_at=extended_at, pairs=pairs, pair_at=own,
+        uavs=obs_uavs, uav_at=uav_at, obs_dim=uav_at + len(UAV_FEATURES) * obs_uavs,
+        num_uavs=num_uavs, energy_at=3 * num_uavs, tau_stay_at=4 * num_uavs,
+        users_at=5 * num_uavs, state_dim=5 * num_uavs + 6 * num_pairs)
