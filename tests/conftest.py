@@ -11,29 +11,20 @@ launcher's ``uav_common.fastdds_shm`` check).
 """
 
 import os
-from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
 
 import domain_coordinator
+from helpers import ros_environment
 import pytest
 from uav_common import fastdds_shm
+from workspace import REPO_ROOT
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
 # The scripts import as modules, as each does its neighbours when run (``import soak``).
 sys.path.insert(0, str(REPO_ROOT / 'scripts'))
 GRAPH_FIXTURES = {'ros_domain', 'processes', 'ros_node'}
-# How many times longer than written a whole mission may take before a test calls it hung.
-# The figures in the tests are sized on a usual machine; one CI machine ran the suite 6x
-# slower than that, and four training missions hit a 300 s limit while still flying.
-PATIENCE = float(os.environ.get('UAV_TEST_PATIENCE', '3'))
-
-
-def patience(seconds):
-    """Return how long a test waits for a mission written as taking ``seconds``."""
-    return seconds * PATIENCE
 
 
 def pytest_collection_modifyitems(items):
@@ -56,15 +47,6 @@ def ros_domain():
     """Reserve a ROS_DOMAIN_ID in [1, 100] for this test; yields the id."""
     with domain_coordinator.domain_id() as domain_id:
         yield domain_id
-
-
-def ros_environment(domain_id, **overrides):
-    """Return ``os.environ`` for a node process on ``domain_id``, localhost only."""
-    env = dict(os.environ)
-    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONUNBUFFERED='1')
-    env.update(overrides)
-    return env
 
 
 class ProcessGroup:

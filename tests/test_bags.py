@@ -14,8 +14,8 @@ import subprocess
 import sys
 import time
 
-from conftest import patience, REPO_ROOT, ros_environment
 import domain_coordinator
+from helpers import patience, REPO_ROOT, ros_environment
 import numpy as np
 import pytest
 from uav_common import fastdds_shm

@@ -4,7 +4,7 @@ import json
 import subprocess
 import sys
 
-from conftest import REPO_ROOT
+from helpers import REPO_ROOT
 import pytest
 
 SCRIPT = REPO_ROOT / 'scripts' / 'bench_dds.py'

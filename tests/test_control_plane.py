@@ -14,8 +14,7 @@ import subprocess
 import sys
 import time
 
-from conftest import patience, REPO_ROOT, ros_environment
-from test_swarm import node_logs, wait_for_line
+from helpers import node_logs, patience, REPO_ROOT, ros_environment, wait_for_line
 from uav_common.auth import create_key_file, read_key_file
 
 TICKS, WORLDS = 1200, 4

@@ -6,7 +6,6 @@ node left, and never one whose owner is alive.
 """
 
 import fcntl
-import json
 import os
 from pathlib import Path
 import secrets
@@ -16,7 +15,7 @@ import subprocess
 import sys
 import time
 
-from conftest import REPO_ROOT, ros_environment
+from helpers import REPO_ROOT, ros_environment
 from uav_common import fastdds_shm
 
 # A node as the launcher's forked ones end: spun by the EventsExecutor, stopped by a
@@ -124,33 +123,6 @@ def test_a_node_stopped_by_a_signal_destroys_its_segment(ros_domain, tmp_path):
     assert probe.returncode == 0, output
     left = [name for name in segments if (Path('/dev/shm') / name).exists()]
     assert left == [], f'{left} left in /dev/shm by a stopped node'
-
-
-def assert_no_segment_left(run_dir, killed=None):
-    """
-    No segment of the run's node processes (as the launcher read them) is left in /dev/shm.
-
-    :param killed: the nodes killed in the run (SIGKILL), whose segments the launcher must
-        have known (read while they ran) and which must be gone; ``[]``: no node may have
-        needed removing (each destroyed its own on a stop). With a kill, who removed the
-        killed node's segment is not fixed: a live peer that had it open unlinks it within
-        seconds, which on a slow minute (a fresh clone's test run) came before the launcher,
-        so that it removed none. And the removed ones may hold more than the killed: once the
-        monitor's segment was left as well (a train mission whose agent was killed; the run's
-        logs were not kept, and eight later runs removed only the killed agent's), so why is
-        not known. None: no check of what was removed (a stop while nodes were still being
-        built).
-    """
-    record = json.loads((Path(run_dir) / 'logs' / 'shm_segments.json').read_text())
-    for entry in record['segments']:
-        assert not (fastdds_shm.SHM_DIR / entry['segment']).exists(), entry
-    if killed is not None:
-        assert record['segments'], record
-        known = {e['node'] for e in record['segments']}
-        removed = {e['node'] for e in record['removed']}
-        assert known >= set(killed) and known >= removed if killed else removed == set(), \
-            record
-    return record
 
 
 def test_a_process_without_a_participant_or_gone_owns_no_segment():

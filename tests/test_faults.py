@@ -8,17 +8,15 @@ is then checked for tracebacks and FATAL lines.
 
 import json
 import os
-from pathlib import Path
 import re
 import signal
 import subprocess
 import sys
 import time
 
-from conftest import patience, REPO_ROOT, ros_environment
+from helpers import (alive, assert_clean_logs, assert_no_segment_left, children_of, node_logs,
+                     node_pid, patience, REPO_ROOT, ros_environment, wait_for_line)
 import pytest
-from test_fastdds_shm import assert_no_segment_left
-from test_swarm import alive, children_of, node_logs, node_pid, wait_for_line
 
 TRAIN = ['--set', 'training.learning_starts=400', '--set', 'learner.batch_size=32',
          '--set', 'swarm.weights_every_updates=25', '--set', 'swarm.action_timeout_s=0.2']
@@ -30,14 +28,6 @@ def start(mode_args, run_dir, domain_id):
                '--domain-id', str(domain_id), '--run-dir', str(run_dir)]
     return subprocess.Popen(command, env=ros_environment(domain_id), cwd=REPO_ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-
-
-def assert_clean_logs(run_dir):
-    """No node log of the run holds a Python traceback or a FATAL line."""
-    for path in sorted((Path(run_dir) / 'logs').glob('*.log')):
-        text = path.read_text(errors='replace')
-        assert 'Traceback' not in text, f'{path}:\n{text[-3000:]}'
-        assert not re.search(r'\bFATAL\b', text), f'{path}:\n{text[-3000:]}'
 
 
 def finish(launcher, timeout=300):

@@ -1,8 +1,11 @@
 """No import circle between the workspace's modules, lazy (in-function) imports included."""
 
 import ast
+from pathlib import Path
 
 from workspace import python_modules, PYTHON_PACKAGES
+
+TESTS = Path(__file__).resolve().parent
 
 
 def module_imports(path, modules):
@@ -79,3 +82,17 @@ def test_find_circle_finds_one():
     """The detector names a circle through several modules, and none in a tree."""
     assert find_circle({'a': {'b'}, 'b': {'c'}, 'c': {'a'}, 'd': {'a'}}) == ['a', 'b', 'c', 'a']
     assert find_circle({'a': {'b', 'c'}, 'b': {'c'}, 'c': set()}) is None
+
+
+def test_no_test_module_imports_another():
+    """Shared helpers live in helper modules (``helpers.py``...), not in test modules."""
+    offenders = []
+    for path in sorted(TESTS.glob('*.py')):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names = ([alias.name for alias in node.names] if isinstance(node, ast.Import)
+                     else [node.module] if isinstance(node, ast.ImportFrom) and node.module
+                     else [])
+            offenders += [f'{path.name} imports {name}' for name in names
+                          if name.split('.')[0].startswith('test_')
+                          or name.split('.')[0] == 'conftest']
+    assert offenders == []

@@ -14,12 +14,11 @@ import subprocess
 import sys
 import time
 
-from conftest import patience, REPO_ROOT, ros_environment
 import domain_coordinator
+from helpers import (assert_clean_logs, node_logs, node_pid, patience, POLICY, REPO_ROOT,
+                     ros_environment, wait_for_line)
 import numpy as np
 import pytest
-from test_faults import assert_clean_logs
-from test_swarm import node_logs, node_pid, POLICY, wait_for_line
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 
 pytestmark = pytest.mark.graph

@@ -17,9 +17,8 @@ import subprocess
 import sys
 import time
 
-from conftest import patience, REPO_ROOT, ros_environment
+from helpers import node_logs, node_pid, patience, REPO_ROOT, ros_environment, swarm, wait_for_line
 import pytest
-from test_swarm import node_logs, node_pid, swarm, wait_for_line
 from uav_common.auth import create_key_file, DropCounter
 from uav_common.node_lifecycle import cannot_progress_reason, CANNOT_PROGRESS_TEXT
 

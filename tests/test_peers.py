@@ -6,7 +6,7 @@ import os
 import subprocess
 import sys
 
-from conftest import REPO_ROOT
+from helpers import REPO_ROOT
 import pytest
 from test_swarm import node_logs, swarm
 from uav_common.params import ConfigError

@@ -5,7 +5,7 @@ import json
 import subprocess
 import sys
 
-from conftest import REPO_ROOT
+from helpers import REPO_ROOT
 import numpy as np
 import pytest
 from uav_common.params import ConfigError

@@ -5,24 +5,13 @@ import sys
 import threading
 import time
 
-from conftest import REPO_ROOT
+from helpers import REPO_ROOT, thread_policies
 import pytest
 from uav_common import scheduling
 from uav_common.params import ConfigError
 from uav_common.swarm_config import load_swarm_config
 
 WORLD_YAML = REPO_ROOT / 'ros_ws' / 'src' / 'uav_relay_sim' / 'config' / 'world.yaml'
-
-
-def thread_policies(pid):
-    """Return {tid: policy name} of every thread of process ``pid`` (those still there)."""
-    policies = {}
-    for tid in os.listdir(f'/proc/{pid}/task'):
-        try:
-            policies[int(tid)] = scheduling.current(int(tid))
-        except ProcessLookupError:
-            continue  # a thread that ended meanwhile
-    return policies
 
 
 @pytest.fixture

@@ -4,7 +4,7 @@ import json
 import subprocess
 import sys
 
-from conftest import patience, REPO_ROOT, ros_environment
+from helpers import patience, REPO_ROOT, ros_environment
 import pytest
 import soak
 

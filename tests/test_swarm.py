@@ -7,41 +7,23 @@ nodes on a domain reserved for it, with localhost-only discovery, and stops them
 
 import json
 import os
-from pathlib import Path
 import re
 import signal
 import subprocess
 import sys
 import time
 
-from conftest import patience, REPO_ROOT, ros_environment
+from helpers import (alive, assert_no_segment_left, children_of, LAUNCH_TIMEOUT_S, node_logs,
+                     node_pid, POLICY, REPO_ROOT, ros_environment, swarm, thread_policies,
+                     wait_for_line)
 import numpy as np
 import pytest
-from test_fastdds_shm import assert_no_segment_left
-from test_scheduling import thread_policies
 import torch
 from uav_agent.baselines import make_baseline
 from uav_common.world_config import WorldConfig
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
 from uav_trainer.policy_file import load_actors
-
-POLICY = REPO_ROOT / 'models' / 'ctde_default.pt'
-LAUNCH_TIMEOUT_S = patience(180)
-
-
-def swarm(*args, domain_id, run_dir, timeout=LAUNCH_TIMEOUT_S):
-    """Run the launcher to its end; return the CompletedProcess (output captured)."""
-    command = [sys.executable, '-m', 'uav_bringup.uav_swarm', *map(str, args),
-               '--domain-id', str(domain_id), '--run-dir', str(run_dir)]
-    return subprocess.run(command, env=ros_environment(domain_id), cwd=REPO_ROOT,
-                          capture_output=True, text=True, timeout=timeout)
-
-
-def node_logs(run_dir):
-    """Return every node log of a run folder, for assertion messages."""
-    return '\n'.join(f'--- {p.name}\n{p.read_text(errors="replace")[-3000:]}'
-                     for p in sorted((Path(run_dir) / 'logs').glob('*.log')))
 
 
 def assert_same_metrics(summary, reference):
@@ -273,51 +255,6 @@ def test_train_pushes_weights_that_every_agent_flies(ros_domain, ros_node, tmp_p
     rows = (run_dir / 'metrics.csv').read_text().splitlines()
     assert rows[0] == 'wall_s,source,tick,env_steps,key,value'
     assert any(',trainer,' in r and ',losses/critic,' in r for r in rows)
-
-
-def node_pid(run_dir, name):
-    """Return the pid of node process ``name`` (``agent_2``) from the launcher's list."""
-    from uav_bringup.uav_swarm import node_pids, PIDS_FILE
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        pid = node_pids(run_dir).get(name)
-        if pid is not None:
-            return pid
-        time.sleep(0.1)
-    raise AssertionError(f'no node {name!r} in {Path(run_dir) / PIDS_FILE}')
-
-
-def children_of(pid):
-    """Return the pids whose parent is ``pid`` (from /proc)."""
-    found = []
-    for entry in Path('/proc').iterdir():
-        if entry.name.isdigit():
-            try:
-                fields = (entry / 'stat').read_text().rsplit(')', 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid:
-                found.append(int(entry.name))
-    return found
-
-
-def alive(pid):
-    """Return True if ``pid`` exists and is not a zombie."""
-    try:
-        state = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != 'Z'
-
-
-def wait_for_line(path, text, timeout):
-    """Wait until ``text`` appears in the file at ``path``; return True if it did."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if path.exists() and text in path.read_text(errors='replace'):
-            return True
-        time.sleep(0.2)
-    return False
 
 
 def test_sigterm_to_run_swarm_leaves_no_process(ros_domain, tmp_path):

@@ -26,7 +26,7 @@ import subprocess
 import sys
 import time
 
-from conftest import patience
+from helpers import patience
 import pytest
 
 WORLDS, NUM_UAVS, WEIGHTS_EVERY = 4, 5, 5
