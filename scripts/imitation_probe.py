@@ -27,12 +27,12 @@ import sys
 
 import numpy as np
 from uav_agent.baselines import make_baseline
-from uav_agent.policy_file import GreedyActorPolicy
 from uav_bringup.planner import PLANNER_NAME, PlannerPolicy
 from uav_common.policy_interface import PolicyView
 from uav_common.registry import resolve_sections
 from uav_relay_sim.evaluation import evaluate
 from uav_relay_sim.world import RelayWorld
+from uav_trainer.policy_file import GreedyActorPolicy
 
 CONFIGS = ['ros_ws/src/uav_relay_sim/config/world.yaml',
            'ros_ws/src/uav_trainer/config/train.yaml',

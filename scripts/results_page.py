@@ -34,9 +34,9 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402, I100
 import numpy as np  # noqa: E402
 import seed_results  # noqa: E402  (scripts/, beside this file)
-from uav_agent.policy_file import load_actors  # noqa: E402
 from uav_common.scenarios import identify_scenario  # noqa: E402
 from uav_common.world_config import load_world_config  # noqa: E402
+from uav_trainer.policy_file import load_actors  # noqa: E402
 
 SCENARIO_ORDER = ('paper', 'one_pair_per_uav', 'contested', 'convoy', 'crowded', 'large')
 METHOD_ORDER = ('ctde', 'ctde_critic_none', 'mappo', 'ippo', 'qmix', 'vdn', 'iql')

@@ -3,7 +3,7 @@
 import json
 import shutil
 
-from conftest import REPO_ROOT
+from helpers import REPO_ROOT
 import pytest
 import results_page
 import seed_results

@@ -11,7 +11,7 @@ import pytest
 from uav_common.params import ConfigError
 from uav_common.registry import resolve_sections
 from uav_common.scenarios import (identify_scenario, model_misfit, scenario_description,
-                                 scenario_names, scenario_path)
+                                  scenario_names, scenario_path)
 from uav_relay_sim.pettingzoo_env import parallel_env
 from uav_relay_sim.world import RelayWorld
 from world_helpers import check_invariants, config, rollout

@@ -13,6 +13,7 @@ it the same way.
 from pathlib import Path
 
 from uav_common.params import ConfigError
+from uav_common.world_config import load_world_config
 
 PACKAGE = 'uav_relay_sim'
 """The package whose share directory holds ``config/scenarios``."""
@@ -68,10 +69,9 @@ def identify_scenario(world_config):
     where it was trained (the released one's observation layout is its own, its world the
     paper's).
     """
-    from uav_common.registry import resolve_sections
     world = _physical(world_config)
     for name in scenario_names():
-        if _physical(resolve_sections([], scenario=name)['world']) == world:
+        if _physical(load_world_config(scenario_path(name))) == world:
             return name
     return 'custom'
 
