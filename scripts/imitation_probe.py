@@ -27,7 +27,7 @@ import sys
 
 import numpy as np
 from uav_agent.baselines import make_baseline
-from uav_bringup.planner import PLANNER_NAME, PlannerPolicy
+from uav_agent.planner import PLANNER_NAME, PlannerPolicy
 from uav_common.policy_interface import PolicyView
 from uav_common.registry import resolve_sections
 from uav_relay_sim.evaluation import evaluate

@@ -22,7 +22,7 @@ import sys
 
 import numpy as np
 from uav_agent.baselines import BASELINES, make_baseline
-from uav_bringup.planner import PLANNER_NAME, PlannerPolicy
+from uav_agent.planner import PLANNER_NAME, PlannerPolicy
 from uav_common.baseline_config import BaselineConfig
 from uav_common.world_config import load_world_config
 from uav_relay_sim.evaluation import evaluate

@@ -28,7 +28,7 @@ import matplotlib.pyplot as plt  # noqa: E402,I100
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 from uav_agent.baselines import BASELINES, make_baseline  # noqa: E402
-from uav_bringup.planner import PLANNER_NAME, PlannerPolicy  # noqa: E402
+from uav_agent.planner import PLANNER_NAME, PlannerPolicy  # noqa: E402
 from uav_common.registry import resolve_sections  # noqa: E402
 from uav_common.scenarios import scenario_description, scenario_names  # noqa: E402
 from uav_relay_sim.evaluation import evaluate  # noqa: E402

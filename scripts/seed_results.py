@@ -30,7 +30,7 @@ import sys
 import numpy as np
 from tqdm import tqdm
 from uav_agent.baselines import BASELINES, make_baseline
-from uav_bringup.planner import PLANNER_NAME, PlannerPolicy
+from uav_agent.planner import PLANNER_NAME, PlannerPolicy
 from uav_common.baseline_config import BaselineConfig
 from uav_common.registry import resolve_sections
 from uav_common.scenarios import identify_scenario, model_misfit

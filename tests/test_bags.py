@@ -252,7 +252,7 @@ def test_a_recorder_matched_late_still_records_the_first_action(
                 np.ones((2, world.num_actions), bool), np.ones(2, bool), 0.0))
         ros_node.executor.spin_once(timeout_sec=0.5)
     bag = tmp_path / 'bag'
-    recorder = processes.start([sys.executable, '-m', 'uav_relay_sim.recorder_node',
+    recorder = processes.start([sys.executable, '-m', 'uav_recorder.recorder_node',
                                 '--ros-args', '--params-file', CONFIG, '-p', f'bag:={bag}',
                                 '-p', "topics:=['/uav_0/action']"], ros_domain, 'recorder')
     deadline = time.monotonic() + 60
@@ -275,7 +275,7 @@ def test_sigkill_then_recover_keeps_every_flushed_message(processes, ros_domain,
     common = ['--params-file', CONFIG, '-p', 'training.total_env_steps:=1600000',
               '-p', 'training.num_worlds:=16']
     # Splits of 3 MiB: the open split holds flushed 1 MiB chunks when the kill comes.
-    processes.start([sys.executable, '-m', 'uav_relay_sim.recorder_node', '--ros-args',
+    processes.start([sys.executable, '-m', 'uav_recorder.recorder_node', '--ros-args',
                      *common, '-p', f'bag:={bag}', '-p', 'split_max_bytes:=3000000'],
                     ros_domain, 'recorder')
     processes.start([sys.executable, '-m', 'uav_relay_sim.sim_node', '--ros-args', *common,
@@ -301,7 +301,7 @@ def test_sigkill_then_recover_keeps_every_flushed_message(processes, ros_domain,
     assert not (bag / 'metadata.yaml').exists()
     with pytest.raises(BagError, match='uav_bag recover'):
         read_metadata(bag)
-    result = subprocess.run([sys.executable, '-m', 'uav_relay_sim.uav_bag', 'recover', bag],
+    result = subprocess.run([sys.executable, '-m', 'uav_recorder.uav_bag', 'recover', bag],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     salvaged = int(re.search(r'recovered (\d+) messages', result.stdout).group(1))
@@ -324,7 +324,7 @@ def test_sigterm_to_the_recorder_keeps_every_message_published(processes, ros_do
     bag = tmp_path / 'bag'
     common = ['--params-file', CONFIG, '-p', 'training.total_env_steps:=600',
               '-p', 'training.num_worlds:=4']
-    recorder = processes.start([sys.executable, '-m', 'uav_relay_sim.recorder_node',
+    recorder = processes.start([sys.executable, '-m', 'uav_recorder.recorder_node',
                                 '--ros-args', *common, '-p', f'bag:={bag}'],
                                ros_domain, 'recorder')
     sim = processes.start([sys.executable, '-m', 'uav_relay_sim.sim_node', '--ros-args',
@@ -486,7 +486,7 @@ def test_uav_bag_info_and_play_with_the_recorded_qos(mission, ros_node, ros_doma
     """uav_bag info lists the topics; play is received by a subscriber with the same QoS."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from uav_msgs.msg import Transition
-    result = subprocess.run([sys.executable, '-m', 'uav_relay_sim.uav_bag', 'info',
+    result = subprocess.run([sys.executable, '-m', 'uav_recorder.uav_bag', 'info',
                              mission / 'bag'], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0 and '/transition' in result.stdout
     assert re.search(rf'/transition\s+{TICKS}\s+uav_msgs/msg/Transition', result.stdout)
@@ -495,7 +495,7 @@ def test_uav_bag_info_and_play_with_the_recorded_qos(mission, ros_node, ros_doma
     node.create_subscription(Transition, '/transition', received.append,
                              QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
     player = subprocess.Popen(
-        [sys.executable, '-m', 'uav_relay_sim.uav_bag', 'play', mission / 'bag', '--rate',
+        [sys.executable, '-m', 'uav_recorder.uav_bag', 'play', mission / 'bag', '--rate',
          '20', '--topics', '/transition', '--delay', '3'], env=ros_environment(ros_domain),
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     qos = None

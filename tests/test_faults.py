@@ -264,7 +264,7 @@ def test_a_full_disk_stops_the_recording_not_the_mission(processes, ros_domain, 
     bag = small_disk / 'bag'
     common = ['--params-file', config, '-p', 'training.total_env_steps:=12000',
               '-p', 'training.num_worlds:=8']
-    recorder = processes.start([sys.executable, '-m', 'uav_relay_sim.recorder_node',
+    recorder = processes.start([sys.executable, '-m', 'uav_recorder.recorder_node',
                                 '--ros-args', *common, '-p', f'bag:={bag}',
                                 '-p', 'split_max_bytes:=1000000'], ros_domain, 'recorder')
     sim = processes.start([sys.executable, '-m', 'uav_relay_sim.sim_node', '--ros-args',
@@ -285,7 +285,7 @@ def test_a_full_disk_stops_the_recording_not_the_mission(processes, ros_domain, 
     processes.stop()
     copy = tmp_path / 'bag'
     shutil.copytree(bag, copy)
-    result = subprocess.run([sys.executable, '-m', 'uav_relay_sim.uav_bag', 'recover',
+    result = subprocess.run([sys.executable, '-m', 'uav_recorder.uav_bag', 'recover',
                              str(copy)], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
     assert 'recovered' in result.stdout

@@ -38,6 +38,7 @@ ROSDEP_KEYS = {
     'uav_bringup': 'uav_bringup',
     'uav_common': 'uav_common',
     'uav_msgs': 'uav_msgs',
+    'uav_recorder': 'uav_recorder',
     'uav_relay_sim': 'uav_relay_sim',
     'uav_trainer': 'uav_trainer',
     'yaml': 'python3-yaml',
@@ -47,7 +48,7 @@ BUILD_ONLY = {'setuptools', 'glob'}
 # Needed at run time without a top-level import of their own.
 RUNTIME_EXTRAS = {
     'uav_trainer': {'python3-tensorboard'},  # torch.utils.tensorboard needs the package
-    'uav_bringup': {'uav_trainer'},  # the launcher starts trainer_node by module name
+    'uav_bringup': {'uav_recorder'},  # the launcher starts recorder_node by module name
 }
 
 
@@ -66,7 +67,7 @@ ALL_PACKAGES = sorted(p.parent.name for p in SRC.glob('*/package.xml'))
 
 
 def test_workspace_has_its_packages():
-    """DESIGN.md's four packages, plus the shared plumbing and the bring-up (issue 11)."""
+    """DESIGN.md's four packages, plus the shared plumbing, the recorder and the bring-up."""
     assert ALL_PACKAGES == sorted(('uav_msgs',) + PYTHON_PACKAGES)
 
 

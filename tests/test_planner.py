@@ -4,7 +4,7 @@ import itertools
 
 import numpy as np
 import pytest
-from uav_bringup.planner import PlannerPolicy, replicate_state
+from uav_agent.planner import PlannerPolicy, replicate_state
 from uav_common.baseline_config import BaselineConfig
 from uav_common.policy_interface import PolicyView
 from uav_common.world_config import WorldConfig

@@ -9,13 +9,12 @@ from uav_common.params import config_to_params, ConfigError, load_params
 from uav_relay_sim.sim_node import SimNodeParameters
 from workspace import REPO_ROOT, SRC
 
-SHIPPED = {'world.yaml': SRC / 'uav_relay_sim' / 'config' / 'world.yaml',
-           'train.yaml': SRC / 'uav_trainer' / 'config' / 'train.yaml'}
+SHIPPED = {file: SRC / package / 'config' / file for file, package in registry.SHIPPED_BY.items()}
 
 
 @pytest.mark.parametrize('file', sorted(SHIPPED))
 def test_shipped_files_are_the_registered_defaults(file):
-    """world.yaml and train.yaml hold exactly their sections' defaults, key by key."""
+    """Each shipped file holds exactly its sections' defaults, key by key."""
     params = load_params(SHIPPED[file])
     sections = registry.default_sections(file)
     assert set(params) == set(sections)
@@ -145,3 +144,18 @@ def test_every_topic_a_node_acts_on_is_tagged_and_checked_on_its_bytes():
             assert fields[0] == 'auth_tag', (node, msg_type)
             raw = {k.arg: k.value for k in call.keywords}.get('raw')
             assert isinstance(raw, ast.Constant) and raw.value is True, (node, msg_type)
+
+
+@pytest.mark.parametrize('module, required', [
+    ('uav_bringup.uav_swarm', ['baseline', 'random']),
+    ('uav_trainer.uav_train', []),
+    ('uav_bringup.uav_evaluate', ['--policy', 'random']),
+])
+def test_every_tool_takes_the_config_options_alike(module, required):
+    """uav_swarm, uav_train and uav_evaluate: --scenario, --config, --set, one declaration."""
+    import importlib
+    args = importlib.import_module(module).parse_args(
+        [*required, '--scenario', 'contested', '--config', 'a.yaml', '--config', 'b.yaml',
+         '--set', 'world.num_pairs=6'])
+    assert (args.scenario, [p.name for p in args.config], args.set) == (
+        'contested', ['a.yaml', 'b.yaml'], ['world.num_pairs=6'])

@@ -4,7 +4,8 @@ from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SRC = REPO_ROOT / 'ros_ws' / 'src'
-PYTHON_PACKAGES = ('uav_common', 'uav_relay_sim', 'uav_agent', 'uav_trainer', 'uav_bringup')
+PYTHON_PACKAGES = ('uav_common', 'uav_relay_sim', 'uav_agent', 'uav_trainer', 'uav_recorder',
+                   'uav_bringup')
 
 
 def python_modules(package):

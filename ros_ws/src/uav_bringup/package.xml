@@ -3,7 +3,7 @@
 <package format="3">
   <name>uav_bringup</name>
   <version>0.1.0</version>
-  <description>Bring-up of uav-relay-marl: the swarm launcher behind run_swarm.sh, the monitor node, mission plots, uav_evaluate and the planner reference.</description>
+  <description>Bring-up of uav-relay-marl: the swarm launcher behind run_swarm.sh, the monitor node, mission plots and uav_evaluate.</description>
   <maintainer email="maintainers@uav-relay-marl.org">uav-relay-marl maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -18,6 +18,7 @@
   <exec_depend>uav_agent</exec_depend>
   <exec_depend>uav_common</exec_depend>
   <exec_depend>uav_msgs</exec_depend>
+  <exec_depend>uav_recorder</exec_depend>
   <exec_depend>uav_relay_sim</exec_depend>
   <exec_depend>uav_trainer</exec_depend>
   <test_depend>python3-pytest</test_depend>

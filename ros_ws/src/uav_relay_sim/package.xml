@@ -3,7 +3,7 @@
 <package format="3">
   <name>uav_relay_sim</name>
   <version>0.1.0</version>
-  <description>Batched world model of the UAV relay network under jamming (pure numpy), the heuristic baselines, and the simulator node.</description>
+  <description>Batched world model of the UAV relay network under jamming (the numpy reference and a compiled numba step), its PettingZoo and TorchRL faces, the in-process evaluation, and the simulator node.</description>
   <maintainer email="maintainers@uav-relay-marl.org">uav-relay-marl maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,7 +11,6 @@
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-pettingzoo-pip</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-tensordict-pip</exec_depend>
   <exec_depend>python3-torch</exec_depend>
   <exec_depend>python3-torchrl-pip</exec_depend>

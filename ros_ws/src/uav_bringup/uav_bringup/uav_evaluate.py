@@ -8,7 +8,7 @@ uav_evaluate: fly a policy for E episodes and report the paper's metrics.
     uav_evaluate --policy safe_greedy --episodes 1 --animate safe_greedy.gif
 
 ``planner`` is the centralized model-based reference (global knowledge, the world as its
-model; ``uav_bringup.planner``), not a baseline: ``--policy all`` adds it last, labelled.
+model; ``uav_agent.planner``), not a baseline: ``--policy all`` adds it last, labelled.
 Prints a table (mean +- 95 % CI half-width per metric); the JSON holds, per policy,
 ``{"policy", "episodes", "seed", "<metric>": {"mean": x, "ci95": y}, ...}`` (a list of
 those for ``--policy all``). Every policy flies the same episodes (same seed). The world is
@@ -25,9 +25,9 @@ import sys
 
 from tqdm import tqdm
 from uav_agent.baselines import BASELINES, make_baseline
-from uav_bringup.planner import PLANNER_NAME, PlannerPolicy
+from uav_agent.planner import PLANNER_NAME, PlannerPolicy
 from uav_common.params import ConfigError
-from uav_common.registry import resolve_sections
+from uav_common.registry import add_config_arguments, resolve_sections
 from uav_common.scenarios import identify_scenario, model_misfit
 from uav_common.world_config import load_world_config
 from uav_relay_sim.episode_metrics import METRIC_KEYS
@@ -48,10 +48,7 @@ def parse_args(argv):
                         help='fly a trained policy (policy file or training checkpoint)')
     parser.add_argument('--episodes', type=int, default=20, help='episodes per policy')
     parser.add_argument('--seed', type=int, default=0, help='evaluation seed')
-    parser.add_argument('--scenario', help='a named world (config/scenarios/NAME.yaml of '
-                        'uav_relay_sim), e.g. contested')
-    parser.add_argument('--config', type=Path, action='append', default=[],
-                        help='ROS 2 parameter YAML (world, baselines; repeatable, later win)')
+    add_config_arguments(parser, 'world.num_pairs=8')
     parser.add_argument('--animate', type=Path, metavar='OUT.gif',
                         help='draw the first episode of the first policy as a GIF')
     parser.add_argument('--worlds', type=int, default=32, help='episodes flown side by side')
@@ -90,7 +87,7 @@ def resolve_policies(args):
     """Return the world config, ``[(name, policy)]`` to evaluate and the scenario names."""
     if args.checkpoint:
         actors, trained_world = load_actors(args.checkpoint)
-        sections = resolve_sections(args.config, scenario=args.scenario,
+        sections = resolve_sections(args.config, args.set, scenario=args.scenario,
                                     base={'world': trained_world})
         world_config = sections['world']
         misfit = model_misfit(actors.num_agents, actors.obs_dim, actors.num_actions,
@@ -104,7 +101,7 @@ def resolve_policies(args):
               f'flies scenario {flown}', file=sys.stderr)
         return world_config, [('ctde', GreedyActorPolicy(actors))], {
             'trained_scenario': trained, 'flown_scenario': flown}
-    sections = resolve_sections(args.config, scenario=args.scenario)
+    sections = resolve_sections(args.config, args.set, scenario=args.scenario)
     world_config = sections['world']
     names = list(POLICIES) if args.policy == 'all' else [args.policy]
     return world_config, [(name, make_policy(name, world_config, sections['baselines'],

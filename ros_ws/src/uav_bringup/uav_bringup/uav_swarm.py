@@ -64,13 +64,13 @@ from uav_common.node_lifecycle import (CANNOT_PROGRESS, cannot_progress_reason,
                                        CANNOT_PROGRESS_TEXT, READY_TEXT, STACKS_SIGNAL,
                                        teardown_hung, TEARDOWN_LIMIT_S)
 from uav_common.params import ConfigError, dump_params
-from uav_common.registry import resolve_sections
+from uav_common.registry import add_config_arguments, resolve_sections
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.tick_phases import format_summary
 import yaml
 
 NODES = ('sim', 'agents', 'trainer', 'monitor')
-MODULES = {'sim': 'uav_relay_sim.sim_node', 'recorder': 'uav_relay_sim.recorder_node',
+MODULES = {'sim': 'uav_relay_sim.sim_node', 'recorder': 'uav_recorder.recorder_node',
            'agent': 'uav_agent.agent_node',
            'trainer': 'uav_trainer.trainer_node', 'monitor': 'uav_bringup.monitor_node'}
 REPO_ROOT = Path(os.environ.get('UAV_RELAY_MARL_ROOT', '.')).resolve()
@@ -107,12 +107,7 @@ def parse_args(argv):
     parser.add_argument('--checkpoint', type=Path,
                         help=f'execute: the policy to fly (default {DEFAULT_POLICY}); '
                              'train: start from it')
-    parser.add_argument('--scenario', help='a named world (config/scenarios/NAME.yaml of '
-                        'uav_relay_sim; over --config files, under --set), e.g. contested')
-    parser.add_argument('--config', type=Path, action='append', default=[],
-                        help='ROS 2 parameter YAML (repeatable; later files win)')
-    parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
-                        help='override one value, e.g. swarm.action_timeout_s=2')
+    add_config_arguments(parser, 'swarm.action_timeout_s=2')
     parser.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID (default: a free one)')
     parser.add_argument('--nodes', default=','.join(NODES),
                         help=f'which nodes to start here, comma separated ({",".join(NODES)})')

@@ -2,7 +2,7 @@
 What every policy is called with and what its moves mean.
 
 The contract between the world, the heuristics (``uav_agent.baselines``), the learned actors
-and the planner reference (``uav_bringup.planner``).
+and the planner reference (``uav_agent.planner``).
 """
 
 from typing import NamedTuple

@@ -2,13 +2,15 @@
 The config registry: every parameter section registered once.
 
 Every node and tool resolves its config through it. A section is a name and a frozen
-dataclass (``world`` -> ``WorldConfig``); each belongs to one shipped parameter file
-(``world.yaml`` or ``train.yaml``, generated from the defaults). Offline tools merge files
+dataclass (``world`` -> ``WorldConfig``); each belongs to one shipped parameter file,
+generated from the defaults, in the package that owns it (``FILES``). Offline tools merge files
 and ``--set`` overrides with ``resolve_sections``; a node started with ``--params-file``
 reads its flat ROS parameters with ``node_sections`` (every section checked, so a typo
 fails in whichever node reads it first) and its own, non-dotted parameters with
 ``node_parameters`` into a dataclass of its own. Adding a section is one line here.
 """
+
+from pathlib import Path
 
 from uav_common.baseline_config import BaselineConfig
 from uav_common.curriculum_config import CurriculumConfig
@@ -23,9 +25,13 @@ import yaml
 SECTIONS = {'world': WorldConfig, 'baselines': BaselineConfig, 'curriculum': CurriculumConfig,
             'swarm': SwarmConfig, 'learner': LearnerConfig, 'training': TrainConfig}
 """Every parameter section: name -> config dataclass."""
-FILES = {'world.yaml': ('world', 'baselines', 'curriculum', 'swarm'),
-         'train.yaml': ('learner', 'training')}
+FILES = {'world.yaml': ('world',), 'baselines.yaml': ('baselines',),
+         'train.yaml': ('learner', 'training', 'curriculum'), 'swarm.yaml': ('swarm',)}
 """The shipped parameter files (``<package>/config/``) and the sections each holds."""
+SHIPPED_BY = {'world.yaml': 'uav_relay_sim', 'baselines.yaml': 'uav_agent',
+              'train.yaml': 'uav_trainer', 'swarm.yaml': 'uav_bringup'}
+"""The package that ships each file: the one whose code reads the sections (the world,
+the heuristics, the learner and its curriculum, the launched graph)."""
 ROS_PREFIXES = ('qos_overrides', 'use_sim_time', 'start_type_description_service')
 """Parameters that belong to ROS itself, not to a section."""
 
@@ -47,6 +53,24 @@ def parse_override(item):
     if isinstance(value, float) and value.is_integer() and 'e' in text.lower():
         value = int(value)  # 1.2e6 for an integer field
     return section, field, value
+
+
+def add_config_arguments(parser, example='world.num_uavs=3'):
+    """
+    Declare ``--scenario``, ``--config`` and ``--set`` on an argparse parser.
+
+    Every tool that resolves sections (``uav_swarm``, ``uav_train``, ``uav_evaluate``)
+    takes them alike; pass ``args.config``, ``args.set`` and ``args.scenario`` on to
+    ``resolve_sections``.
+
+    :param example: a ``section.key=value`` for the help of ``--set``.
+    """
+    parser.add_argument('--scenario', help='a named world (config/scenarios/NAME.yaml of '
+                        'uav_relay_sim; over --config files, under --set), e.g. contested')
+    parser.add_argument('--config', type=Path, action='append', default=[],
+                        help='ROS 2 parameter YAML (repeatable; later files win)')
+    parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
+                        help=f'override one value, e.g. {example}')
 
 
 def resolve_sections(config_paths, overrides=(), scenario=None, base=None):

@@ -1,5 +1,5 @@
-# Training of uav-relay-marl (uav_train, trainer_node); pairs with world.yaml.
-# Values marked *paper* are the paper's (Table I); the others are our choices.
+# Training of uav-relay-marl (uav_train, trainer_node), its curriculum too.
+# Pairs with world.yaml. Values marked *paper* are the paper's (Table I); the others are ours.
 # Regenerate from the dataclass defaults: python -m uav_common.default_config train.yaml PATH
 /**:
   ros__parameters:
@@ -46,7 +46,9 @@
       # *paper*: false, a plain MLP Q head; true: Q = V + A - mean(A) (Wang et al.'s dueling).
       dueling: false
       # *paper*: 'none'. A heuristic's name ('safe_greedy'): in-process training labels every
-      # stored transition with its actions and the actors' loss adds DQfD's large-margin term.
+      # stored transition with that heuristic's actions (the trainer sees the world; the actors
+      # still fly on o_i alone) and the actors' loss adds a large-margin term (Hester et al.'s
+      # DQfD): max_a [Q_i(o_i, a) + margin [a != a_E]] - Q_i(o_i, a_E).
       teacher: none
       # The margin of the teacher term: how far Q(o, a_E) must stand above every other action.
       teacher_margin: 0.8
@@ -93,3 +95,22 @@
       torch_threads: 1
       # uav_train: 2 runs an update's critic half on a thread beside the actors' (same bits).
       update_threads: 1
+    curriculum:
+      # Run the controller at all (off: the world's initial weights throughout).
+      enabled: true
+      # *paper*: fraction of the training steps after which the controller starts.
+      enable_fraction: 0.8
+      # 'measured': set_point_margin x the P_col average at the start; 'fixed': set_point.
+      set_point_mode: measured
+      # Measured mode: the set point is this times the swarm's P_col average at the start.
+      set_point_margin: 1.25
+      # Fixed mode: the P_col moving average the swarm may keep (risk it may take).
+      set_point: 0.1
+      # Log-weight change per 100 updates per unit of relative error (an integral gain).
+      gain: 0.05
+      # Decay of the moving average of P_col (about 100 steps of memory).
+      ema_decay: 0.99
+      # Lowest factor the safety weights may fall to, relative to their initial values.
+      min_scale: 0.25
+      # Highest factor the safety and throughput weights may rise to.
+      max_scale: 4.0

@@ -36,7 +36,7 @@ from tqdm import tqdm
 from uav_agent.baselines import BASELINES, make_baseline
 from uav_common.bags import BagError
 from uav_common.params import ConfigError, dump_params
-from uav_common.registry import resolve_sections
+from uav_common.registry import add_config_arguments, resolve_sections
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
 from uav_trainer.bag_training import bag_transitions, check_bags, TransitionTrainer
@@ -76,12 +76,7 @@ def parse_args(argv):
                'numba where installed); $UAV_WORLD_KERNEL, when set, overrides it '
                f'(here: {os.environ.get("UAV_WORLD_KERNEL", "unset")}). The start-up line '
                'says which kernel runs.')
-    parser.add_argument('--scenario', help='a named world (config/scenarios/NAME.yaml of '
-                        'uav_relay_sim; over --config files, under --set), e.g. contested')
-    parser.add_argument('--config', type=Path, action='append', default=[],
-                        help='ROS 2 parameter YAML (repeatable; later files win)')
-    parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
-                        help='override one value, e.g. training.total_env_steps=20000')
+    add_config_arguments(parser, 'training.total_env_steps=20000')
     parser.add_argument('--run-dir', type=Path, help='run folder (default: runs/<time>-train)')
     parser.add_argument('--resume', type=Path, help='continue from this checkpoint')
     parser.add_argument('--from-bag', type=Path, nargs='+', metavar='BAG',

@@ -8,11 +8,12 @@ step's global reward R_t: starting from Safe-Greedy's actions, it tries, for one
 time, all 21 actions with the others held fixed, on copies of the world (all candidates of
 all worlds in one batched step), keeps the best, and sweeps over the UAVs ``sweeps`` times.
 Ties keep the earlier action, so a candidate must strictly improve R_t to replace it.
+Its model is a world of the flown world's own class (``PolicyView.world``), so this module
+needs no simulator of its own.
 """
 
 import numpy as np
 from uav_agent.baselines import GreedyRelayPolicy
-from uav_relay_sim.world import RelayWorld
 
 PLANNER_NAME = 'planner'
 
@@ -59,7 +60,7 @@ class PlannerPolicy:
         a = self.world_config.num_actions
         actions = np.asarray(self.start(view), dtype=np.int64)
         if self._model is None or self._model.num_worlds != a * b:
-            self._model = RelayWorld(self.world_config, a * b)
+            self._model = type(world)(self.world_config, a * b)
         state = replicate_state(world.state_dict(), a)
         candidates = np.arange(a).repeat(b)  # copy c of world b tries action c
         worlds = np.tile(np.arange(b), a)
