@@ -23,7 +23,7 @@ import sys
 import tempfile
 import time
 
-from uav_bringup.uav_swarm import node_pids
+from uav_bringup.supervisor import node_pids
 from uav_common.bags import read_metadata
 from uav_common.world_config import WorldConfig
 from uav_trainer.bag_training import bag_transitions

@@ -28,7 +28,7 @@ import sys
 import tempfile
 import time
 
-from uav_bringup.uav_swarm import node_pids
+from uav_bringup.supervisor import node_pids
 
 
 def rss_mib(pid):

@@ -56,7 +56,7 @@ def node_logs(run_dir):
 
 def node_pid(run_dir, name):
     """Return the pid of node process ``name`` (``agent_2``) from the launcher's list."""
-    from uav_bringup.uav_swarm import node_pids, PIDS_FILE
+    from uav_bringup.supervisor import node_pids, PIDS_FILE
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         pid = node_pids(run_dir).get(name)

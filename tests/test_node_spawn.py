@@ -94,7 +94,7 @@ def test_a_forked_node_is_signalled_and_waited_like_a_popen(environment, tmp_pat
 
 def test_figures_drawn_in_the_background_are_waited_for_or_stopped(monkeypatch, tmp_path):
     """The launcher's Plotter: close() waits for a drawing child; after a stop, ends it."""
-    import uav_bringup.uav_swarm as launcher
+    import uav_bringup.plotter as launcher
     monkeypatch.setattr(launcher, 'draw_plots', lambda run_dir: time.sleep(60))
     plotter = launcher.Plotter()
     plotter.draw(tmp_path, background=True)
@@ -112,7 +112,7 @@ def test_figures_drawn_in_the_background_are_waited_for_or_stopped(monkeypatch, 
 
 def test_the_drawing_child_draws_every_later_mission_then_ends(monkeypatch, tmp_path):
     """Once started, the drawing child (matplotlib imported) draws the next missions too."""
-    import uav_bringup.uav_swarm as launcher
+    import uav_bringup.plotter as launcher
     monkeypatch.setattr(launcher, 'draw_plots',
                         lambda run_dir: (run_dir / 'drawn_by').write_text(str(os.getpid())))
     plotter = launcher.Plotter()
@@ -132,7 +132,7 @@ def test_the_drawing_child_draws_every_later_mission_then_ends(monkeypatch, tmp_
 
 def test_a_dead_drawing_child_leaves_the_drawing_to_the_launcher(monkeypatch, tmp_path):
     """A drawing child that died (a bug in a figure): later missions are drawn here."""
-    import uav_bringup.uav_swarm as launcher
+    import uav_bringup.plotter as launcher
     launcher_pid = os.getpid()
 
     def draw(run_dir):
@@ -153,7 +153,7 @@ def test_a_dead_drawing_child_leaves_the_drawing_to_the_launcher(monkeypatch, tm
 def test_a_node_that_does_not_stop_prints_its_stacks_before_it_is_killed(
         spawn, monkeypatch, environment, tmp_path, capsys):
     """The launcher's stop: SIGTERM, then the node's stacks to its log, then SIGKILL."""
-    import uav_bringup.uav_swarm as launcher
+    import uav_bringup.supervisor as launcher
     sys.path.insert(0, str(REPO_ROOT / 'tests'))
     monkeypatch.setattr(launcher, 'STOP_TIMEOUT_S', 1.0)
     swarm = launcher.Swarm(tmp_path, environment, spawn)
@@ -172,7 +172,7 @@ def test_a_node_that_does_not_stop_prints_its_stacks_before_it_is_killed(
 def test_a_node_whose_teardown_hangs_ends_itself_and_is_named(
         monkeypatch, environment, tmp_path, capsys):
     """stop_node's watchdog: the node exits 1 with its stacks; the launcher names it."""
-    import uav_bringup.uav_swarm as launcher
+    import uav_bringup.supervisor as launcher
     sys.path.insert(0, str(REPO_ROOT / 'tests'))
     swarm = launcher.Swarm(tmp_path, environment)
     process = swarm.start('probe', 'spawn_probe', ['stuck_teardown'])
@@ -186,7 +186,7 @@ def test_a_node_whose_teardown_hangs_ends_itself_and_is_named(
 
 def test_a_node_that_exits_1_otherwise_is_not_called_hung(environment, tmp_path):
     """Exit 1 without the watchdog's stacks in stop_node: a failure, not a hung teardown."""
-    import uav_bringup.uav_swarm as launcher
+    import uav_bringup.supervisor as launcher
     sys.path.insert(0, str(REPO_ROOT / 'tests'))
     swarm = launcher.Swarm(tmp_path, environment)
     swarm.start('probe', 'spawn_probe', ['1']).wait(30)
@@ -198,7 +198,7 @@ def test_a_node_that_exits_1_otherwise_is_not_called_hung(environment, tmp_path)
 def test_a_simulator_whose_teardown_hung_has_finished_its_mission(
         last, finished, environment, tmp_path):
     """The launcher's watch: the sim's hung teardown (exit 1) ends the mission; a failure fails."""
-    import uav_bringup.uav_swarm as launcher
+    import uav_bringup.supervisor as launcher
     sys.path.insert(0, str(REPO_ROOT / 'tests'))
     swarm = launcher.Swarm(tmp_path, environment)
     nodes = {'sim': ('spawn_probe', [last])}

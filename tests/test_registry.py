@@ -66,7 +66,8 @@ def test_one_budget_sets_the_mission_length():
 
 def test_the_launcher_sets_the_one_budget_from_its_flags():
     """--worlds and --steps make training.num_worlds and total_env_steps; B = 1 unless told."""
-    from uav_bringup.uav_swarm import mission_sections, parse_args
+    from uav_bringup.mission import mission_sections
+    from uav_bringup.uav_swarm import parse_args
     default = mission_sections(parse_args(['baseline', 'safe_greedy']), 'baseline', None)
     assert (default['training'].num_worlds, default['training'].mission_ticks) == (1, 100)
     args = parse_args(['train', '--worlds', '4', '--steps', '10', '--seed', '3'])

@@ -96,7 +96,8 @@ def test_a_scenario_flies_through_the_graph_as_in_process(ros_domain, tmp_path):
 
 def test_a_checkpoint_flies_a_scenario_in_its_own_observation():
     """The trained world is the layer under the scenario: its o_i stays, the world changes."""
-    from uav_bringup.uav_swarm import mission_sections, parse_args
+    from uav_bringup.mission import mission_sections
+    from uav_bringup.uav_swarm import parse_args
     args = parse_args(['execute', '--scenario', 'one_pair_per_uav', '--checkpoint',
                        str(POLICY)])
     world = mission_sections(args, 'execute', POLICY)['world']
@@ -112,7 +113,8 @@ def test_a_checkpoint_flies_a_scenario_in_its_own_observation():
 def test_a_checkpoint_older_than_the_published_policy_flies_exported(tmp_path):
     """A v2 training checkpoint carries no policy agents read: the launcher exports one."""
     from uav_agent.policy_format import load_agent_actor
-    from uav_bringup.uav_swarm import agents_checkpoint, mission_sections, parse_args
+    from uav_bringup.mission import agents_checkpoint, mission_sections
+    from uav_bringup.uav_swarm import parse_args
     released = torch.load(POLICY, weights_only=True)
     old = tmp_path / 'latest.pt'  # the layout of a v2 checkpoint's actors and world
     torch.save({'format': 'uav-relay-marl/ctde-checkpoint-v2',

@@ -33,7 +33,6 @@ agents under ``/uav_<i>``), except ``/clock``.
 
 import dataclasses
 import functools
-import json
 from pathlib import Path
 import sys
 import time
@@ -56,9 +55,9 @@ from uav_common.swarm_messages import (MessageError, metrics_message, observatio
                                        OBSERVATION_TAG, read_action, read_metrics,
                                        transition_message, world_state_message)
 from uav_msgs.msg import Action, Metrics, Observation, Transition, WorldState
-from uav_relay_sim.episode_metrics import EpisodeAccumulator, METRIC_KEYS, summarize
+from uav_relay_sim.mission_log import MissionLog
 from uav_relay_sim.tick_phases import TickPhases
-from uav_relay_sim.viz_markers import dominance_radius_m, markers_message
+from uav_relay_sim.viz_markers import markers_message
 from uav_relay_sim.world import RelayWorld
 from visualization_msgs.msg import MarkerArray
 
@@ -87,13 +86,6 @@ class GraphIncompatible(RuntimeError):
     """A peer's QoS can never match this node's on a graph topic; the text names both."""
 
 
-def full(shape, value, dtype=np.float64):
-    """Return an array of ``value`` whose pages are all touched (resident) now."""
-    array = np.empty(shape, dtype)
-    array.fill(value)
-    return array
-
-
 class SimNode(Node):
     """The simulator: world, clock, lock step with the agents, transitions and metrics."""
 
@@ -116,10 +108,18 @@ class SimNode(Node):
         self.world = RelayWorld(wc, self.num_worlds)
         self.current = self.world.reset(self.seed, world_ids=np.arange(self.num_worlds))
         self.episode_start = np.ones(self.num_worlds, dtype=bool)
-        self.accumulator = EpisodeAccumulator(self.num_worlds)
         # Hover fallback: Stay (move 0) at the level each UAV used last; lowest at first.
         self.last_power_level = np.zeros((self.num_worlds, wc.num_uavs), dtype=np.int64)
+        self._create_topics(wc, sc)
+        self._init_lock_step(wc, sc)
+        # What summary.json and mission.npz are made of, allocated for the whole mission.
+        self.log = MissionLog(wc, self.num_worlds, self.mission_ticks)
+        self.tick_phases = TickPhases(self.mission_ticks)  # where each tick's time went
+        self.version_first_seen = {}  # weight version -> wall time (s) of its first action
+        self.phases = {}  # wall time (s since the epoch) of each phase of the mission
 
+    def _create_topics(self, wc, sc):
+        """Create the publishers and subscriptions (and the pacing on the trainer)."""
         # The lock-step topics skip rclpy's default QoS-event handlers and report only an
         # incompatible QoS (QoSWatch): before the mission starts one means a peer that can
         # never connect, and the simulator fails at once naming it.
@@ -163,6 +163,9 @@ class SimNode(Node):
                 graph.qos_profile('trainer/progress', 'reader'), raw=True).topic_name
         self.clock_pub = self.create_publisher(Clock, '/clock',
                                                graph.qos_profile('/clock', 'writer'))
+
+    def _init_lock_step(self, wc, sc):
+        """Start the lock step's state: tick, pending actions, counts, the mission key."""
         self.tick = 0
         self.pending = {}
         self.versions = np.zeros(wc.num_uavs, dtype=np.uint64)
@@ -185,26 +188,6 @@ class SimNode(Node):
         self.sent_state = None
         self.counts['resent_observations'] = 0
         self.agent_drops = [0] * wc.num_uavs  # as each agent last reported it
-        # What summary.json and mission.npz are made of, allocated (and touched) for the
-        # whole mission now: a long mission's memory is known at its start and flat after.
-        ticks, b = self.mission_ticks, self.num_worlds
-        episodes = b * (ticks // wc.episode_length + 1)  # at most, every world's episodes
-        self.records = full((episodes, len(METRIC_KEYS)), np.nan)
-        self.episodes = 0
-        self.throughput = full((ticks, b), 0.0, np.float32)
-        self.trajectory = {'uav_positions': full((ticks, wc.num_uavs, 3), 0.0, np.float32),
-                           'source_positions': full((ticks, wc.num_pairs, 3), 0.0, np.float32),
-                           'destination_positions': full((ticks, wc.num_pairs, 3), 0.0,
-                                                         np.float32),
-                           'uav_tx_power': full((ticks, wc.num_uavs), 0.0, np.float32)}
-        # World 0's relay links (the UAV of each pair, -1 unserved) and pair rates, per tick.
-        self.links = {'assignment': full((ticks, wc.num_pairs), -1, np.int16),
-                      'pair_rate_mbps': full((ticks, wc.num_pairs), 0.0, np.float32)}
-        self.tick_ms = full(ticks, 0.0)
-        self.tick_phases = TickPhases(ticks)  # where each tick's wall and CPU time went
-        self.episode_ends = full(ticks, False, bool)  # world 0: its episode ended there
-        self.version_first_seen = {}  # weight version -> wall time (s) of its first action
-        self.phases = {}  # wall time (s since the epoch) of each phase of the mission
 
     # ------------------------------------------------------------------- graph
     def _on_action(self, agent, serialized):
@@ -494,19 +477,7 @@ class SimNode(Node):
                 'policy_versions': self.versions,
             }, self.sim_time())
             publish(self, self.transition_pub, sign_message(self.key, transition))
-        row = self.tick - 1
-        for record in self.accumulator.add(step):
-            if self.episodes == len(self.records):  # episodes cut short (e.g. batteries)
-                self.records = np.concatenate((self.records, np.full_like(self.records,
-                                                                          np.nan)))
-            self.records[self.episodes] = [record[k] for k in METRIC_KEYS]
-            self.episodes += 1
-        self.throughput[row] = step.info['throughput_mbps']
-        for key, values in self.trajectory.items():
-            values[row] = snapshot[key][0]
-        self.links['assignment'][row] = step.info['assignment'][0]
-        self.links['pair_rate_mbps'][row] = step.info['pair_rate_bps'][0] / 1e6
-        self.episode_ends[row] = done[0]
+        self.log.add(self.tick - 1, step, snapshot, done)
         if self.clock_pub.get_subscription_count():
             clock = Clock()
             clock.clock.sec = int(self.sim_time())
@@ -520,11 +491,11 @@ class SimNode(Node):
         ticks = max(window['ticks'], 1)
         values = {
             'sim/tick_rate_hz': window['ticks'] / max(time.monotonic() - window['start'], 1e-9),
-            'sim/tick_ms_p50': (float(np.median(self.tick_ms[self.tick - ticks:self.tick]))
+            'sim/tick_ms_p50': (float(np.median(self.log.tick_ms[self.tick - ticks:self.tick]))
                                 if self.tick else 0.0),
             'team/throughput_mbps': window['throughput'] / ticks,
             'team/collisions': window['collisions'],
-            'sim/episodes': self.episodes,
+            'sim/episodes': self.log.episodes,
             'sim/policy_version_min': float(self.versions.min()),
             'sim/policy_version_max': float(self.versions.max()),
             **{f'sim/{k}': v for k, v in self.counts.items()},
@@ -553,7 +524,7 @@ class SimNode(Node):
             self.tick_phases.lap('actions')
             step = self.step(actions)
             now = time.monotonic()  # a tick: from its observations out to the next ones out
-            self.tick_ms[self.tick - 1] = (now - began) * 1e3
+            self.log.tick_ms[self.tick - 1] = (now - began) * 1e3
             began = now
             window['ticks'] += 1
             window['throughput'] += float(step.info['throughput_mbps'].mean())
@@ -572,7 +543,7 @@ class SimNode(Node):
             if publisher.get_subscription_count():
                 publisher.wait_for_all_acked(Duration(seconds=10))
         self.get_logger().info(f'mission done: {self.tick} ticks in {wall:.1f} s, '
-                               f'{self.episodes} episodes, {self.counts["fallbacks"]} '
+                               f'{self.log.episodes} episodes, {self.counts["fallbacks"]} '
                                f'fallback actions')
         return wall
 
@@ -581,19 +552,12 @@ class SimNode(Node):
         """Write summary.json and mission.npz into the run folder."""
         if self.run_dir is None:
             return
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        records = [dict(zip(METRIC_KEYS, map(float, row)))
-                   for row in self.records[:self.episodes]]
-        summary = summarize(records)
-        tick_ms, done = self.tick_ms[:self.tick], self.tick
-        payload = {'policy': self.policy_name or self.mode, 'episodes': self.episodes,
-                   'seed': self.seed, **{k: summary[k] for k in METRIC_KEYS},
+        done = self.tick
+        payload = {'policy': self.policy_name or self.mode, 'episodes': self.log.episodes,
+                   'seed': self.seed, **self.log.metrics(),
                    'mode': self.mode, 'ticks': self.tick, 'num_worlds': self.num_worlds,
                    'env_steps': self.tick * self.num_worlds, 'wall_s': wall_s,
-                   'ticks_per_s': self.tick / max(wall_s, 1e-9),
-                   'tick_ms_p50': float(np.percentile(tick_ms, 50)),
-                   'tick_ms_p99': float(np.percentile(tick_ms, 99)),
-                   'tick_ms_max': float(np.max(tick_ms)),
+                   'ticks_per_s': self.tick / max(wall_s, 1e-9), **self.log.tick_stats(done),
                    'tick_phases_ms': self.tick_phases.summary(done),
                    'policy_versions': [int(v) for v in self.versions],
                    'fallbacks_by_agent': self.fallbacks_by_agent,
@@ -608,17 +572,7 @@ class SimNode(Node):
             payload.update(trainer_wait_s=self.trainer_wait_s, trainer_skips=self.trainer_skips)
         if self.cannot_progress:
             payload['cannot_progress'] = self.cannot_progress
-        tmp = self.run_dir / 'summary.json.tmp'
-        tmp.write_text(json.dumps(payload, indent=2) + '\n')
-        tmp.replace(self.run_dir / 'summary.json')
-        np.savez_compressed(
-            self.run_dir / 'mission.npz', throughput_mbps=self.throughput[:done],
-            jammer_positions=self.world.jammers, area_size_m=self.world_config.area_size_m,
-            step_duration_s=self.world_config.step_duration_s,
-            power_levels_w=np.asarray(self.world_config.power_levels_w),
-            jammer_radius_m=dominance_radius_m(self.world_config),
-            episode_ends=self.episode_ends[:done],
-            **{k: v[:done] for k, v in {**self.trajectory, **self.links}.items()})
+        self.log.write(self.run_dir, payload, done, self.world.jammers)
 
 
 def main(args=None):
@@ -647,7 +601,7 @@ def main(args=None):
     except CannotProgress as error:
         node.get_logger().error(CANNOT_PROGRESS_TEXT + str(error))
         node.cannot_progress = str(error)
-        if node.episodes:  # what was flown so far is kept
+        if node.log.episodes:  # what was flown so far is kept
             node.write_results(time.monotonic() - node.started_s)
         status = CANNOT_PROGRESS
     except BaseException as error:  # noqa: B902  (a stop, or raised again)
