@@ -114,18 +114,7 @@ class AgentNode(Node):
         self.architecture = ''
         self.baseline = None
         self.policy_name = policy
-        if self.mode == 'baseline':
-            if policy not in BASELINES:
-                raise ConfigError(f'unknown baseline {policy!r} (known: {", ".join(BASELINES)})')
-            self.baseline = make_baseline(policy, wc, sections['baselines'],
-                                          seed=training.seed)
-        else:
-            self.rng = np.random.default_rng(training.seed * 1009 + 17 + self.agent_id)
-            self.policy_name = 'ctde'
-            self.actor = Actor(wc.obs_dim, wc.num_actions, sections['learner'].actor_hidden)
-            if checkpoint:
-                self._load_checkpoint(checkpoint)
-            self.architecture = self.actor.architecture
+        self._make_policy(policy, checkpoint, sections)
         self.pending_obs = None
         self.newest_tick = -1  # the newest observation tick taken (older ones are replays)
         self.answered = None  # (tick, observation tag, action bytes) of the last answer
@@ -133,6 +122,34 @@ class AgentNode(Node):
         self.first_observation_s = None  # monotonic time of the first valid observation
         self.weights_received = 0  # PolicyWeights messages that arrived, valid or not
         self.world_states = {}
+        self._create_topics(own.world_state_topic)
+        if self.key is None:
+            self.get_logger().warning('no swarm.key_file: what this agent reads and sends is '
+                                      'NOT authenticated (any process on this domain can send '
+                                      'it)')
+        self.get_logger().info(f'agent {self.agent_id} ready: mode {self.mode}, policy '
+                               f'{self.policy_name}'
+                               + (f' from {checkpoint}' if checkpoint else '')
+                               + f', scheduling {self.scheduling}')
+
+    def _make_policy(self, policy, checkpoint, sections):
+        """Build the baseline, or the actor (from ``checkpoint`` if given) and its draws."""
+        wc, training = self.world_config, sections['training']
+        if self.mode == 'baseline':
+            if policy not in BASELINES:
+                raise ConfigError(f'unknown baseline {policy!r} (known: {", ".join(BASELINES)})')
+            self.baseline = make_baseline(policy, wc, sections['baselines'],
+                                          seed=training.seed)
+            return
+        self.rng = np.random.default_rng(training.seed * 1009 + 17 + self.agent_id)
+        self.policy_name = 'ctde'
+        self.actor = Actor(wc.obs_dim, wc.num_actions, sections['learner'].actor_hidden)
+        if checkpoint:
+            self._load_checkpoint(checkpoint)
+        self.architecture = self.actor.architecture
+
+    def _create_topics(self, world_state_topic):
+        """Create the action writer and the readers of this agent's inputs."""
         # The lock-step topics skip rclpy's default QoS-event handlers (one entity less in
         # every wait); the simulator's end of them is fixed in sim_node.
         # Transient-local, so a reader this writer matches late (DDS matching is not
@@ -151,21 +168,13 @@ class AgentNode(Node):
             raw=True).topic_name
         if self.baseline is not None:
             self.world_state_topic = self.create_subscription(
-                WorldState, own.world_state_topic, self._on_world_state,
+                WorldState, world_state_topic, self._on_world_state,
                 graph.qos_profile('world_state', 'reader'), raw=True).topic_name
         else:
             # Raw bytes: the tag is checked on what came over the wire, before decoding.
             self.policy_sub = self.create_subscription(
                 PolicyWeights, 'policy', self._on_weights, graph.qos_profile('policy', 'reader'),
                 raw=True)
-        if self.key is None:
-            self.get_logger().warning('no swarm.key_file: what this agent reads and sends is '
-                                      'NOT authenticated (any process on this domain can send '
-                                      'it)')
-        self.get_logger().info(f'agent {self.agent_id} ready: mode {self.mode}, policy '
-                               f'{self.policy_name}'
-                               + (f' from {checkpoint}' if checkpoint else '')
-                               + f', scheduling {self.scheduling}')
 
     def _load_checkpoint(self, path):
         actor, meta, trained_world = load_agent_actor(path, self.agent_id)

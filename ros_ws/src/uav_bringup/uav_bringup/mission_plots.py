@@ -107,16 +107,37 @@ def animate_mission(data, path, max_frames=MAX_FRAMES, fps=8, dpi=72):
     :return: ``path``.
     """
     path = Path(path)
-    uavs, sources = data['uav_positions'], data['source_positions']
-    destinations = data['destination_positions']
-    frames = min(len(uavs), max_frames)
+    frames = min(len(data['uav_positions']), max_frames)
     if frames < 1:
         raise ValueError('the mission has no ticks to animate')
+    levels = np.asarray(data['power_levels_w']) if 'power_levels_w' in data else None
+    layout = _still_parts(data, frames, levels, dpi)
+    palette = _frame_palette(layout['background'], levels)
+    scale = dpi / 72
+    style = {'label_font': _font(max(8, dpi * 9 // 72)),
+             'title_font': _font(max(9, dpi * 11 // 72)),
+             'uav_r': 5 * scale, 'user_r': 3 * scale, 'cursor_r': 3 * scale,
+             'link_width': max(2, int(2 * scale))}
+    frames_p = [_frame(data, t, levels, layout, palette, style) for t in range(frames)]
+    tmp = path.with_name(path.stem + '.tmp' + path.suffix)
+    # Whole frames, not PIL's per-frame difference search (optimize): ~2x the bytes (under
+    # 1 MB for 100 ticks), a sixth of the time.
+    frames_p[0].save(tmp, format='GIF', save_all=True, append_images=frames_p[1:],
+                     duration=int(1000 / fps), loop=0, optimize=False)
+    tmp.replace(path)
+    return path
+
+
+def _still_parts(data, frames, levels, dpi):
+    """
+    Draw what every frame shares with matplotlib; return it and where the rest goes.
+
+    :return: ``{'background': PIL image, 'area': (data (..., 2) -> pixels of the area),
+        'trace': (the same for the throughput trace), 'title_at': the title's pixel,
+        'time_s', 'throughput'}``.
+    """
     size, jammers = float(data['area_size_m']), np.asarray(data['jammer_positions'])
     throughput = np.asarray(data['throughput_mbps'])[:, 0]
-    dt = float(data['step_duration_s'])
-    levels = np.asarray(data['power_levels_w']) if 'power_levels_w' in data else None
-    has_links = 'assignment' in data
     fig = plt.figure(figsize=(8.4, 4.6), dpi=dpi)
     ax = fig.add_axes((0.06, 0.1, 0.48, 0.82))
     trace = fig.add_axes((0.62, 0.56, 0.36, 0.34))
@@ -134,7 +155,7 @@ def animate_mission(data, path, max_frames=MAX_FRAMES, fps=8, dpi=72):
                label='UAV')
     ax.legend(loc='upper right', fontsize=7, framealpha=0.7)
     ax.set_title(' ', fontsize=9)  # room for the frame's title
-    time_s = np.arange(1, len(throughput) + 1) * dt
+    time_s = np.arange(1, len(throughput) + 1) * float(data['step_duration_s'])
     trace.plot(time_s[:frames], throughput[:frames], lw=1.0, color='0.4')
     trace.set(xlabel='simulated time (s)', ylabel='Mbit/s', title='sum throughput')
     trace.title.set_fontsize(9)
@@ -150,20 +171,30 @@ def animate_mission(data, path, max_frames=MAX_FRAMES, fps=8, dpi=72):
     background = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
     height = background.height
 
-    def pixels(axes, xy):
-        """Return data coordinates ``(..., 2)`` as PIL pixel tuples (origin top left)."""
-        p = axes.transData.transform(np.asarray(xy, float).reshape(-1, 2))
-        return [(float(x), float(height - y)) for x, y in p]
+    def pixels(axes):
+        """Return data coordinates ``(..., 2)`` -> PIL pixel tuples (origin top left)."""
+        def convert(xy):
+            p = axes.transData.transform(np.asarray(xy, float).reshape(-1, 2))
+            return [(float(x), float(height - y)) for x, y in p]
+        return convert
 
     box = ax.get_window_extent()
-    title_at = ((box.x0 + box.x1) / 2, height - box.y1 - 4)
     plt.close(fig)
-    label_font, title_font = _font(max(8, dpi * 9 // 72)), _font(max(9, dpi * 11 // 72))
-    scale = dpi / 72
-    uav_r, user_r, cursor_r = 5 * scale, 3 * scale, 3 * scale
-    # Every frame shares one palette: the background's colours, then those the moving parts
-    # are drawn in (relay links in RATE_BINS steps of their rate). The frames are drawn in
-    # palette indices straight away, so no frame is quantized or converted.
+    return {'background': background, 'area': pixels(ax), 'trace': pixels(trace),
+            'title_at': ((box.x0 + box.x1) / 2, height - box.y1 - 4), 'time_s': time_s,
+            'throughput': throughput}
+
+
+def _frame_palette(background, levels):
+    """
+    Return the frames' one palette: the background's colours, then the moving parts'.
+
+    Relay links are drawn in RATE_BINS steps of their rate. The frames are drawn in palette
+    indices straight away, so no frame is quantized or converted.
+
+    :return: ``{'base': the quantized background, 'index': {part: colour index},
+        'power': [index per power level], 'rate_first': the first rate's index}``.
+    """
     fixed = {'grey': _rgb('0.6'), 'pair': _rgb('0.75'), 'black': (0, 0, 0),
              'source': _rgb(SOURCE_COLOR), 'destination': _rgb(DESTINATION_COLOR),
              'cursor': _rgb('C3')}
@@ -176,54 +207,53 @@ def animate_mission(data, path, max_frames=MAX_FRAMES, fps=8, dpi=72):
     palette = base.getpalette()
     first = len(palette) // 3
     base.putpalette(palette + [c for rgb in extra for c in rgb])
-    index = {name: first + k for k, name in enumerate(fixed)}
-    power_index = [first + len(fixed) + k for k in range(len(power_rgb))]
-    rate_first = first + len(fixed) + len(power_rgb)
-    link_width = max(2, int(2 * scale))
-    frames_p = []
-    for t in range(frames):
-        frame = base.copy()
-        pen = ImageDraw.Draw(frame)
-        s_px, d_px = pixels(ax, sources[t][:, :2]), pixels(ax, destinations[t][:, :2])
-        u_px = pixels(ax, uavs[t][:, :2])
-        for s_xy, d_xy in zip(s_px, d_px):
-            pen.line([s_xy, d_xy], fill=index['pair'], width=1)
-        if has_links:
-            assignment = np.asarray(data['assignment'][t])
-            rates = np.asarray(data['pair_rate_mbps'][t])
-            bins = np.clip(np.rint(rates / RATE_FULL_MBPS * (RATE_BINS - 1)), 0, RATE_BINS - 1)
-            for n in np.flatnonzero(assignment >= 0):
-                pen.line([s_px[n], u_px[assignment[n]], d_px[n]],
-                         fill=rate_first + int(bins[n]), width=link_width)
-        for x, y in s_px:
-            pen.rectangle([x - user_r, y - user_r, x + user_r, y + user_r],
-                          fill=index['source'])
-        for x, y in d_px:
-            pen.polygon([(x, y - user_r - 1), (x + user_r + 1, y), (x, y + user_r + 1),
-                         (x - user_r - 1, y)], fill=index['destination'])
-        colors = [index['grey']] * len(u_px)
-        if levels is not None:
-            power = np.asarray(data['uav_tx_power'][t])
-            level = np.abs(levels[None] - power[:, None]).argmin(axis=1)
-            colors = [power_index[k] if p > 0 else index['grey'] for k, p in zip(level, power)]
-        for i, ((x, y), color) in enumerate(zip(u_px, colors)):
-            pen.ellipse([x - uav_r, y - uav_r, x + uav_r, y + uav_r], fill=color,
-                        outline=index['black'])
-            pen.text((x + uav_r + 1, y - uav_r - 1), str(i), fill=index['black'],
-                     font=label_font, anchor='lb')
-        pen.text(title_at, f'world 0, t = {time_s[t]:.0f} s: {throughput[t]:.2f} Mbit/s',
-                 fill=index['black'], font=title_font, anchor='md')
-        (cx, cy), = pixels(trace, [(time_s[t], throughput[t])])
-        pen.ellipse([cx - cursor_r, cy - cursor_r, cx + cursor_r, cy + cursor_r],
-                    fill=index['cursor'])
-        frames_p.append(frame)
-    tmp = path.with_name(path.stem + '.tmp' + path.suffix)
-    # Whole frames, not PIL's per-frame difference search (optimize): ~2x the bytes (under
-    # 1 MB for 100 ticks), a sixth of the time.
-    frames_p[0].save(tmp, format='GIF', save_all=True, append_images=frames_p[1:],
-                     duration=int(1000 / fps), loop=0, optimize=False)
-    tmp.replace(path)
-    return path
+    return {'base': base, 'index': {name: first + k for k, name in enumerate(fixed)},
+            'power': [first + len(fixed) + k for k in range(len(power_rgb))],
+            'rate_first': first + len(fixed) + len(power_rgb)}
+
+
+def _frame(data, t, levels, layout, palette, style):
+    """Return frame ``t``: the background with tick ``t``'s users, UAVs and links drawn."""
+    index, user_r, uav_r = palette['index'], style['user_r'], style['uav_r']
+    frame = palette['base'].copy()
+    pen = ImageDraw.Draw(frame)
+    area = layout['area']
+    s_px = area(data['source_positions'][t][:, :2])
+    d_px = area(data['destination_positions'][t][:, :2])
+    u_px = area(data['uav_positions'][t][:, :2])
+    for s_xy, d_xy in zip(s_px, d_px):
+        pen.line([s_xy, d_xy], fill=index['pair'], width=1)
+    if 'assignment' in data:
+        assignment = np.asarray(data['assignment'][t])
+        rates = np.asarray(data['pair_rate_mbps'][t])
+        bins = np.clip(np.rint(rates / RATE_FULL_MBPS * (RATE_BINS - 1)), 0, RATE_BINS - 1)
+        for n in np.flatnonzero(assignment >= 0):
+            pen.line([s_px[n], u_px[assignment[n]], d_px[n]],
+                     fill=palette['rate_first'] + int(bins[n]), width=style['link_width'])
+    for x, y in s_px:
+        pen.rectangle([x - user_r, y - user_r, x + user_r, y + user_r], fill=index['source'])
+    for x, y in d_px:
+        pen.polygon([(x, y - user_r - 1), (x + user_r + 1, y), (x, y + user_r + 1),
+                     (x - user_r - 1, y)], fill=index['destination'])
+    colors = [index['grey']] * len(u_px)
+    if levels is not None:
+        power = np.asarray(data['uav_tx_power'][t])
+        level = np.abs(levels[None] - power[:, None]).argmin(axis=1)
+        colors = [palette['power'][k] if p > 0 else index['grey']
+                  for k, p in zip(level, power)]
+    for i, ((x, y), color) in enumerate(zip(u_px, colors)):
+        pen.ellipse([x - uav_r, y - uav_r, x + uav_r, y + uav_r], fill=color,
+                    outline=index['black'])
+        pen.text((x + uav_r + 1, y - uav_r - 1), str(i), fill=index['black'],
+                 font=style['label_font'], anchor='lb')
+    time_s, throughput = layout['time_s'], layout['throughput']
+    pen.text(layout['title_at'], f'world 0, t = {time_s[t]:.0f} s: {throughput[t]:.2f} Mbit/s',
+             fill=index['black'], font=style['title_font'], anchor='md')
+    (cx, cy), = layout['trace']([(time_s[t], throughput[t])])
+    cursor_r = style['cursor_r']
+    pen.ellipse([cx - cursor_r, cy - cursor_r, cx + cursor_r, cy + cursor_r],
+                fill=index['cursor'])
+    return frame
 
 
 def main(argv=None):

@@ -199,48 +199,11 @@ class CTDELearner:
                 actor_loss, total = self._split_backward(batch, weights, delta)
             teacher = None
         else:
-            value = self.critic(batch['state'])
-            # o' only selects a*: its forward stays out of the graph, so the backward pass
-            # covers the B rows of o alone (a forward of o and o' together backpropagated
-            # 2B).
-            q_all = self.actors(batch['observations'].transpose(0, 1))  # (N, B, A)
-            target = self.targets(batch, value=value)
-            critic_error = target['y_v'] - value
-            critic_loss = (weights * huber(critic_error, delta)).mean()
-            q = q_all.gather(-1, batch['actions'].t()[..., None].long())[..., 0]
-            actor_error = target['y_q'] - q  # (N, B)
-            agent_losses = (weights * huber(actor_error, delta)).mean(dim=1)
-            actor_loss = agent_losses.sum()  # each agent's loss touches only its own theta_i
-            if independent:  # no critic step: its loss is reported, never minimized
-                critic_loss, critic_error = critic_loss.detach(), critic_error.detach()
-            teacher, total = None, (actor_loss if independent else critic_loss + actor_loss)
-            if teacher_weight > 0:
-                teacher = self._teacher_term(q_all, batch['teacher_actions'].t().long())
-                total = total + teacher_weight * teacher['loss']
-            self.critic_optimizer.zero_grad(set_to_none=True)
-            self.actor_optimizer.zero_grad(set_to_none=True)
-            total.backward()
-        # One norm per network serves both the finiteness check and the clipping (the
-        # norms clip_grad_norm_ computes): a non-finite norm sends the batch to the exact
-        # check, as a finite gradient's norm can still overflow.
-        grads = [[p.grad for p in network.parameters() if p.grad is not None]
-                 for network in (self.critic, self.actors)]
-        norms = [torch.nn.utils.get_total_norm(g) for g in grads]
-        finite = torch.isfinite(torch.stack([total.detach(), *norms])).all()
-        if not bool(finite) and not self._finite(total):
-            self.skipped_batches += 1
-            self.critic_optimizer.zero_grad(set_to_none=True)
-            self.actor_optimizer.zero_grad(set_to_none=True)
+            value, target, critic_error, critic_loss, q, actor_error, agent_losses, \
+                actor_loss, total, teacher = self._joint_backward(batch, weights, delta,
+                                                                  teacher_weight)
+        if not self._step_optimizers(total, env_steps):
             return {'skipped': True}
-        if self.config.max_grad_norm > 0:
-            for network, norm in zip((self.critic, self.actors), norms):
-                torch.nn.utils.clip_grads_with_norm_(network.parameters(),
-                                                     self.config.max_grad_norm, norm)
-        self.critic_optimizer.step()
-        self.actor_optimizer.step()
-        self.updates += 1
-        for _ in range(self._soft_updates_due(env_steps)):
-            self.soft_update()
         with torch.no_grad():
             td = (actor_error.abs().mean(dim=0) if independent
                   else 0.5 * (critic_error.abs() + actor_error.abs().mean(dim=0)))
@@ -252,6 +215,66 @@ class CTDELearner:
             out['teacher'] = torch.stack((teacher['loss'].detach(),
                                           teacher['agreement'])).cpu()
         return out
+
+    def _joint_backward(self, batch, weights, delta, teacher_weight):
+        """
+        Compute both losses (and the teacher's term) and run one backward pass of their sum.
+
+        :return: what ``_split_backward`` returns, then the teacher's term (or None).
+        """
+        independent = self.config.critic == 'none'
+        value = self.critic(batch['state'])
+        # o' only selects a*: its forward stays out of the graph, so the backward pass
+        # covers the B rows of o alone (a forward of o and o' together backpropagated 2B).
+        q_all = self.actors(batch['observations'].transpose(0, 1))  # (N, B, A)
+        target = self.targets(batch, value=value)
+        critic_error = target['y_v'] - value
+        critic_loss = (weights * huber(critic_error, delta)).mean()
+        q = q_all.gather(-1, batch['actions'].t()[..., None].long())[..., 0]
+        actor_error = target['y_q'] - q  # (N, B)
+        agent_losses = (weights * huber(actor_error, delta)).mean(dim=1)
+        actor_loss = agent_losses.sum()  # each agent's loss touches only its own theta_i
+        if independent:  # no critic step: its loss is reported, never minimized
+            critic_loss, critic_error = critic_loss.detach(), critic_error.detach()
+        teacher, total = None, (actor_loss if independent else critic_loss + actor_loss)
+        if teacher_weight > 0:
+            teacher = self._teacher_term(q_all, batch['teacher_actions'].t().long())
+            total = total + teacher_weight * teacher['loss']
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        return (value, target, critic_error, critic_loss, q, actor_error, agent_losses,
+                actor_loss, total, teacher)
+
+    def _step_optimizers(self, total, env_steps):
+        """
+        Clip and apply the gradients, count the update and its soft updates due.
+
+        :return: False, with nothing applied (counted in ``skipped_batches``), if the loss
+            or a gradient is not finite.
+        """
+        # One norm per network serves both the finiteness check and the clipping (the
+        # norms clip_grad_norm_ computes): a non-finite norm sends the batch to the exact
+        # check, as a finite gradient's norm can still overflow.
+        grads = [[p.grad for p in network.parameters() if p.grad is not None]
+                 for network in (self.critic, self.actors)]
+        norms = [torch.nn.utils.get_total_norm(g) for g in grads]
+        finite = torch.isfinite(torch.stack([total.detach(), *norms])).all()
+        if not bool(finite) and not self._finite(total):
+            self.skipped_batches += 1
+            self.critic_optimizer.zero_grad(set_to_none=True)
+            self.actor_optimizer.zero_grad(set_to_none=True)
+            return False
+        if self.config.max_grad_norm > 0:
+            for network, norm in zip((self.critic, self.actors), norms):
+                torch.nn.utils.clip_grads_with_norm_(network.parameters(),
+                                                     self.config.max_grad_norm, norm)
+        self.critic_optimizer.step()
+        self.actor_optimizer.step()
+        self.updates += 1
+        for _ in range(self._soft_updates_due(env_steps)):
+            self.soft_update()
+        return True
 
     def _split_backward(self, batch, weights, delta):
         """

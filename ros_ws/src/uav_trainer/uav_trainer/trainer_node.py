@@ -121,24 +121,28 @@ class TrainerNode(Node):
         self.last_receive = time.monotonic()
         self.sim_seen = False
         self.torch_threads = torch.get_num_threads()
-        self.weight_pubs = [self.create_publisher(PolicyWeights, f'uav_{i}/policy',
-                                                  graph.qos_profile('policy', 'writer'))
-                            for i in range(wc.num_uavs)]
-        self.metrics_pub = self.create_publisher(
-            Metrics, 'metrics', graph.qos_profile('metrics', 'writer'))
-        self.progress_pub = self.create_publisher(
-            Metrics, 'trainer/progress', graph.qos_profile('trainer/progress', 'writer'))
         self.reported = None  # the (learned tick, owed) last published on trainer/progress
-        self.transition_sub = self.create_subscription(
-            Transition, 'transition', self._on_transition,
-            graph.qos_profile('transition', 'reader', depth=self.swarm.transition_depth),
-            raw=True)  # the tag is checked on the bytes received
-        self.create_timer(self.swarm.metrics_period_s, self.publish_metrics)
+        self._create_topics(wc.num_uavs)
         self.next_checkpoint = (self.env_steps // self.config.checkpoint_every + 1
                                 ) * self.config.checkpoint_every
         self.last_checkpoint_s = time.monotonic()
         self.checkpointed_env_steps = self.env_steps
         self.publish_weights()
+
+    def _create_topics(self, num_uavs):
+        """Create the weights, metrics and progress writers, the transition reader, the timer."""
+        self.weight_pubs = [self.create_publisher(PolicyWeights, f'uav_{i}/policy',
+                                                  graph.qos_profile('policy', 'writer'))
+                            for i in range(num_uavs)]
+        self.metrics_pub = self.create_publisher(
+            Metrics, 'metrics', graph.qos_profile('metrics', 'writer'))
+        self.progress_pub = self.create_publisher(
+            Metrics, 'trainer/progress', graph.qos_profile('trainer/progress', 'writer'))
+        self.transition_sub = self.create_subscription(
+            Transition, 'transition', self._on_transition,
+            graph.qos_profile('transition', 'reader', depth=self.swarm.transition_depth),
+            raw=True)  # the tag is checked on the bytes received
+        self.create_timer(self.swarm.metrics_period_s, self.publish_metrics)
 
     def _load(self, path, resume=False):
         payload = load_checkpoint(path)

@@ -110,29 +110,7 @@ def main(argv=None):
     if args.device:
         args.set = [*args.set, f'training.device={args.device}']
     try:
-        if args.resume:
-            run_dir = args.run_dir or args.resume.resolve().parent.parent
-            config_paths = [run_dir / 'config.yaml', *args.config]
-        elif args.from_bag:
-            stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
-            run_dir = args.run_dir or Path('runs') / f'{stamp}-offline'
-            recorded = args.from_bag[0].resolve().parent / 'config.yaml'
-            config_paths = ([recorded] if recorded.exists() and not args.config
-                            else []) + args.config
-        else:
-            stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
-            run_dir = args.run_dir or Path('runs') / f'{stamp}-train'
-            config_paths = args.config
-        sections = resolve_sections(config_paths, args.set, scenario=args.scenario)
-        if args.from_bag and sections['learner'].teacher != 'none':
-            raise ConfigError(f"learner.teacher is {sections['learner'].teacher!r}, but bags "
-                              'carry no teacher labels (only in-process training makes '
-                              'them): set learner.teacher=none for --from-bag')
-        if args.from_bag:  # every bag checked, and the budget it holds, before any output
-            total = check_bags(args.from_bag, sections['world'])
-            sections = resolve_sections(config_paths,
-                                        args.set + [f'training.total_env_steps={total}'],
-                                        scenario=args.scenario)
+        run_dir, sections = resolve_run(args)
         device = resolve_device(sections['training'].device)  # before anything is written
         set_torch_threads(sections['training'].torch_threads)
     except (ConfigError, BagError, ValueError) as error:
@@ -143,7 +121,48 @@ def main(argv=None):
               file=sys.stderr)
         return 2
     run_dir.mkdir(parents=True, exist_ok=True)
-    total = sections['training'].total_env_steps
+    bar, progress = progress_bar(sections['training'].total_env_steps)
+    if args.algorithm != 'ctde':
+        return train_peer_run(args, sections, run_dir, progress, bar)
+    return train_ctde(args, sections, run_dir, progress, bar, device)
+
+
+def resolve_run(args):
+    """
+    Return ``(run folder, sections)`` of the run the arguments ask for.
+
+    A resumed run reads its own ``config.yaml`` first; one from bags the recording's (when
+    no ``--config`` is given) and takes its budget from the bags, every one checked.
+
+    :raises ConfigError, BagError: naming what is wrong.
+    """
+    stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
+    if args.resume:
+        run_dir = args.run_dir or args.resume.resolve().parent.parent
+        config_paths = [run_dir / 'config.yaml', *args.config]
+    elif args.from_bag:
+        run_dir = args.run_dir or Path('runs') / f'{stamp}-offline'
+        recorded = args.from_bag[0].resolve().parent / 'config.yaml'
+        config_paths = ([recorded] if recorded.exists() and not args.config
+                        else []) + args.config
+    else:
+        run_dir = args.run_dir or Path('runs') / f'{stamp}-train'
+        config_paths = args.config
+    sections = resolve_sections(config_paths, args.set, scenario=args.scenario)
+    if args.from_bag and sections['learner'].teacher != 'none':
+        raise ConfigError(f"learner.teacher is {sections['learner'].teacher!r}, but bags "
+                          'carry no teacher labels (only in-process training makes '
+                          'them): set learner.teacher=none for --from-bag')
+    if args.from_bag:  # every bag checked, and the budget it holds, before any output
+        total = check_bags(args.from_bag, sections['world'])
+        sections = resolve_sections(config_paths,
+                                    args.set + [f'training.total_env_steps={total}'],
+                                    scenario=args.scenario)
+    return run_dir, sections
+
+
+def progress_bar(total):
+    """Return ``(bar, progress)``: a tqdm bar (off when not a terminal) and its callback."""
     bar = tqdm(total=total, unit='step', unit_scale=True, desc='uav_train', file=sys.stderr,
                dynamic_ncols=True, mininterval=1.0, disable=None)  # off when not a terminal
 
@@ -152,9 +171,11 @@ def main(argv=None):
         bar.set_postfix_str(status)
         if not sys.stderr.isatty():
             print(f'uav_train: {env_steps}/{total_steps} steps: {status}', file=sys.stderr)
+    return bar, progress
 
-    if args.algorithm != 'ctde':
-        return train_peer_run(args, sections, run_dir, progress, bar)
+
+def train_ctde(args, sections, run_dir, progress, bar, device):
+    """Train our CTDE learner (in-process or from bags), write summary.json; 2 on bad input."""
     if args.from_bag:
         print("uav_train: the bags' transitions are used without checking their mission tags "
               '(no key needed: offline data is trusted by whoever holds the files)',
