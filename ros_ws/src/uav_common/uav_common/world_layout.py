@@ -29,36 +29,36 @@ UAV_FEATURES = ('dx', 'dy', 'dz')
 
 @dataclasses.dataclass(frozen=True)
 class ObservationLayout:
-    """The offsets of every block of o_i ``(obs_dim,)`` and s ``(state_dim,)``."""
+    """
+    The offsets of every block of o_i ``(obs_dim,)`` and s ``(state_dim,)``.
+
+    o_i: the UAV's own ``OWN_FEATURES`` are entries ``[0, own)``; the K observed users'
+    (``users``; 0 in the 'pairs' o_i) ``USER_FEATURES`` start at ``user_at`` (user k's at
+    ``user_at + 4 k``), their ``EXTENDED_USER_FEATURES`` (the 'extended' o_i only) at
+    ``extended_at``; the ``pairs`` ground pairs' ``PAIR_FEATURES`` (the 'pairs' o_i only,
+    else 0 pairs) at ``pair_at`` (slot j's at ``pair_at + 12 j``); the M nearest other UAVs'
+    (``uavs``; 0 in the paper's o_i) ``UAV_FEATURES`` at ``uav_at``, the last ``3 M``
+    entries of the ``obs_dim``.
+
+    s: the ``num_uavs`` positions first, their energies from ``energy_at`` (``3 N_U``),
+    tau_stay from ``tau_stay_at``, the 2 N_C ground users' positions from ``users_at``, of
+    ``state_dim`` in all.
+    """
 
     own: int
-    """The UAV's own ``OWN_FEATURES``, entries ``[0, own)``."""
     users: int
-    """K, users observed one by one (0 in the 'pairs' o_i)."""
     user_at: int
-    """Where the K users' ``USER_FEATURES`` start (user k's at ``user_at + 4 k``)."""
     extended_at: int
-    """Where the K users' ``EXTENDED_USER_FEATURES`` start (the 'extended' o_i only)."""
     pairs: int
-    """Ground pairs observed one by one (the 'pairs' o_i only, else 0)."""
     pair_at: int
-    """Where the pairs' ``PAIR_FEATURES`` start (slot j's at ``pair_at + 12 j``)."""
     uavs: int
-    """M, the nearest other UAVs observed (0 in the paper's o_i)."""
     uav_at: int
-    """Where the M UAVs' ``UAV_FEATURES`` start (the last ``3 M`` entries)."""
     obs_dim: int
-    """Length of o_i."""
     num_uavs: int
-    """N_U (s)."""
     energy_at: int
-    """Where the N_U energies start in s (after the positions, ``3 N_U``)."""
     tau_stay_at: int
-    """Where the N_U tau_stay values start in s."""
     users_at: int
-    """Where the 2 N_C ground users' positions start in s."""
     state_dim: int
-    """Length of s."""
 
 
 @functools.lru_cache(maxsize=64)

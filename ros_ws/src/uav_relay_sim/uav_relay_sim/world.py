@@ -145,7 +145,7 @@ class RelayWorld:
         k = self.constants = WorldConstants.from_config(config)
         self.layout = k.layout
         self.num_uavs, self.num_pairs = c.num_uavs, c.num_pairs
-        self.num_power_levels = k.num_power_levels
+        self.num_power_levels = len(k.power_levels)
         self.num_actions = c.num_actions
         self.obs_dim, self.state_dim = k.layout.obs_dim, k.layout.state_dim
         self.moves, self.power_levels, self.jammers = k.moves, k.power_levels, k.jammers

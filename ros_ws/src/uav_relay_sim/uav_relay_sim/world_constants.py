@@ -58,21 +58,6 @@ class WorldConstants:
     partner: np.ndarray
     """``(2 N_C,)`` each ground user's partner (S_n <-> D_n)."""
 
-    @property
-    def num_uavs(self):
-        """N_U."""
-        return self.config.num_uavs
-
-    @property
-    def num_pairs(self):
-        """N_C."""
-        return self.config.num_pairs
-
-    @property
-    def num_power_levels(self):
-        """P, the number of power levels."""
-        return len(self.power_levels)
-
     @classmethod
     def from_config(cls, config):
         """Work the constants out from a WorldConfig."""

@@ -35,8 +35,8 @@ import math
 
 import numba
 import numpy as np
-from uav_common.world_layout import (EXTENDED_USER_FEATURES, PAIR_FEATURES, UAV_FEATURES,
-                                     USER_FEATURES)
+from uav_common.world_layout import (EXTENDED_USER_FEATURES, OWN_FEATURES, PAIR_FEATURES,
+                                     UAV_FEATURES, USER_FEATURES)
 from uav_relay_sim.world_constants import packing
 
 _jit = numba.njit(cache=True, nogil=True)
@@ -53,9 +53,11 @@ issue 10's machine); 64 ran 1.07-1.09x 32 and as fast as 128 there (B = 256, 102
 # K: the integer (and boolean) constants.
 (K_UAVS, K_PAIRS, K_LEVELS, K_OBS_USERS, K_OBS_UAVS, K_ORDER_BY_INDEX, K_EXTENDED,
  K_CAPACITY, K_MAX_PAIRS, K_MARGINAL, K_CONVOY, K_MASK, K_LOW_USERS, K_LOW_UAVS,
- K_EPISODE_LENGTH, K_OBS_DIM, K_STATE_DIM, K_OBS_PAIRS, K_LOW_PAIRS, K_OWN, K_USER_AT,
- K_EXTENDED_AT, K_PAIR_AT, K_UAV_AT, K_ENERGY_AT, K_TAU_AT, K_USERS_AT) = range(27)
-# The widths of o_i's blocks and the places of the features in them (world_layout).
+ K_EPISODE_LENGTH, K_OBS_DIM, K_STATE_DIM, K_OBS_PAIRS, K_LOW_PAIRS, K_EXTENDED_AT,
+ K_UAV_AT, K_ENERGY_AT, K_TAU_AT, K_USERS_AT) = range(24)
+# The widths of o_i's blocks and the places of the features in them (world_layout): the
+# users' (or the pairs') block starts right after the own features, at OWN.
+OWN = len(OWN_FEATURES)
 USER_WIDTH, PAIR_WIDTH, UAV_WIDTH = len(USER_FEATURES), len(PAIR_FEATURES), len(UAV_FEATURES)
 EXTENDED_WIDTH = len(EXTENDED_USER_FEATURES)
 U_GAIN = USER_FEATURES.index('gain_db')
@@ -87,19 +89,19 @@ def pack_constants(constants):
         c.collision_distance_m, c.risk_distance_m, c.ideal_spacing_m,
         c.user_speed_m_per_step, constants.fair_share, constants.max_extra,
         clearance_squared]
-    i = np.zeros(27, dtype=np.int64)
+    i = np.zeros(24, dtype=np.int64)
     i[[K_UAVS, K_PAIRS, K_LEVELS, K_OBS_USERS, K_OBS_UAVS, K_ORDER_BY_INDEX, K_EXTENDED,
        K_CAPACITY, K_MAX_PAIRS, K_MARGINAL, K_CONVOY, K_MASK, K_LOW_USERS, K_LOW_UAVS,
-       K_EPISODE_LENGTH, K_OBS_DIM, K_STATE_DIM, K_OBS_PAIRS, K_LOW_PAIRS, K_OWN, K_USER_AT,
-       K_EXTENDED_AT, K_PAIR_AT, K_UAV_AT, K_ENERGY_AT, K_TAU_AT, K_USERS_AT]] = [
-        c.num_uavs, c.num_pairs, constants.num_power_levels, c.obs_num_users,
+       K_EPISODE_LENGTH, K_OBS_DIM, K_STATE_DIM, K_OBS_PAIRS, K_LOW_PAIRS, K_EXTENDED_AT,
+       K_UAV_AT, K_ENERGY_AT, K_TAU_AT, K_USERS_AT]] = [
+        c.num_uavs, c.num_pairs, len(constants.power_levels), c.obs_num_users,
         layout.uavs, c.obs_order == 'index', c.obs_mode == 'extended',
         c.max_pairs_per_uav < c.num_pairs, c.max_pairs_per_uav, c.credit == 'marginal',
         constants.convoy, bool(c.safety_mask), packing(2 * c.num_pairs)[0],
         packing(c.num_uavs)[0], c.episode_length, layout.obs_dim, layout.state_dim,
-        c.obs_mode == 'pairs', packing(c.num_pairs)[0], layout.own, layout.user_at,
-        layout.extended_at, layout.pair_at, layout.uav_at, layout.energy_at,
-        layout.tau_stay_at, layout.users_at]
+        c.obs_mode == 'pairs', packing(c.num_pairs)[0], layout.extended_at, layout.uav_at,
+        layout.energy_at, layout.tau_stay_at, layout.users_at]
+    assert layout.own == layout.user_at == layout.pair_at == OWN  # the kernel's constants
     moves = np.column_stack((constants.moves, constants.extra_energy, constants.move_cost))
     jammers = np.column_stack((constants.jammers, constants.jammer_power.reshape(-1)))
     return (f, i, np.ascontiguousarray(moves, dtype=np.float64), table,
@@ -135,6 +137,12 @@ def _uniform_at(key, counter, slot):
     stream = _splitmix64(key ^ _splitmix64(counter))
     bits = _splitmix64(stream + slot)
     return np.float64(bits >> np.uint64(11)) * (1.0 / 2.0 ** 53)
+
+
+@_inline
+def _hop_rate(share, signal, interference, noise):
+    """Shannon rate of one hop: ``share log2(1 + S / (noise + max(I, 0)))``, in bit/s."""
+    return share * math.log2(1.0 + signal / (noise + max(interference, 0.0)))
 
 
 # ------------------------------------------------ one world at a time (B % BLOCK)
@@ -180,11 +188,20 @@ def _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2, gain,
     ``jam`` (C + N: at the destinations, then the UAVs), and world b's rows of
     ``jammer_d2``, ``obs``, ``state`` and ``mask``. Returns whether any UAV is alive.
     """
-    n, c, p = K[K_UAVS], K[K_PAIRS], K[K_LEVELS]
-    nu = 2 * c
-    nk = K[K_OBS_USERS]
+    _geometry_world(F, K, uav, users, b, offsets, d2, gain)
+    _jamming_world(F, K, JAMMERS, uav, users, b, jam, jammer_d2)
+    any_alive = _mask_world(F, K, RULE, uav, b, offsets, d2, mask)
+    _own_view_world(K, uav, b, offsets, d2, gain, obs, row, keys)
+    _state_world(K, uav, users, b, state)
+    return any_alive
+
+
+@_inline
+def _geometry_world(F, K, uav, users, b, offsets, d2, gain):
+    """UAV i to every node of world b: the 2C users, then the UAVs (self: infinity)."""
+    n, nu = K[K_UAVS], 2 * K[K_PAIRS]
     min_d2, exponent = F[F_MIN_D2], F[F_EXPONENT]
-    for i in range(n):  # UAV i to every node: the 2C users, then the UAVs (self: infinity)
+    for i in range(n):
         for node in range(nu + n):
             if node < nu:
                 x, y, z = users[0, node, b], users[1, node, b], users[2, node, b]
@@ -200,7 +217,15 @@ def _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2, gain,
             d2[i, node] = squared
             if node < nu:  # the UAV-UAV gains are never used
                 gain[i, node] = _gain(squared, min_d2, exponent)
-    for node in range(c, nu + n):  # jamming at the destinations and UAVs, jammer by jammer
+
+
+@_inline
+def _jamming_world(F, K, JAMMERS, uav, users, b, jam, jammer_d2):
+    """Jamming at world b's destinations and UAVs, jammer by jammer; the nearest jammer."""
+    n, c = K[K_UAVS], K[K_PAIRS]
+    nu = 2 * c
+    min_d2, exponent = F[F_MIN_D2], F[F_EXPONENT]
+    for node in range(c, nu + n):
         if node < nu:
             x, y, z = users[0, node, b], users[1, node, b], users[2, node, b]
         else:
@@ -215,8 +240,14 @@ def _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2, gain,
         jam[node - c] = total
         if node >= nu:
             jammer_d2[b, node - nu] = nearest
+
+
+@_inline
+def _mask_world(F, K, RULE, uav, b, offsets, d2, mask):
+    """World b's safety mask (safety.MoveRule, each of the 6 moves); whether any UAV lives."""
+    n, p, nu = K[K_UAVS], K[K_LEVELS], 2 * K[K_PAIRS]
     any_alive = False
-    for i in range(n):  # the safety mask: safety.MoveRule, each of the 6 moves
+    for i in range(n):
         alive = uav[3, i, b] > 0
         any_alive = any_alive or alive
         for a in range(p):
@@ -235,8 +266,16 @@ def _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2, gain,
             allowed = allowed and alive
             for a in range(p):
                 mask[b, i, (move + 1) * p + a] = allowed
-    for i in range(n):  # o_i: own state, the K nearest users (or those K in index order)
-        for f in range(K[K_OWN]):
+    return any_alive
+
+
+@_inline
+def _own_view_world(K, uav, b, offsets, d2, gain, obs, row, keys):
+    """Write world b's o_i: own state, the K nearest users (or those K in order), ..."""
+    n, c, nk = K[K_UAVS], K[K_PAIRS], K[K_OBS_USERS]
+    nu = 2 * c
+    for i in range(n):
+        for f in range(OWN):
             obs[b, i, f] = uav[f, i, b]
         if K[K_OBS_PAIRS]:
             _observe_pairs_world(K, i, b, offsets, gain, obs, row, keys)
@@ -249,7 +288,7 @@ def _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2, gain,
         if K[K_ORDER_BY_INDEX]:
             _sort_small(order, nk)
         for slot in range(nk):
-            user, at = order[slot], K[K_USER_AT] + USER_WIDTH * slot
+            user, at = order[slot], OWN + USER_WIDTH * slot
             for axis in range(3):
                 obs[b, i, at + axis] = offsets[i, user, axis]
             obs[b, i, at + U_GAIN] = 10.0 * math.log10(gain[i, user])
@@ -263,15 +302,21 @@ def _observe_world(F, K, MOVES, RULE, JAMMERS, uav, users, b, offsets, d2, gain,
                 for axis in range(3):
                     obs[b, i, at + E_PARTNER + axis] = offsets[i, partner, axis]
             _observe_uavs_world(K, i, b, offsets, d2, obs, row, keys)
-    for i in range(n):  # s: positions, then energies, then tau_stay, then the users
+
+
+@_inline
+def _state_world(K, uav, users, b, state):
+    """Write world b's s: positions, then energies, then tau_stay, then the users."""
+    n, nu = K[K_UAVS], 2 * K[K_PAIRS]
+    energy_at, tau_at, users_at = K[K_ENERGY_AT], K[K_TAU_AT], K[K_USERS_AT]
+    for i in range(n):
         for axis in range(3):
             state[b, 3 * i + axis] = uav[axis, i, b]
-        state[b, K[K_ENERGY_AT] + i] = uav[3, i, b]
-        state[b, K[K_TAU_AT] + i] = uav[4, i, b]
+        state[b, energy_at + i] = uav[3, i, b]
+        state[b, tau_at + i] = uav[4, i, b]
     for u in range(nu):
         for axis in range(3):
-            state[b, K[K_USERS_AT] + 3 * u + axis] = users[axis, u, b]
-    return any_alive
+            state[b, users_at + 3 * u + axis] = users[axis, u, b]
 
 
 @_jit
@@ -285,7 +330,7 @@ def _observe_pairs_world(K, i, b, offsets, gain, obs, row, keys):
     _nearest(row, keys, c, K[K_LOW_PAIRS])
     for slot in range(c):
         pair = keys[slot]
-        at = K[K_PAIR_AT] + PAIR_WIDTH * slot
+        at = OWN + PAIR_WIDTH * slot
         for axis in range(3):
             source, destination = offsets[i, pair, axis], offsets[i, c + pair, axis]
             obs[b, i, at + P_MID + axis] = 0.5 * (source + destination)
@@ -323,6 +368,15 @@ def _radio_world(F, K, gain, jam, tx_power, alive, without, b, load, assignment,
         (marginal credit), or -1. Writes the per-world rows given and returns the team
         throughput in Mbit/s.
     """
+    _associate_world(F, K, gain, tx_power, alive, without, b, load, assignment, ul, dl, score)
+    return _rates_world(F, K, jam, load, assignment, ul, dl, ul_other, dl_heard, uplink,
+                        downlink, pair_rate, uav_rate)
+
+
+@_inline
+def _associate_world(F, K, gain, tx_power, alive, without, b, load, assignment, ul, dl,
+                     score):
+    """World b's hop signals, and each pair's relay (pairs in index order); the loads."""
     n, c = K[K_UAVS], K[K_PAIRS]
     any_alive = False
     for i in range(n):
@@ -353,6 +407,13 @@ def _radio_world(F, K, gain, jam, tx_power, alive, without, b, load, assignment,
         assignment[pair] = best
         if best >= 0:
             load[best] += 1
+
+
+@_inline
+def _rates_world(F, K, jam, load, assignment, ul, dl, ul_other, dl_heard, uplink, downlink,
+                 pair_rate, uav_rate):
+    """World b's co-channel interference and every hop's rate; the team's Mbit/s."""
+    n, c = K[K_UAVS], K[K_PAIRS]
     for i in range(n):  # uplink co-channel: the sources of other UAVs' pairs
         own, total = 0.0, 0.0
         for pair in range(c):
@@ -379,10 +440,8 @@ def _radio_world(F, K, gain, jam, tx_power, alive, without, b, load, assignment,
         share = F[F_BANDWIDTH] / max(load[relay], 1)
         interference_up = ul_other[relay] + jam[c + relay]
         interference_down = dl_heard[pair] - dl[relay, pair] + jam[pair]
-        up = share * math.log2(1.0 + ul[relay, pair]
-                               / (F[F_NOISE] + max(interference_up, 0.0)))
-        down = share * math.log2(1.0 + dl[relay, pair]
-                                 / (F[F_NOISE] + max(interference_down, 0.0)))
+        up = _hop_rate(share, ul[relay, pair], interference_up, F[F_NOISE])
+        down = _hop_rate(share, dl[relay, pair], interference_down, F[F_NOISE])
         uplink[pair], downlink[pair] = up, down
         rate = min(up, down)
         pair_rate[pair] = rate
@@ -589,17 +648,19 @@ def _observe_block(F, K, MOVES, RULE, JAMMERS, uav, users, b0, w, scratch, obs, 
             _rank(d2_bits[i], nu, n, K[K_LOW_UAVS], w, keys, rank_uavs)
         for bb in range(w):
             _observe_uav(K, i, b0 + bb, bb, geometry, sort, obs, uav)
+    # Read once: a store into state may alias K for the compiler, which reloads K after it.
+    energy_at, tau_at, users_at = K[K_ENERGY_AT], K[K_TAU_AT], K[K_USERS_AT]
     for i in range(n):  # s: positions, then energies, then tau_stay, then the users
         for axis in range(3):
             for bb in range(w):
                 state[b0 + bb, 3 * i + axis] = uav[axis, i, b0 + bb]
         for bb in range(w):
-            state[b0 + bb, K[K_ENERGY_AT] + i] = uav[3, i, b0 + bb]
-            state[b0 + bb, K[K_TAU_AT] + i] = uav[4, i, b0 + bb]
+            state[b0 + bb, energy_at + i] = uav[3, i, b0 + bb]
+            state[b0 + bb, tau_at + i] = uav[4, i, b0 + bb]
     for u in range(nu):
         for axis in range(3):
             for bb in range(w):
-                state[b0 + bb, K[K_USERS_AT] + 3 * u + axis] = users[axis, u, b0 + bb]
+                state[b0 + bb, users_at + 3 * u + axis] = users[axis, u, b0 + bb]
 
 
 @_inline
@@ -609,14 +670,14 @@ def _observe_uav(K, i, b, bb, geometry, sort, obs, uav):
     rank, rank_uavs, mid, order = sort[1], sort[2], sort[3], sort[5]
     c = K[K_PAIRS]
     nu, nk = 2 * c, K[K_OBS_USERS]
-    for f in range(K[K_OWN]):  # own state, then the K nearest users (or those K in order)
+    for f in range(OWN):  # own state, then the K nearest users (or those K in order)
         obs[b, i, f] = uav[f, i, b]
     if K[K_OBS_PAIRS]:  # every pair, nearest midpoint first (world._pair_observation)
         for pair in range(c):
             order[rank[pair, bb]] = pair
         for slot in range(c):
             pair = order[slot]
-            at = K[K_PAIR_AT] + PAIR_WIDTH * slot
+            at = OWN + PAIR_WIDTH * slot
             for axis in range(3):
                 source, destination = offsets[i, pair, axis, bb], offsets[i, c + pair, axis, bb]
                 obs[b, i, at + P_MID + axis] = 0.5 * (source + destination)
@@ -636,7 +697,7 @@ def _observe_uav(K, i, b, bb, geometry, sort, obs, uav):
         for u in range(nu):
             order[min(rank[u, bb], nk)] = u
     for slot in range(nk):
-        user, at = order[slot], K[K_USER_AT] + USER_WIDTH * slot
+        user, at = order[slot], OWN + USER_WIDTH * slot
         for axis in range(3):
             obs[b, i, at + axis] = offsets[i, user, axis, bb]
         obs[b, i, at + U_GAIN] = 10.0 * math.log10(gain[i, user, bb])
@@ -708,8 +769,15 @@ def _radio(F, K, gain, jam, tx_power, alive, without, b0, w, radio):
         any_relay (w,), value (w,), throughput (w,): the team's in Mbit/s, rates (3, C, w):
         uplink, downlink and pair rate)``.
     """
-    (relay, load, assignment, ul, dl, score, ul_other, dl_heard, uav_rate, any_relay, value,
-     throughput, rates) = radio
+    _associate(F, K, gain, tx_power, alive, without, b0, w, radio)
+    _rates(F, K, jam, w, radio)
+
+
+@_inline
+def _associate(F, K, gain, tx_power, alive, without, b0, w, radio):
+    """Write the block's hop signals, each pair's relay (pairs in index order), the loads."""
+    relay, load, assignment, ul, dl, score = radio[:6]
+    any_relay, value = radio[9], radio[10]
     n, c = K[K_UAVS], K[K_PAIRS]
     user_tx = F[F_USER_TX]
     for bb in range(w):
@@ -754,6 +822,15 @@ def _radio(F, K, gain, jam, tx_power, alive, without, b0, w, radio):
         for i in range(n):
             for bb in range(w):
                 load[i, bb] += 1 if assignment[pair, bb] == i else 0
+
+
+@_inline
+def _rates(F, K, jam, w, radio):
+    """Write the block's co-channel interference, every hop's rate, the team's Mbit/s."""
+    load, assignment, ul, dl = radio[1:5]
+    ul_other, dl_heard, uav_rate = radio[6:9]
+    value, throughput, rates = radio[10:]
+    n, c = K[K_UAVS], K[K_PAIRS]
     for i in range(n):  # uplink co-channel: the sources of other UAVs' pairs
         for bb in range(w):
             ul_other[i, bb] = 0.0  # the total for now
@@ -787,10 +864,8 @@ def _radio(F, K, gain, jam, tx_power, alive, without, b0, w, radio):
             share = bandwidth / max(load[best, bb], 1)
             interference_up = ul_other[best, bb] + jam[c + best, bb]
             interference_down = dl_heard[pair, bb] - dl[best, pair, bb] + jam[pair, bb]
-            up = share * math.log2(1.0 + ul[best, pair, bb]
-                                   / (noise + max(interference_up, 0.0)))
-            down = share * math.log2(1.0 + dl[best, pair, bb]
-                                     / (noise + max(interference_down, 0.0)))
+            up = _hop_rate(share, ul[best, pair, bb], interference_up, noise)
+            down = _hop_rate(share, dl[best, pair, bb], interference_down, noise)
             rate = min(up, down)
             rates[0, pair, bb] = up
             rates[1, pair, bb] = down
