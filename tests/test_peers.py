@@ -6,9 +6,8 @@ import os
 import subprocess
 import sys
 
-from helpers import REPO_ROOT
+from helpers import node_logs, REPO_ROOT, swarm
 import pytest
-from test_swarm import node_logs, swarm
 from uav_common.params import ConfigError
 from uav_trainer.peers import ALGORITHMS, apply_peer_sets, CHANGES
 
