@@ -27,12 +27,12 @@ import sys
 
 import numpy as np
 from uav_agent.baselines import make_baseline
-from uav_agent.policy_file import GreedyActorPolicy
-from uav_bringup.planner import PLANNER_NAME, PlannerPolicy
+from uav_agent.planner import PLANNER_NAME, PlannerPolicy
 from uav_common.policy_interface import PolicyView
 from uav_common.registry import resolve_sections
 from uav_relay_sim.evaluation import evaluate
 from uav_relay_sim.world import RelayWorld
+from uav_trainer.policy_file import GreedyActorPolicy
 
 CONFIGS = ['ros_ws/src/uav_relay_sim/config/world.yaml',
            'ros_ws/src/uav_trainer/config/train.yaml',
@@ -79,7 +79,7 @@ def make_teacher(name, world_config, baseline_config, seed):
 def fit(observations, labels, hidden, iterations, batch, seed, held_out):
     """Fit the stacked actors by cross-entropy; return the held-out agreement and them."""
     import torch
-    from uav_agent.q_network import StackedQNetwork
+    from uav_trainer.q_network import StackedQNetwork
     torch.manual_seed(seed)
     x = torch.as_tensor(observations)
     y = torch.as_tensor(labels)

@@ -8,17 +8,15 @@ is then checked for tracebacks and FATAL lines.
 
 import json
 import os
-from pathlib import Path
 import re
 import signal
 import subprocess
 import sys
 import time
 
-from conftest import patience, REPO_ROOT, ros_environment
+from helpers import (alive, assert_clean_logs, assert_no_segment_left, children_of, node_logs,
+                     node_pid, patience, REPO_ROOT, ros_environment, wait_for_line)
 import pytest
-from test_fastdds_shm import assert_no_segment_left
-from test_swarm import alive, children_of, node_logs, node_pid, wait_for_line
 
 TRAIN = ['--set', 'training.learning_starts=400', '--set', 'learner.batch_size=32',
          '--set', 'swarm.weights_every_updates=25', '--set', 'swarm.action_timeout_s=0.2']
@@ -30,14 +28,6 @@ def start(mode_args, run_dir, domain_id):
                '--domain-id', str(domain_id), '--run-dir', str(run_dir)]
     return subprocess.Popen(command, env=ros_environment(domain_id), cwd=REPO_ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-
-
-def assert_clean_logs(run_dir):
-    """No node log of the run holds a Python traceback or a FATAL line."""
-    for path in sorted((Path(run_dir) / 'logs').glob('*.log')):
-        text = path.read_text(errors='replace')
-        assert 'Traceback' not in text, f'{path}:\n{text[-3000:]}'
-        assert not re.search(r'\bFATAL\b', text), f'{path}:\n{text[-3000:]}'
 
 
 def finish(launcher, timeout=300):
@@ -274,7 +264,7 @@ def test_a_full_disk_stops_the_recording_not_the_mission(processes, ros_domain, 
     bag = small_disk / 'bag'
     common = ['--params-file', config, '-p', 'training.total_env_steps:=12000',
               '-p', 'training.num_worlds:=8']
-    recorder = processes.start([sys.executable, '-m', 'uav_relay_sim.recorder_node',
+    recorder = processes.start([sys.executable, '-m', 'uav_recorder.recorder_node',
                                 '--ros-args', *common, '-p', f'bag:={bag}',
                                 '-p', 'split_max_bytes:=1000000'], ros_domain, 'recorder')
     sim = processes.start([sys.executable, '-m', 'uav_relay_sim.sim_node', '--ros-args',
@@ -295,7 +285,7 @@ def test_a_full_disk_stops_the_recording_not_the_mission(processes, ros_domain, 
     processes.stop()
     copy = tmp_path / 'bag'
     shutil.copytree(bag, copy)
-    result = subprocess.run([sys.executable, '-m', 'uav_relay_sim.uav_bag', 'recover',
+    result = subprocess.run([sys.executable, '-m', 'uav_recorder.uav_bag', 'recover',
                              str(copy)], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
     assert 'recovered' in result.stdout

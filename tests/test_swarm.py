@@ -7,41 +7,23 @@ nodes on a domain reserved for it, with localhost-only discovery, and stops them
 
 import json
 import os
-from pathlib import Path
 import re
 import signal
 import subprocess
 import sys
 import time
 
-from conftest import patience, REPO_ROOT, ros_environment
+from helpers import (alive, assert_no_segment_left, children_of, LAUNCH_TIMEOUT_S, node_logs,
+                     node_pid, POLICY, REPO_ROOT, ros_environment, swarm, thread_policies,
+                     wait_for_line)
 import numpy as np
 import pytest
-from test_fastdds_shm import assert_no_segment_left
-from test_scheduling import thread_policies
 import torch
 from uav_agent.baselines import make_baseline
-from uav_agent.policy_file import load_actors
 from uav_common.world_config import WorldConfig
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate
-
-POLICY = REPO_ROOT / 'models' / 'ctde_default.pt'
-LAUNCH_TIMEOUT_S = patience(180)
-
-
-def swarm(*args, domain_id, run_dir, timeout=LAUNCH_TIMEOUT_S):
-    """Run the launcher to its end; return the CompletedProcess (output captured)."""
-    command = [sys.executable, '-m', 'uav_bringup.uav_swarm', *map(str, args),
-               '--domain-id', str(domain_id), '--run-dir', str(run_dir)]
-    return subprocess.run(command, env=ros_environment(domain_id), cwd=REPO_ROOT,
-                          capture_output=True, text=True, timeout=timeout)
-
-
-def node_logs(run_dir):
-    """Return every node log of a run folder, for assertion messages."""
-    return '\n'.join(f'--- {p.name}\n{p.read_text(errors="replace")[-3000:]}'
-                     for p in sorted((Path(run_dir) / 'logs').glob('*.log')))
+from uav_trainer.policy_file import load_actors
 
 
 def assert_same_metrics(summary, reference):
@@ -114,7 +96,8 @@ def test_a_scenario_flies_through_the_graph_as_in_process(ros_domain, tmp_path):
 
 def test_a_checkpoint_flies_a_scenario_in_its_own_observation():
     """The trained world is the layer under the scenario: its o_i stays, the world changes."""
-    from uav_bringup.uav_swarm import mission_sections, parse_args
+    from uav_bringup.mission import mission_sections
+    from uav_bringup.uav_swarm import parse_args
     args = parse_args(['execute', '--scenario', 'one_pair_per_uav', '--checkpoint',
                        str(POLICY)])
     world = mission_sections(args, 'execute', POLICY)['world']
@@ -125,6 +108,29 @@ def test_a_checkpoint_flies_a_scenario_in_its_own_observation():
     args = parse_args(['execute', '--scenario', 'large', '--checkpoint', str(POLICY)])
     with pytest.raises(ValueError, match='do not fit a world of 10 UAVs'):
         mission_sections(args, 'execute', POLICY)
+
+
+def test_a_checkpoint_older_than_the_published_policy_flies_exported(tmp_path):
+    """A v2 training checkpoint carries no policy agents read: the launcher exports one."""
+    from uav_agent.policy_format import load_agent_actor
+    from uav_bringup.mission import agents_checkpoint, mission_sections
+    from uav_bringup.uav_swarm import parse_args
+    released = torch.load(POLICY, weights_only=True)
+    old = tmp_path / 'latest.pt'  # the layout of a v2 checkpoint's actors and world
+    torch.save({'format': 'uav-relay-marl/ctde-checkpoint-v2',
+                'actors_meta': {k: released[k] for k in ('num_agents', 'obs_dim',
+                                                         'num_actions', 'hidden')},
+                'learner': {'actors': released['actors']},
+                'configs': {'world': released['world']}}, old)
+    args = parse_args(['execute', '--checkpoint', str(old)])
+    assert mission_sections(args, 'execute', old)['world'] == mission_sections(
+        parse_args(['execute', '--checkpoint', str(POLICY)]), 'execute', POLICY)['world']
+    assert agents_checkpoint(POLICY, tmp_path) == POLICY  # a policy file flies as it is
+    flown = agents_checkpoint(old, tmp_path)
+    assert flown == tmp_path / 'flown_policy.pt'
+    obs = np.random.default_rng(1).normal(size=(32, released['obs_dim'])).astype(np.float32)
+    assert np.array_equal(load_agent_actor(flown, 3)[0].q_values(obs),
+                          load_agent_actor(POLICY, 3)[0].q_values(obs))
 
 
 def test_execute_from_checkpoint_equals_uav_evaluate(ros_domain, tmp_path):
@@ -253,51 +259,6 @@ def test_train_pushes_weights_that_every_agent_flies(ros_domain, ros_node, tmp_p
     assert any(',trainer,' in r and ',losses/critic,' in r for r in rows)
 
 
-def node_pid(run_dir, name):
-    """Return the pid of node process ``name`` (``agent_2``) from the launcher's list."""
-    from uav_bringup.uav_swarm import node_pids, PIDS_FILE
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        pid = node_pids(run_dir).get(name)
-        if pid is not None:
-            return pid
-        time.sleep(0.1)
-    raise AssertionError(f'no node {name!r} in {Path(run_dir) / PIDS_FILE}')
-
-
-def children_of(pid):
-    """Return the pids whose parent is ``pid`` (from /proc)."""
-    found = []
-    for entry in Path('/proc').iterdir():
-        if entry.name.isdigit():
-            try:
-                fields = (entry / 'stat').read_text().rsplit(')', 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid:
-                found.append(int(entry.name))
-    return found
-
-
-def alive(pid):
-    """Return True if ``pid`` exists and is not a zombie."""
-    try:
-        state = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != 'Z'
-
-
-def wait_for_line(path, text, timeout):
-    """Wait until ``text`` appears in the file at ``path``; return True if it did."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if path.exists() and text in path.read_text(errors='replace'):
-            return True
-        time.sleep(0.2)
-    return False
-
-
 def test_sigterm_to_run_swarm_leaves_no_process(ros_domain, tmp_path):
     """SIGTERM to run_swarm.sh mid-mission stops every process it started."""
     run_dir = tmp_path / 'run'
@@ -417,7 +378,7 @@ def test_rejected_weights_leave_the_agent_flying_its_previous_ones(processes, ro
                                                                    ros_node):
     """Wrong shape, NaN, a bad digest or an old version: logged, and v1 keeps flying."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from uav_agent.policy_file import agent_actor
+    from uav_trainer.policy_file import agent_actor
     from uav_agent.policy_weights import weights_digest, weights_message
     from uav_msgs.msg import Action, Observation, PolicyWeights
     from uav_common import graph
@@ -441,7 +402,7 @@ def test_rejected_weights_leave_the_agent_flying_its_previous_ones(processes, ro
         assert time.monotonic() < deadline, processes.logs()
         ros_node.executor.spin_once(timeout_sec=0.1)
 
-    from uav_agent.q_network import StackedQNetwork
+    from uav_trainer.q_network import StackedQNetwork
     world = WorldConfig()
     # Actors of the agent's own default architecture in the world.yaml world (the released
     # model flies another observation), with their normalisation statistics set.

@@ -10,8 +10,9 @@ the tick, tagged with the policy version it flew. Modes:
 
 * ``train``: epsilon-greedy over the allowed actions (epsilon follows the training
   section's schedule over env steps = tick x B); weights come from the trainer.
-* ``execute``: greedy (epsilon = 0) from ``checkpoint`` (a policy file or a training
-  checkpoint; only this agent's slice is kept) or from the trainer's weights.
+* ``execute``: greedy (epsilon = 0) from ``checkpoint`` (a file in the published policy
+  format, ``uav_agent.policy_format``: a policy file, or a training checkpoint that carries
+  one; only this agent's slice is kept) or from the trainer's weights.
 * ``baseline``: flies the heuristic ``policy`` (``uav_agent.baselines``); heuristics
   read global positions by definition, so this mode alone subscribes to ``world_state``.
 
@@ -30,7 +31,8 @@ flying what it had. Its actions are tagged with the same key and name the observ
 they answer (``Action.observation_tag``, that observation's tag).
 
 No agent imports torch: a learned actor is a numpy MLP (``uav_agent.actor``) read from its
-file without torch (``uav_agent.actor_file``), the very code an in-process evaluation flies.
+file without torch (``uav_agent.policy_format``), the very code an in-process evaluation
+flies.
 That saves several seconds of start-up on 2 cores, and torch's native teardown at exit
 (about 2.5 s there).
 """
@@ -44,8 +46,8 @@ import numpy as np  # noqa: I100
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from uav_agent.actor import Actor
-from uav_agent.actor_file import load_agent_actor
 from uav_agent.baselines import BASELINES, make_baseline
+from uav_agent.policy_format import load_agent_actor
 from uav_agent.policy_weights import check_weights, read_weights_message, WeightsRejected
 from uav_agent.schedules import linear_schedule
 from uav_common import graph, scheduling
@@ -112,18 +114,7 @@ class AgentNode(Node):
         self.architecture = ''
         self.baseline = None
         self.policy_name = policy
-        if self.mode == 'baseline':
-            if policy not in BASELINES:
-                raise ConfigError(f'unknown baseline {policy!r} (known: {", ".join(BASELINES)})')
-            self.baseline = make_baseline(policy, wc, sections['baselines'],
-                                          seed=training.seed)
-        else:
-            self.rng = np.random.default_rng(training.seed * 1009 + 17 + self.agent_id)
-            self.policy_name = 'ctde'
-            self.actor = Actor(wc.obs_dim, wc.num_actions, sections['learner'].actor_hidden)
-            if checkpoint:
-                self._load_checkpoint(checkpoint)
-            self.architecture = self.actor.architecture
+        self._make_policy(policy, checkpoint, sections)
         self.pending_obs = None
         self.newest_tick = -1  # the newest observation tick taken (older ones are replays)
         self.answered = None  # (tick, observation tag, action bytes) of the last answer
@@ -131,6 +122,34 @@ class AgentNode(Node):
         self.first_observation_s = None  # monotonic time of the first valid observation
         self.weights_received = 0  # PolicyWeights messages that arrived, valid or not
         self.world_states = {}
+        self._create_topics(own.world_state_topic)
+        if self.key is None:
+            self.get_logger().warning('no swarm.key_file: what this agent reads and sends is '
+                                      'NOT authenticated (any process on this domain can send '
+                                      'it)')
+        self.get_logger().info(f'agent {self.agent_id} ready: mode {self.mode}, policy '
+                               f'{self.policy_name}'
+                               + (f' from {checkpoint}' if checkpoint else '')
+                               + f', scheduling {self.scheduling}')
+
+    def _make_policy(self, policy, checkpoint, sections):
+        """Build the baseline, or the actor (from ``checkpoint`` if given) and its draws."""
+        wc, training = self.world_config, sections['training']
+        if self.mode == 'baseline':
+            if policy not in BASELINES:
+                raise ConfigError(f'unknown baseline {policy!r} (known: {", ".join(BASELINES)})')
+            self.baseline = make_baseline(policy, wc, sections['baselines'],
+                                          seed=training.seed)
+            return
+        self.rng = np.random.default_rng(training.seed * 1009 + 17 + self.agent_id)
+        self.policy_name = 'ctde'
+        self.actor = Actor(wc.obs_dim, wc.num_actions, sections['learner'].actor_hidden)
+        if checkpoint:
+            self._load_checkpoint(checkpoint)
+        self.architecture = self.actor.architecture
+
+    def _create_topics(self, world_state_topic):
+        """Create the action writer and the readers of this agent's inputs."""
         # The lock-step topics skip rclpy's default QoS-event handlers (one entity less in
         # every wait); the simulator's end of them is fixed in sim_node.
         # Transient-local, so a reader this writer matches late (DDS matching is not
@@ -149,21 +168,13 @@ class AgentNode(Node):
             raw=True).topic_name
         if self.baseline is not None:
             self.world_state_topic = self.create_subscription(
-                WorldState, own.world_state_topic, self._on_world_state,
+                WorldState, world_state_topic, self._on_world_state,
                 graph.qos_profile('world_state', 'reader'), raw=True).topic_name
         else:
             # Raw bytes: the tag is checked on what came over the wire, before decoding.
             self.policy_sub = self.create_subscription(
                 PolicyWeights, 'policy', self._on_weights, graph.qos_profile('policy', 'reader'),
                 raw=True)
-        if self.key is None:
-            self.get_logger().warning('no swarm.key_file: what this agent reads and sends is '
-                                      'NOT authenticated (any process on this domain can send '
-                                      'it)')
-        self.get_logger().info(f'agent {self.agent_id} ready: mode {self.mode}, policy '
-                               f'{self.policy_name}'
-                               + (f' from {checkpoint}' if checkpoint else '')
-                               + f', scheduling {self.scheduling}')
 
     def _load_checkpoint(self, path):
         actor, meta, trained_world = load_agent_actor(path, self.agent_id)

@@ -42,9 +42,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 import torch
 from uav_agent.actor import architecture_name
-from uav_agent.actor_file import CHECKPOINT_FORMAT, POLICY_FORMAT
-from uav_agent.checkpoint_io import load_checkpoint, save_atomic
-from uav_agent.policy_file import save_policy
+from uav_agent.policy_format import POLICY_FORMAT, policy_of
 from uav_agent.policy_weights import weights_message
 from uav_common import graph, scheduling
 from uav_common.auth import AuthError, DropCounter, mission_key, open_message, sign_message
@@ -53,8 +51,10 @@ from uav_common.params import config_to_params
 from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import MessageError, metrics_message, read_transition
 from uav_msgs.msg import Metrics, PolicyWeights, Transition
-from uav_trainer.checkpoints import checkpoint_payload, load_core
+from uav_trainer.checkpoint_io import load_checkpoint, save_atomic
+from uav_trainer.checkpoints import CHECKPOINT_FORMATS, checkpoint_payload, load_core
 from uav_trainer.learning import LearningCore, resolve_device
+from uav_trainer.policy_file import save_policy
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,28 +121,32 @@ class TrainerNode(Node):
         self.last_receive = time.monotonic()
         self.sim_seen = False
         self.torch_threads = torch.get_num_threads()
-        self.weight_pubs = [self.create_publisher(PolicyWeights, f'uav_{i}/policy',
-                                                  graph.qos_profile('policy', 'writer'))
-                            for i in range(wc.num_uavs)]
-        self.metrics_pub = self.create_publisher(
-            Metrics, 'metrics', graph.qos_profile('metrics', 'writer'))
-        self.progress_pub = self.create_publisher(
-            Metrics, 'trainer/progress', graph.qos_profile('trainer/progress', 'writer'))
         self.reported = None  # the (learned tick, owed) last published on trainer/progress
-        self.transition_sub = self.create_subscription(
-            Transition, 'transition', self._on_transition,
-            graph.qos_profile('transition', 'reader', depth=self.swarm.transition_depth),
-            raw=True)  # the tag is checked on the bytes received
-        self.create_timer(self.swarm.metrics_period_s, self.publish_metrics)
+        self._create_topics(wc.num_uavs)
         self.next_checkpoint = (self.env_steps // self.config.checkpoint_every + 1
                                 ) * self.config.checkpoint_every
         self.last_checkpoint_s = time.monotonic()
         self.checkpointed_env_steps = self.env_steps
         self.publish_weights()
 
+    def _create_topics(self, num_uavs):
+        """Create the weights, metrics and progress writers, the transition reader, the timer."""
+        self.weight_pubs = [self.create_publisher(PolicyWeights, f'uav_{i}/policy',
+                                                  graph.qos_profile('policy', 'writer'))
+                            for i in range(num_uavs)]
+        self.metrics_pub = self.create_publisher(
+            Metrics, 'metrics', graph.qos_profile('metrics', 'writer'))
+        self.progress_pub = self.create_publisher(
+            Metrics, 'trainer/progress', graph.qos_profile('trainer/progress', 'writer'))
+        self.transition_sub = self.create_subscription(
+            Transition, 'transition', self._on_transition,
+            graph.qos_profile('transition', 'reader', depth=self.swarm.transition_depth),
+            raw=True)  # the tag is checked on the bytes received
+        self.create_timer(self.swarm.metrics_period_s, self.publish_metrics)
+
     def _load(self, path, resume=False):
         payload = load_checkpoint(path)
-        if payload['format'] == CHECKPOINT_FORMAT:
+        if payload['format'] in CHECKPOINT_FORMATS:
             own = payload.get('source') == 'trainer_node'
             if resume and not own:
                 raise ValueError(f'{path}: resume needs a checkpoint of trainer_node')
@@ -163,8 +167,9 @@ class TrainerNode(Node):
             # Go on from the version agents of that run hold: older ones are refused.
             self.version = int(payload.get('weights_version', 0))
         elif payload['format'] == POLICY_FORMAT:
-            self.learner.actors.load_state_dict(payload['actors'])
-            self.learner.target_actors.load_state_dict(payload['actors'])
+            actors = policy_of(payload, path)['actors']
+            self.learner.actors.load_state_dict(actors)
+            self.learner.target_actors.load_state_dict(actors)
         else:
             raise ValueError(f'{path}: holds no actors ({payload["format"]})')
         self.get_logger().info(f'starting from {path}'
