@@ -39,7 +39,8 @@ from uav_common.world_config import load_world_config  # noqa: E402
 from uav_trainer.policy_file import load_actors  # noqa: E402
 
 SCENARIO_ORDER = ('paper', 'one_pair_per_uav', 'contested', 'convoy', 'crowded', 'large')
-METHOD_ORDER = ('ctde', 'ctde_critic_none', 'mappo', 'ippo', 'qmix', 'vdn', 'iql')
+METHOD_ORDER = ('ctde', 'ctde_critic_none', 'mappo', 'mappo_raw_state', 'ippo', 'qmix',
+                'qmix_raw_state', 'vdn', 'iql')
 EVAL_KEY = 'eval/throughput_mbps'
 DEFAULT_RUNS = ('docs/runs/release/seed_*', 'docs/runs/ablations/critic_none_seed_*',
                 'docs/runs/peers/*_seed_*', 'docs/runs/scenarios/*/seed_*')

@@ -60,11 +60,23 @@ def cell(mean, ci95):
     return f'{mean:.3f}' + (f' ± {ci95:.3f}' if ci95 is not None else '')
 
 
+STATE_USERS = ('mappo', 'qmix')
+"""BenchMARL's algorithms that read the global state s (MAPPO's critic, QMIX's mixer)."""
+
+
 def run_label(run):
-    """Return the method a run folder trained: a peer's algorithm, ctde or its ablation."""
+    """
+    Return the method a run folder trained: a peer's algorithm, ctde or its ablation.
+
+    A MAPPO or QMIX run made before the global state was normalized for BenchMARL is
+    ``<algorithm>_raw_state``: another input, so another method.
+    """
     peer = run / 'benchmarl.json'
     if peer.is_file():
-        return json.loads(peer.read_text())['algorithm']
+        used = json.loads(peer.read_text())
+        # Before the state was normalized, the mixer and the critic got the raw s.
+        raw = used['algorithm'] in STATE_USERS and 'task.state' not in used.get('changes', {})
+        return used['algorithm'] + ('_raw_state' if raw else '')
     document = yaml.safe_load((run / 'config.yaml').read_text()) or {}
     learner = document.get('/**', {}).get('ros__parameters', {}).get('learner', {})
     return 'ctde' if learner.get('critic', 'v') == 'v' else f'ctde_critic_{learner["critic"]}'

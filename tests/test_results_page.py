@@ -84,7 +84,11 @@ def test_labels_name_the_method(tmp_path):
     text = CONFIG.read_text().replace('    learner:\n', '    learner:\n      critic: none\n', 1)
     (ablation / 'config.yaml').write_text(text)
     assert seed_results.run_label(ablation) == 'ctde_critic_none'
-    assert seed_results.run_label(peer_run(tmp_path / 'peer', 'qmix')) == 'qmix'
+    assert seed_results.run_label(peer_run(tmp_path / 'peer', 'qmix')) == 'qmix_raw_state'
+    normalized = peer_run(tmp_path / 'normalized', 'qmix')
+    (normalized / 'benchmarl.json').write_text(json.dumps(
+        {'algorithm': 'qmix', 'changes': {'task.state': 'normalized'}}))
+    assert seed_results.run_label(normalized) == 'qmix'
 
 
 def test_mixed_methods_without_a_label_are_refused(tmp_path, capsys):

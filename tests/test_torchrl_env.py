@@ -76,3 +76,26 @@ def test_bad_arguments_are_named():
         RelayTorchEnv(scenario='nope')
     with pytest.raises(Exception, match='num_uav'):
         RelayTorchEnv(num_uav=3)
+
+
+def test_normalized_observation_and_state():
+    """obs_norm and state_norm give (x - mean) / sqrt(var + 1e-8), clipped; the raw s is huge."""
+    from uav_trainer.peers import rollout_statistics
+    config = load_world_config()
+    (obs_mean, obs_var), (state_mean, state_var) = rollout_statistics(config, worlds=4)
+    assert obs_mean.shape == (config.obs_dim,) and state_mean.shape == (config.state_dim,)
+    raw = RelayTorchEnv(num_worlds=4, seed=2, kernel='numpy').reset()
+    env = RelayTorchEnv(num_worlds=4, seed=2, kernel='numpy', obs_norm=(obs_mean, obs_var),
+                        state_norm=(state_mean, state_var))
+    normed = env.reset()
+    assert raw['state'].abs().max() > 1e3  # the batteries, in J
+    for key, mean, var in (((GROUP, 'observation'), obs_mean, obs_var),
+                           ('state', state_mean, state_var)):
+        expected = np.clip((raw[key].numpy() - mean.astype(np.float32))
+                           / np.sqrt(var.astype(np.float32) + 1e-8), -10, 10)
+        np.testing.assert_allclose(normed[key].numpy(), expected, rtol=1e-5, atol=1e-6)
+        assert normed[key].abs().max() <= 10
+    check_env_specs(env, seed=2)
+    with pytest.raises(ValueError, match=r'state_norm must be two \(%d,\) arrays'
+                       % config.state_dim):
+        RelayTorchEnv(state_norm=(obs_mean, obs_var))

@@ -43,11 +43,30 @@ OBS_CLIP = 10.0  # as uav_agent.actor's (a test checks): what its actors clip to
 VAR_EPSILON = np.float32(1e-8)  # as uav_agent.actor's
 
 
+def _scaling(norm, size, name):
+    """Return ``(mean, sqrt(var + eps))`` in float32 of a ``(mean, var)`` pair, or None."""
+    if norm is None:
+        return None
+    mean, var = (np.asarray(v, dtype=np.float32) for v in norm)
+    if mean.shape != (size,) or var.shape != mean.shape:
+        raise ValueError(f'{name} must be two ({size},) arrays')
+    return mean, np.sqrt(var + VAR_EPSILON)
+
+
+def _normalized(values, scaling):
+    """Return ``clip((values - mean) / scale, +-OBS_CLIP)`` in float32 (as they are: None)."""
+    if scaling is None:
+        return values
+    mean, scale = scaling
+    return np.clip((np.asarray(values, np.float32) - mean) / scale, -OBS_CLIP, OBS_CLIP)
+
+
 class RelayTorchEnv(EnvBase):
     """The relay world's B worlds as a batched TorchRL environment with one agent group."""
 
     def __init__(self, num_worlds=16, scenario=None, world_config=None, seed=0,
-                 reward='global', kernel='auto', device='cpu', obs_norm=None, **overrides):
+                 reward='global', kernel='auto', device='cpu', obs_norm=None, state_norm=None,
+                 **overrides):
         """
         Build the world (nothing is stepped before ``reset``).
 
@@ -60,6 +79,8 @@ class RelayTorchEnv(EnvBase):
         :param obs_norm: ``(mean, var)`` of o_i ``(obs_dim,)``, or None for raw o_i: the
             observations are then ``clip((o - mean) / sqrt(var + 1e-8), +-10)`` in float32,
             exactly what our actors compute first (``uav_agent.actor``).
+        :param state_norm: ``(mean, var)`` of s ``(state_dim,)``, or None for the raw s (whose
+            battery entries are in J, up to 2e4): normalized and clipped as o_i.
         :param overrides: WorldConfig fields over the scenario.
         """
         if reward not in REWARDS:
@@ -75,12 +96,8 @@ class RelayTorchEnv(EnvBase):
         self.num_uavs = world_config.num_uavs
         self.group_map = {GROUP: [f'uav_{i}' for i in range(self.num_uavs)]}
         self._seed_value, self._seeded = int(seed), False
-        self._norm = None
-        if obs_norm is not None:
-            mean, var = (np.asarray(v, dtype=np.float32) for v in obs_norm)
-            if mean.shape != (world_config.obs_dim,) or var.shape != mean.shape:
-                raise ValueError(f'obs_norm must be two ({world_config.obs_dim},) arrays')
-            self._norm = mean, np.sqrt(var + VAR_EPSILON)
+        self._norm = _scaling(obs_norm, world_config.obs_dim, 'obs_norm')
+        self._state_norm = _scaling(state_norm, world_config.state_dim, 'state_norm')
         self._make_specs()
 
     def _make_specs(self):
@@ -151,10 +168,8 @@ class RelayTorchEnv(EnvBase):
                 terminated, truncated):
         """Build a step's (or reset's) TensorDict in one go: two constructors, no sets."""
         b, n = self.batch_size[0], self.num_uavs
-        if self._norm is not None:
-            mean, scale = self._norm
-            observations = np.clip((np.asarray(observations, np.float32) - mean) / scale,
-                                   -OBS_CLIP, OBS_CLIP)
+        observations = _normalized(observations, self._norm)
+        state = _normalized(state, self._state_norm)
         done = terminated | truncated
         flags = {key: torch.from_numpy(value.reshape(b, 1)) for key, value in (
             ('done', done), ('terminated', terminated), ('truncated', truncated))}

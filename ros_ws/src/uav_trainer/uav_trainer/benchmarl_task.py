@@ -19,23 +19,26 @@ from uav_relay_sim.torchrl_env import GROUP, RelayTorchEnv
 class RelayTask(TaskClass):
     """BenchMARL's view of the relay world (discrete actions, a state, an action mask)."""
 
-    def __init__(self, name, world_config, reward='global', obs_norm=None):
+    def __init__(self, name, world_config, reward='global', obs_norm=None, state_norm=None):
         """
         Describe one world.
 
         :param name: the scenario's name (BenchMARL's task name, upper case).
         :param world_config: its WorldConfig.
-        :param reward: ``RelayTorchEnv``'s ``reward``; ``obs_norm`` its normalization.
+        :param reward: ``RelayTorchEnv``'s ``reward``; ``obs_norm`` and ``state_norm`` its
+            normalizations of o_i and of s.
         """
         super().__init__(name.upper(), {'reward': reward})
         self.world_config, self.reward, self.obs_norm = world_config, reward, obs_norm
+        self.state_norm = state_norm
 
     def get_env_fun(self, num_envs, continuous_actions, seed, device):
         """Return a function building ``num_envs`` worlds as one TorchRL env."""
-        world, reward, norm = self.world_config, self.reward, self.obs_norm
+        world, reward, norm, state = (self.world_config, self.reward, self.obs_norm,
+                                      self.state_norm)
         return lambda: RelayTorchEnv(num_worlds=num_envs, world_config=world,
                                      seed=seed or 0, reward=reward, device=device,
-                                     obs_norm=norm)
+                                     obs_norm=norm, state_norm=state)
 
     def supports_continuous_actions(self):
         """Return False: 7 moves x 3 power levels."""

@@ -17,7 +17,8 @@ shipped configs, and why (``CHANGES``):
 * observations are normalized by fixed statistics of a random-policy rollout of the world
   (seed ``NORM_SEED``, used by nothing else), with the clip our actors apply: our own
   learner normalizes online, and BenchMARL has no normalization of its own for a new task;
-  the statistics go into the exported actors (``obs_norm``);
+  the statistics go into the exported actors (``obs_norm``); the global state s (the input
+  of QMIX's mixer and MAPPO's critic) likewise, from the same rollout;
 * loggers: csv only (no wandb), no rendering, a checkpoint at the end.
 
 Every team member gets the global reward R_t (``task.reward=individual``: each its own
@@ -59,22 +60,33 @@ CHANGES = {
     'experiment.render': 'false (no display)',
     'experiment.checkpoint_at_end': 'true (the policy is exported from it)',
     'task.observation': 'normalized by fixed random-rollout statistics, clipped as ours',
+    'task.state': 'normalized likewise: the input of the mixers and centralized critics (raw, '
+                  'its battery entries in J reach 2e4)',
 }
 """What differs from BenchMARL's shipped experiment, algorithm and model configs, and why."""
 
 
-def observation_statistics(world_config, worlds=64, seed=NORM_SEED):
-    """Return the mean and variance ``(obs_dim,)`` of o_i over a random-policy episode."""
+def rollout_statistics(world_config, worlds=64, seed=NORM_SEED):
+    """Return the mean and variance of o_i ``(obs_dim,)`` and of s ``(state_dim,)``."""
     world = RelayWorld(world_config, worlds)
     current = world.reset(seed)
     rng = np.random.default_rng(seed)
-    seen = []
+    seen, states = [], []
     for _ in range(world_config.episode_length):
         seen.append(current.observations.reshape(-1, world_config.obs_dim))
+        states.append(np.asarray(current.state).reshape(-1, world_config.state_dim))
         allowed = np.where(current.action_mask, rng.random(current.action_mask.shape), -1.0)
         current = world.step(allowed.argmax(-1))
-    seen = np.concatenate(seen).astype(np.float64)
-    return seen.mean(0), np.maximum(seen.var(0), 1e-6)
+
+    def moments(rows):
+        rows = np.concatenate(rows).astype(np.float64)
+        return rows.mean(0), np.maximum(rows.var(0), 1e-6)
+    return moments(seen), moments(states)
+
+
+def observation_statistics(world_config, worlds=64, seed=NORM_SEED):
+    """Return the mean and variance ``(obs_dim,)`` of o_i over a random-policy episode."""
+    return rollout_statistics(world_config, worlds, seed)[0]
 
 
 def mlp_config(hidden):
@@ -208,9 +220,9 @@ def train_peer(name, sections, run_dir, progress=None, peer_sets=(), scenario=No
     config = experiment_config(sections, run_dir)
     task_values = {'reward': 'global'}
     apply_peer_sets(config, algorithm, task_values, peer_sets)
-    obs_norm = observation_statistics(world)
+    obs_norm, state_norm = rollout_statistics(world)
     from uav_trainer.benchmarl_task import Progress, RelayTask
-    task = RelayTask(scenario or 'paper', world, task_values['reward'], obs_norm)
+    task = RelayTask(scenario or 'paper', world, task_values['reward'], obs_norm, state_norm)
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / 'benchmarl.json').write_text(json.dumps(
         {'algorithm': name, 'experiment': _plain(config), 'algorithm_config': _plain(algorithm),
