@@ -106,7 +106,7 @@ def test_a_checkpoint_flies_a_scenario_in_its_own_observation():
     assert world.obs_mode == trained['obs_mode']
     assert world.obs_num_users == trained['obs_num_users']
     args = parse_args(['execute', '--scenario', 'large', '--checkpoint', str(POLICY)])
-    with pytest.raises(ValueError, match='do not fit a world of 10 UAVs'):
+    with pytest.raises(ValueError, match=r'does not fit this world \(UAVs: 5 in the model, 10 '):
         mission_sections(args, 'execute', POLICY)
 
 

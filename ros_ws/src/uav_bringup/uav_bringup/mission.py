@@ -15,6 +15,7 @@ from pathlib import Path
 
 from uav_common.params import ConfigError
 from uav_common.registry import resolve_sections
+from uav_common.scenarios import model_misfit
 import yaml
 
 NODES = ('sim', 'agents', 'trainer', 'monitor')
@@ -103,11 +104,11 @@ def mission_sections(args, mode, checkpoint, key_file=None, mission_id=None):
     sections['training'] = dataclasses.replace(
         training, total_env_steps=args.steps * training.num_worlds)
     wc = sections['world']
-    if actors is not None and (actors['num_agents'], actors['obs_dim']) != (
-            wc.num_uavs, wc.obs_dim):
-        raise ConfigError(f'--checkpoint {checkpoint}: actors for {actors["num_agents"]} UAVs '
-                          f'with {actors["obs_dim"]} inputs do not fit a world of '
-                          f'{wc.num_uavs} UAVs with {wc.obs_dim}')
+    misfit = actors is not None and model_misfit(
+        actors['num_agents'], actors['obs_dim'], actors['num_actions'], wc)
+    if misfit:
+        raise ConfigError(f'--checkpoint {checkpoint}: the model does not fit this world '
+                          f'({misfit})')
     return sections
 
 

@@ -10,6 +10,7 @@ not undo it) and under the ``--set`` overrides, so every tool that makes a world
 it the same way.
 """
 
+import dataclasses
 from pathlib import Path
 
 from uav_common.params import ConfigError
@@ -78,7 +79,6 @@ def identify_scenario(world_config):
 
 def _physical(world_config):
     """Return ``world_config``'s fields outside the learner's view, as a dict."""
-    import dataclasses
     return {f.name: getattr(world_config, f.name) for f in dataclasses.fields(world_config)
             if f.name not in LEARNER_FIELDS}
 
