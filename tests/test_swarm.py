@@ -364,7 +364,7 @@ def test_bad_arguments_are_named(tmp_path):
              (['execute', '--checkpoint', tmp_path / 'missing.pt'], 'no such file'),
              (['execute', '--nodes', 'sim,cameras'], 'unknown'),
              (['execute', '--set', 'swarm.num_world=3'], 'unknown parameter swarm.num_world'),
-             (['execute', '--uavs', '4'], 'actors for 5 UAVs')]
+             (['execute', '--uavs', '4'], 'UAVs: 5 in the model, 4 in the world')]
     for args, message in cases:
         result = subprocess.run([sys.executable, '-m', 'uav_bringup.uav_swarm', *map(str, args),
                                  '--run-dir', tmp_path / 'run'], capture_output=True, text=True,
