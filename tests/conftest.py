@@ -22,8 +22,6 @@ import pytest
 from uav_common import fastdds_shm
 from workspace import REPO_ROOT
 
-# The scripts import as modules, as each does its neighbours when run (``import soak``).
-sys.path.insert(0, str(REPO_ROOT / 'scripts'))
 GRAPH_FIXTURES = {'ros_domain', 'processes', 'ros_node'}
 
 

@@ -1,4 +1,4 @@
-"""``scripts/bench_dds.py``: one observation -> action exchange through Fast DDS."""
+"""``uav_bench dds``: one observation -> action exchange through Fast DDS."""
 
 import json
 import subprocess
@@ -7,13 +7,13 @@ import sys
 from helpers import REPO_ROOT
 import pytest
 
-SCRIPT = REPO_ROOT / 'scripts' / 'bench_dds.py'
+BENCH = [sys.executable, '-m', 'uav_tools.uav_bench', 'dds']
 
 
 @pytest.mark.graph
 def test_a_short_run_measures_both_sides(tmp_path):
     out = tmp_path / 'dds.json'
-    run = subprocess.run([sys.executable, SCRIPT, '--sizes', '1', '4', '--rounds', '30',
+    run = subprocess.run([*BENCH, '--sizes', '1', '4', '--rounds', '30',
                           '--repeats', '1', '--json', out], cwd=REPO_ROOT,
                          capture_output=True, text=True, timeout=240)
     assert run.returncode == 0, run.stdout + run.stderr
@@ -31,13 +31,13 @@ def test_a_short_run_measures_both_sides(tmp_path):
 
 
 def test_out_of_range_arguments_are_named():
-    run = subprocess.run([sys.executable, SCRIPT, '--rounds', '5'], cwd=REPO_ROOT,
+    run = subprocess.run([*BENCH, '--rounds', '5'], cwd=REPO_ROOT,
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 2 and '--rounds >= 10' in run.stderr
 
 
 def test_a_missing_checkpoint_is_named(tmp_path):
     missing = tmp_path / 'none.pt'
-    run = subprocess.run([sys.executable, SCRIPT, '--checkpoint', missing], cwd=REPO_ROOT,
+    run = subprocess.run([*BENCH, '--checkpoint', missing], cwd=REPO_ROOT,
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 2 and str(missing) in run.stderr and 'Traceback' not in run.stderr

@@ -1,10 +1,10 @@
-"""The intervals ``scripts/bench_swarm.py`` puts on a with/without ratio."""
+"""The intervals the benchmarks put on a with/without ratio (``uav_tools.harness``)."""
 
 import json
 
-import auth_table  # scripts/, on sys.path by conftest
-import bench_swarm
 import numpy as np
+from uav_tools import harness
+from uav_tools.results import auth_table
 
 
 def test_pairs_cancel_a_drift_that_widens_the_per_side_interval():
@@ -12,16 +12,16 @@ def test_pairs_cancel_a_drift_that_widens_the_per_side_interval():
     speed = 300 * np.exp(rng.normal(0, 0.25, 40))  # the machine's speed, pair by pair
     without = speed * np.exp(rng.normal(0, 0.02, 40))
     with_key = 0.97 * speed * np.exp(rng.normal(0, 0.02, 40))
-    median, (low, high) = bench_swarm.paired_ratio_ci(with_key, without)
+    median, (low, high) = harness.paired_ratio_ci(with_key, without)
     assert low <= median <= high and low <= 0.97 <= high
     assert high - low < 0.05
-    per_side = bench_swarm.median_ratio_ci(with_key, without)
+    per_side = harness.median_ratio_ci(with_key, without)
     assert per_side[1] - per_side[0] > 3 * (high - low)
 
 
 def test_too_few_pairs_have_no_interval():
-    assert bench_swarm.paired_ratio_ci([2.0, 3.0], [2.0, 2.0]) == (1.25, None)
-    median, interval = bench_swarm.paired_ratio_ci([1.0, 2.0, 4.0], [1.0, 2.0, 2.0])
+    assert harness.paired_ratio_ci([2.0, 3.0], [2.0, 2.0]) == (1.25, None)
+    median, interval = harness.paired_ratio_ci([1.0, 2.0, 4.0], [1.0, 2.0, 2.0])
     assert median == 1.0 and interval[0] <= 1.0 <= interval[1]
 
 

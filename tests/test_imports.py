@@ -1,9 +1,10 @@
-"""No import circle between the workspace's modules, lazy (in-function) imports included."""
+"""No import circle between the workspace's modules (lazy ones included); the tools on top."""
 
 import ast
 from pathlib import Path
+import re
 
-from workspace import python_modules, PYTHON_PACKAGES
+from workspace import python_modules, PYTHON_PACKAGES, REPO_ROOT, TOOLS
 
 TESTS = Path(__file__).resolve().parent
 
@@ -76,6 +77,28 @@ def test_the_kernel_reads_constants_and_layout_only():
     """The compiled world step imports the world's constants and layout, never world.py."""
     assert import_graph()['uav_relay_sim.world_kernel'] == {
         'uav_common.world_layout', 'uav_relay_sim.world_constants'}
+
+
+def test_nothing_imports_the_tools():
+    """The tools import the other packages; no module of those imports a tool, lazily or not."""
+    graph = import_graph()
+    assert 'uav_tools.harness' in graph['uav_tools.bench.swarm.missions']
+    assert 'uav_trainer.training' in graph['uav_tools.bench.learner']
+    offenders = sorted(f'{name} imports {other}' for name, imported in graph.items()
+                       if not name.startswith(TOOLS) for other in imported
+                       if other.startswith(TOOLS))
+    assert offenders == []
+
+
+def test_tests_import_the_tools_as_packages():
+    """No test puts scripts/ on sys.path: scripts/ holds the shell bootstrap, not the tools."""
+    assert sorted(p.name for p in (REPO_ROOT / 'scripts').glob('*.py')) == [
+        'fix_cmake_prefixes.py']
+    hack = re.compile(r'sys\.path\.(?:insert|append)\(.*scripts')
+    offenders = [f'{path.name}:{number}' for path in sorted(TESTS.glob('*.py'))
+                 for number, line in enumerate(path.read_text().splitlines(), 1)
+                 if hack.search(line)]
+    assert offenders == []
 
 
 def test_find_circle_finds_one():

@@ -1,6 +1,5 @@
 """What makes training fast keeps it the same: kernel choice, Adam, caches, bad input."""
 
-import bench_learner  # scripts/, on sys.path by conftest
 import numpy as np
 import pytest
 import torch
@@ -8,6 +7,7 @@ from uav_common.learner_config import LearnerConfig
 from uav_common.params import ConfigError
 from uav_common.world_config import WorldConfig
 from uav_relay_sim.world import RelayWorld
+from uav_tools.harness import pair_statistics
 from uav_trainer import training, uav_train
 from uav_trainer.learner import CTDELearner
 from uav_trainer.q_network import RunningNorm
@@ -49,19 +49,19 @@ def test_configured_kernels_fly_the_same_trajectories(monkeypatch):
 
 def test_pair_statistics():
     """The ratio is the geometric mean of the pairs; the interval is Student's t on logs."""
-    same = bench_learner.pair_statistics([2.0, 4.0, 6.0], [1.0, 2.0, 3.0])
+    same = pair_statistics([2.0, 4.0, 6.0], [1.0, 2.0, 3.0])
     assert same['ratio'] == pytest.approx(2.0) and same['pairs'] == 3
     assert same['low'] == pytest.approx(2.0) and same['high'] == pytest.approx(2.0)
-    spread = bench_learner.pair_statistics([2.0, 3.0, 4.0, 3.0], [1.0, 1.0, 1.0, 1.0])
+    spread = pair_statistics([2.0, 3.0, 4.0, 3.0], [1.0, 1.0, 1.0, 1.0])
     logs = np.log([2.0, 3.0, 4.0, 3.0])
     half = 3.182 * logs.std(ddof=1) / 2.0
     assert spread['ratio'] == pytest.approx(np.exp(logs.mean()))
     assert spread['low'] == pytest.approx(np.exp(logs.mean() - half))
     assert spread['high'] == pytest.approx(np.exp(logs.mean() + half))
-    one = bench_learner.pair_statistics([3.0], [2.0])
+    one = pair_statistics([3.0], [2.0])
     assert one['ratio'] == pytest.approx(1.5) and one['low'] is None
     with pytest.raises(ValueError, match='as many runs'):
-        bench_learner.pair_statistics([1.0, 2.0], [1.0])
+        pair_statistics([1.0, 2.0], [1.0])
 
 
 def batch(rng):

@@ -40,6 +40,7 @@ ROSDEP_KEYS = {
     'uav_msgs': 'uav_msgs',
     'uav_recorder': 'uav_recorder',
     'uav_relay_sim': 'uav_relay_sim',
+    'uav_tools': 'uav_tools',
     'uav_trainer': 'uav_trainer',
     'yaml': 'python3-yaml',
 }
@@ -67,7 +68,7 @@ ALL_PACKAGES = sorted(p.parent.name for p in SRC.glob('*/package.xml'))
 
 
 def test_workspace_has_its_packages():
-    """DESIGN.md's four packages, plus the shared plumbing, the recorder and the bring-up."""
+    """DESIGN.md's four packages, plus the shared plumbing, the recorder, the bring-up, the tools."""
     assert ALL_PACKAGES == sorted(('uav_msgs',) + PYTHON_PACKAGES)
 
 

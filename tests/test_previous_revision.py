@@ -1,7 +1,7 @@
-"""``scripts/previous_revision.py``: a file as it was at a git revision, imported."""
+"""``uav_tools.previous_revision``: a file as it was at a git revision, imported."""
 
-import previous_revision  # scripts/, on sys.path by conftest
 import pytest
+from uav_tools import previous_revision
 
 
 def test_a_file_at_a_revision_imports_as_a_module_of_its_own(tmp_path):

@@ -5,8 +5,7 @@ import shutil
 
 from helpers import REPO_ROOT
 import pytest
-import results_page
-import seed_results
+from uav_tools.results import results_page, seed_results
 
 MODEL = REPO_ROOT / 'models' / 'ctde_default.pt'
 CONFIG = REPO_ROOT / 'docs' / 'runs' / 'release' / 'seed_0' / 'config.yaml'

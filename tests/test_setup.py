@@ -1,5 +1,6 @@
 """scripts/setup.sh and scripts/env.sh do what a user on a fresh machine relies on."""
 
+import importlib.util
 import os
 from pathlib import Path
 import shutil
@@ -10,8 +11,18 @@ import sysconfig
 import pytest
 from workspace import REPO_ROOT
 
-sys.path.insert(0, str(REPO_ROOT / 'scripts'))
-from fix_cmake_prefixes import BUILD_INCLUDE, BUILD_PURELIB, fix_prefixes  # noqa: E402, I100
+
+
+def bootstrap_module(name):
+    """Import ``scripts/<name>.py``: a bootstrap script that runs before the build."""
+    spec = importlib.util.spec_from_file_location(name, REPO_ROOT / 'scripts' / f'{name}.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+FIX = bootstrap_module('fix_cmake_prefixes')
+BUILD_INCLUDE, BUILD_PURELIB, fix_prefixes = FIX.BUILD_INCLUDE, FIX.BUILD_PURELIB, FIX.fix_prefixes
 
 pytestmark = pytest.mark.slow
 

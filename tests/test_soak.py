@@ -1,4 +1,4 @@
-"""The soak script, short: a train mission with recording, no leak, nothing lost."""
+"""The soak (``uav_soak``), short: a train mission with recording, no leak, nothing lost."""
 
 import json
 import subprocess
@@ -6,19 +6,19 @@ import sys
 
 from helpers import patience, REPO_ROOT, ros_environment
 import pytest
-import soak
+from uav_tools import uav_soak as soak
 
 
 @pytest.mark.graph
 @pytest.mark.slow
 def test_a_short_soak_passes_its_checks(ros_domain, tmp_path):
     """
-    scripts/soak.py: every tick flown, learned from and recorded; RSS flat after warm-up.
+    uav_soak: every tick flown, learned from and recorded; RSS flat after warm-up.
 
     The warm-up is half the ticks: learning starts (2000 env steps) at tick 500 of 1200.
     """
     result = subprocess.run(
-        [sys.executable, 'scripts/soak.py', '--ticks', '1200', '--worlds', '4',
+        [sys.executable, '-m', 'uav_tools.uav_soak', '--ticks', '1200', '--worlds', '4',
          '--buffer', '2000', '--warmup', '0.5', '--run-dir', str(tmp_path / 'run'),
          '--json', str(tmp_path / 'soak.json'), '--plot', str(tmp_path / 'rss.png')],
         cwd=REPO_ROOT, env=ros_environment(ros_domain), capture_output=True, text=True,

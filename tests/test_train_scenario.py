@@ -3,7 +3,7 @@
 import json
 
 import pytest
-import train_scenario
+from uav_tools import uav_train_scenario as train_scenario
 
 pytestmark = pytest.mark.slow  # two tiny training runs in processes of their own
 

@@ -120,9 +120,7 @@ def test_uav_train_and_evaluate_checkpoint_smoke(tmp_path):
     again = run_cli('uav_train', '--run-dir', str(run), '--set', 'training.num_worlds=4')
     assert again.returncode == 2 and 'already holds a run' in again.stderr
 
-    plots = subprocess.run([sys.executable, str(REPO_ROOT / 'scripts' / 'plot_results.py'),
-                            str(run), '--out', str(tmp_path / 'figures')],
-                           capture_output=True, text=True, timeout=300)
+    plots = run_cli('uav_results', 'plot', str(run), '--out', str(tmp_path / 'figures'))
     assert plots.returncode == 0, plots.stderr
     for name in ('reward_training', 'throughput_training', 'collision_training',
                  'distance_jamming'):

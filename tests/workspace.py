@@ -5,7 +5,9 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SRC = REPO_ROOT / 'ros_ws' / 'src'
 PYTHON_PACKAGES = ('uav_common', 'uav_relay_sim', 'uav_agent', 'uav_trainer', 'uav_recorder',
-                   'uav_bringup')
+                   'uav_bringup', 'uav_tools')
+TOOLS = 'uav_tools'
+"""The tools' package: it imports the others, none imports it, and it is no pure core."""
 
 
 def python_modules(package):
@@ -20,5 +22,5 @@ def python_modules(package):
 
 def pure_core_modules():
     """Return the dotted names of all modules that must not import rclpy (not ``*_node``)."""
-    return [name for package in PYTHON_PACKAGES for name, path in python_modules(package)
-            if not path.stem.endswith('_node')]
+    return [name for package in PYTHON_PACKAGES if package != TOOLS
+            for name, path in python_modules(package) if not path.stem.endswith('_node')]

@@ -121,7 +121,7 @@ class MissionKey:
         # HMAC-SHA256 written out (RFC 2104) from two sha256 states that have taken the
         # padded key and the prefix: a message costs two copies, three updates and two
         # digests, about half of hmac.HMAC.copy's path and fewer cold cache lines
-        # (scripts/bench_swarm.py --only auth prints both). The body is sliced, a copy: on
+        # (uav_bench swarm --only auth prints both). The body is sliced, a copy: on
         # the small messages of every tick cheaper than a memoryview, and a push's copy of
         # its weights is microseconds of a push's milliseconds.
         inner = states[0].copy()

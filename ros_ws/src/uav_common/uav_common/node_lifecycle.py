@@ -154,7 +154,7 @@ def stop_node(node, executor=None):
     node started without the launcher has nobody to do it. (``fastdds_shm`` is imported with
     this module: a KeyboardInterrupt of the stop's SIGINT can land on any Python line after
     the spin returns, and an import here, many lines of importlib, caught one in
-    scripts/bench_dds.py's echo process.) The teardown runs under a watchdog: past
+    uav_bench dds's echo process.) The teardown runs under a watchdog: past
     ``TEARDOWN_LIMIT_S`` the process exits 1 with every thread's stack on stderr.
     """
     import faulthandler

@@ -6,7 +6,7 @@ package's share directory), a ROS 2 parameter file that sets a few values over t
 defaults, its first comment lines saying what it tests. ``resolve_sections(...,
 scenario=NAME)`` lays it over every ``--config`` file (so a full world.yaml given too does
 not undo it) and under the ``--set`` overrides, so every tool that makes a world
-(run_swarm.sh, uav_train, uav_evaluate, parallel_env, scripts/scenario_table.py) selects
+(run_swarm.sh, uav_train, uav_evaluate, parallel_env, uav_results scenarios) selects
 it the same way.
 """
 

@@ -10,7 +10,7 @@ observation first, then waits while the agents compute. The trainer and the reco
 woken by every tick's messages too, yield the same way. The simulator, which paces the
 tick, keeps the policy the launcher runs under, and so does the monitor (woken twice a
 second). Nothing else changes (same nice value, same share of the cores, same results);
-``scripts/bench_swarm.py --only sched`` measures the difference side by side.
+``uav_bench swarm --only sched`` measures the difference side by side.
 
 The default is 'inherit' (every thread as the launcher started it); 'batch' is a choice.
 It shortened the tick by about a tenth on an idle two-core machine, but while it was the

@@ -587,7 +587,7 @@ def main(args=None):
         return 2
     # The lock-step processes (sim, agents) spin rclpy's EventsExecutor: it dispatches each
     # message from C++ instead of rebuilding a wait set in Python on every spin, which was
-    # most of a tick's CPU (scripts/bench_swarm.py measures the result).
+    # most of a tick's CPU (uav_bench swarm measures the result).
     executor = executor_for(node, EventsExecutor)
     status = 0
     try:

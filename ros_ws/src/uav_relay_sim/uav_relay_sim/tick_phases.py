@@ -7,7 +7,7 @@ publishing the next observations (``observations``: the agents compute from here
 tick's records and transition (``bookkeeping``). ``lap(phase)`` closes the current phase
 of the current tick; ``summary`` gives medians and means per phase, which the simulator
 writes into ``summary.json`` (``tick_phases_ms``) and the launcher and
-``scripts/bench_swarm.py`` print (``format_summary``).
+``uav_bench swarm`` print (``format_summary``).
 
 CPU time is the simulator process's (``time.process_time``), all its threads: Fast DDS's
 receive and event threads included, so it can exceed the wall time of a phase. Two clock

@@ -10,7 +10,7 @@
       # Every ground pair in o_i, the nearest midpoint first (offsets to its midpoint, S_n and
       # D_n, both gains), then the 2 nearest UAVs: the extended o_i (all users in pair order)
       # held the same information, but an actor could not even imitate safe_greedy from it
-      # (0.29 of its actions, against 0.73 from this layout: scripts/imitation_probe.py), and
+      # (0.29 of its actions, against 0.73 from this layout: uav_results imitation), and
       # three seeds at the full budget learned far more with it (README, Training).
       obs_mode: pairs
       obs_num_uavs: 2

@@ -342,7 +342,7 @@ class TrainerNode(Node):
             publish(self, publisher, sign_message(self.key, weights_message(
                 agent, version, architecture, actors.obs_dim, actors.num_actions,
                 {k: v.cpu().numpy() for k, v in tensors.items()}, epoch=self.epoch)))
-        if self.run_dir is not None:  # for the weight-push latency (bench_swarm.py)
+        if self.run_dir is not None:  # for the weight-push latency (uav_bench swarm)
             path = self.run_dir / 'weights.csv'
             new = not path.exists()
             with open(path, 'a') as f:

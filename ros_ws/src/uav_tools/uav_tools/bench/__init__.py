@@ -1,0 +1,1 @@
+"""The benchmarks behind ``uav_bench``: one module per subcommand (``--help`` lists them)."""
