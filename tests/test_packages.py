@@ -68,7 +68,7 @@ ALL_PACKAGES = sorted(p.parent.name for p in SRC.glob('*/package.xml'))
 
 
 def test_workspace_has_its_packages():
-    """DESIGN.md's four packages, plus the shared plumbing, the recorder, the bring-up, the tools."""
+    """DESIGN.md's four packages, the shared plumbing, the recorder, the bring-up, the tools."""
     assert ALL_PACKAGES == sorted(('uav_msgs',) + PYTHON_PACKAGES)
 
 

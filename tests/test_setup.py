@@ -12,7 +12,6 @@ import pytest
 from workspace import REPO_ROOT
 
 
-
 def bootstrap_module(name):
     """Import ``scripts/<name>.py``: a bootstrap script that runs before the build."""
     spec = importlib.util.spec_from_file_location(name, REPO_ROOT / 'scripts' / f'{name}.py')

@@ -4,7 +4,6 @@ import csv
 import json
 import shutil
 import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -13,7 +12,6 @@ from uav_common.registry import resolve_sections
 from uav_trainer.checkpoint_io import load_checkpoint
 from uav_trainer.policy_file import load_actors
 from uav_trainer.training import Trainer
-from workspace import REPO_ROOT
 
 pytestmark = pytest.mark.slow
 

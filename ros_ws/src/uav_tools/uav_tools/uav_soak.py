@@ -14,7 +14,7 @@ trainer (``trainer_summary.json``: received = ticks, none lost) and recorded in 
 (``/transition``), and the worst tick. The replay is ``--buffer`` transitions (small by
 default, so that it is full after the warm-up and its growth is not mistaken for a leak),
 and the learner makes ``--updates-per-env-step`` updates (1/320 by default: it keeps up
-with B = 16 at this machine's tick rate, so the run ends with the mission; the soak
+with B = 16 at a 2-core host's tick rate, so the run ends with the mission; the soak
 tests the system, not the learning).
 Run it with ``scripts/env.sh`` sourced; the run folder is kept (``--run-dir``).
 """

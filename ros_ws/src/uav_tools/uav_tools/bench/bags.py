@@ -25,6 +25,7 @@ import time
 
 from uav_bringup.supervisor import node_pids
 from uav_common.bags import read_metadata
+from uav_common.registry import resolve_sections
 from uav_common.world_config import WorldConfig
 from uav_tools.harness import REPO, write_json
 from uav_trainer.bag_training import bag_transitions
@@ -84,8 +85,14 @@ def fly(root, name, steps, worlds, record):
 
 
 def ingest(bag):
-    """Return transitions/s of reading and decoding a bag's transitions into batches."""
-    world = WorldConfig()
+    """
+    Return transitions/s of reading and decoding a bag's transitions into batches.
+
+    The learner is built for the world the mission flew (its run folder's ``config.yaml``,
+    as ``uav_train --from-bag`` reads it; the default policy's world is not the default one).
+    """
+    recorded = bag.parent / 'config.yaml'
+    world = resolve_sections([recorded], [])['world'] if recorded.is_file() else WorldConfig()
     start = time.perf_counter()
     count = sum(len(batch['global_reward']) for batch in bag_transitions([bag], world))
     return count, count / (time.perf_counter() - start)

@@ -9,7 +9,7 @@ env-steps per second of one RelayWorld of B worlds with the compiled kernel
 threads: ``RelayWorld.threads``, from B = 128 on), of the same on one thread, of the numpy
 reference path (the previous implementation), and of a Python loop over B single-world numpy
 RelayWorlds (the naive baseline); it prints the ratios and microseconds per step at B = 1,
-and checks issue 14's world targets (B = 1 <= 60 us, B = 256 >= 400,000 env-steps/s and
+and checks the world's targets (B = 1 <= 60 us, B = 256 >= 400,000 env-steps/s and
 >= 40x the naive loop). Actions are uniform random, episodes reset as they end; the three
 must give the same rewards (to 1e-12 relative). The kernels are compiled (or loaded from
 numba's cache) before any timing.
