@@ -4,7 +4,6 @@ import csv
 import json
 import shutil
 import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -13,7 +12,6 @@ from uav_common.registry import resolve_sections
 from uav_trainer.checkpoint_io import load_checkpoint
 from uav_trainer.policy_file import load_actors
 from uav_trainer.training import Trainer
-from workspace import REPO_ROOT
 
 pytestmark = pytest.mark.slow
 
@@ -120,9 +118,7 @@ def test_uav_train_and_evaluate_checkpoint_smoke(tmp_path):
     again = run_cli('uav_train', '--run-dir', str(run), '--set', 'training.num_worlds=4')
     assert again.returncode == 2 and 'already holds a run' in again.stderr
 
-    plots = subprocess.run([sys.executable, str(REPO_ROOT / 'scripts' / 'plot_results.py'),
-                            str(run), '--out', str(tmp_path / 'figures')],
-                           capture_output=True, text=True, timeout=300)
+    plots = run_cli('uav_results', 'plot', str(run), '--out', str(tmp_path / 'figures'))
     assert plots.returncode == 0, plots.stderr
     for name in ('reward_training', 'throughput_training', 'collision_training',
                  'distance_jamming'):
