@@ -16,26 +16,28 @@ must give the same rewards (to 1e-12 relative). The kernels are compiled (or loa
 numba's cache) before any timing.
 
 ``--previous REV`` also times the compiled kernel of git revision REV (its
-``world_kernel.py``, loaded as a module of its own and compiled once, ~40 s) against
+``world_kernel*.py``, loaded as modules of their own and compiled once, ~40 s) against
 today's, kernel call against kernel call on the same worlds and actions, interleaved, and
 prints the ratio: the side-by-side figure for a change to the kernel.
 """
 
 import argparse
+import importlib
 import json
 from pathlib import Path
+import subprocess
 import sys
 import tempfile
 import time
 
 import numpy as np
 import previous_revision  # beside this script
+from uav_common.reward_terms import WEIGHT_NAMES
 from uav_common.world_config import WorldConfig
 from uav_relay_sim import world_kernel
 from uav_relay_sim.world import RelayWorld
-from uav_relay_sim.world_constants import packing
 
-KERNEL_PATH = 'ros_ws/src/uav_relay_sim/uav_relay_sim/world_kernel.py'
+KERNEL_DIR = 'ros_ws/src/uav_relay_sim/uav_relay_sim'
 
 
 def run_batched(config, num_worlds, actions, seed, kernel, threads=None):
@@ -71,23 +73,27 @@ def run_naive(config, num_worlds, actions, seed):
 
 
 def load_previous(revision, folder):
-    """Import ``world_kernel.py`` as it was at git ``revision`` (a module of its own)."""
-    return previous_revision.load_previous('bench_world', KERNEL_PATH, revision, folder)
-
-
-def packed(module, world):
     """
-    Return ``module.pack_constants``'s arrays for ``world``.
+    Import the compiled kernel as it was at git ``revision`` (modules of their own).
 
-    Today's kernel packs a world's ``WorldConstants``; one from before them (a previous
-    revision's) packed the RelayWorld itself, reading its private constants and
-    ``world._packing``, which are given to it here.
+    Every ``world_kernel*.py`` of that revision is copied into ``folder`` as
+    ``previous_world_kernel*.py``, its imports of its sibling modules renamed to match, so
+    that a kernel split into several modules runs wholly as it was.
     """
-    if module is world_kernel:
-        return module.pack_constants(world.constants)
-    from uav_relay_sim import world as world_module
-    world_module._packing = packing
-    return module.pack_constants(world)
+    listing = subprocess.run(['git', 'ls-tree', '--name-only', revision, KERNEL_DIR + '/'],
+                             cwd=previous_revision.REPO, capture_output=True, text=True)
+    names = [Path(line).name for line in listing.stdout.split()
+             if Path(line).name.startswith('world_kernel') and line.endswith('.py')]
+    if listing.returncode != 0 or 'world_kernel.py' not in names:
+        raise SystemExit(f'bench_world: no {KERNEL_DIR}/world_kernel.py at {revision!r}')
+    for name in names:
+        source = subprocess.run(['git', 'show', f'{revision}:{KERNEL_DIR}/{name}'],
+                                cwd=previous_revision.REPO, capture_output=True, text=True,
+                                check=True).stdout
+        source = source.replace('uav_relay_sim.world_kernel', 'previous_world_kernel')
+        (Path(folder) / f'previous_{name}').write_text(source)
+    sys.path.insert(0, str(folder))
+    return importlib.import_module('previous_world_kernel')
 
 
 def run_kernel(module, config, num_worlds, actions, seed):
@@ -95,18 +101,20 @@ def run_kernel(module, config, num_worlds, actions, seed):
     Step B worlds through ``actions`` by calling ``module.step`` directly.
 
     No resets (the worlds fly on past the episode's end, the same for every module), so
-    only the kernel is timed. :return: ``(seconds, rewards (T, B))``.
+    only the kernel is timed. ``module.pack_constants`` packs the world's WorldConstants.
+    :return: ``(seconds, rewards (T, B))``.
     """
     world = RelayWorld(config, num_worlds, kernel='numba')
     world.reset(seed)
-    constants = packed(module, world)
-    mask, rewards = world._mask, []
+    constants = module.pack_constants(world.constants)
+    state, mask, rewards = world.arrays, world.current().action_mask, []
+    weights = np.array([world.reward_weights[name] for name in WEIGHT_NAMES])
     start = time.perf_counter()
     for step_actions in actions:
-        world.step_count = world.step_count + 1
-        out = module.step(*constants, world.power_levels, world._weight_vector, world._uav,
-                          world._users, world._waypoints, world._convoy_offset,
-                          world._tx_power, world._keys, world.step_count, step_actions, mask)
+        state.step_count = state.step_count + 1
+        out = module.step(*constants, world.power_levels, weights, state.uav, state.users,
+                          state.waypoints, state.convoy_offset, state.tx_power, state.keys,
+                          state.step_count, step_actions, mask)
         mask = out[2]
         rewards.append(out[6])
     return time.perf_counter() - start, np.array(rewards)

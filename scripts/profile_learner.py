@@ -8,7 +8,7 @@ Runs ``Trainer.run`` of the released configuration (world.yaml, train.yaml,
 ctde_release.yaml; ``--set`` overrides) for ``learning_starts + --steps`` env steps, with
 timers around each part of the loop (a wrapped method's own time, its timed callees'
 taken out): the world's step (less its observation building where the numpy world does
-that apart), the observations (``RelayWorld._refresh``), acting, replay insert, sampling,
+that apart), the observations (``NumpyBackend.observe``), acting, replay insert, sampling,
 the reward weighting, the update's forward (what ``CTDELearner.update`` does outside its
 timed callees: forward, targets, losses), backward, gradient clipping, the finiteness
 check, optimizer steps, target updates, priority write-back, statistics, logging
@@ -84,7 +84,7 @@ def instrument(timers, trainer):
     core, learner, replay, world = trainer.core, trainer.learner, trainer.replay, trainer.world
     timers.patch(world, 'step', 'world step')
     if world.kernel == 'numpy':
-        timers.patch(world, '_refresh', 'observation building')
+        timers.patch(world.backend, 'observe', 'observation building')
     timers.patch(world, 'reset_worlds', 'world step')
     timers.patch(learner, 'act', 'acting (actors forward, epsilon-greedy)')
     timers.patch(replay, 'add', 'replay insert')

@@ -118,8 +118,8 @@ if [ "$want" != "$have" ]; then
   (
     # shellcheck disable=SC1091
     source "$root/scripts/env.sh" >/dev/null
-    python -m uav_relay_sim.world
-  ) || { echo 'setup: error: compiling uav_relay_sim/world_kernel.py failed' >&2; exit 1; }
+    python -m uav_relay_sim.world_backend
+  ) || { echo 'setup: error: compiling the world kernel (uav_relay_sim/world_kernel*.py) failed' >&2; exit 1; }
   echo "$want" > "$ws/install/.uav_build.sha256"
 fi
 say "ready: source scripts/env.sh"

@@ -42,6 +42,17 @@ def pytest_collection_modifyitems(items):
             item.add_marker(pytest.mark.unit)
 
 
+@pytest.fixture(params=['numpy', 'numba'])
+def world_backend(request, monkeypatch):
+    """
+    Run the test on each world backend: the numpy reference, then the compiled kernel.
+
+    Every RelayWorld made without a ``kernel`` argument takes ``$UAV_WORLD_KERNEL``.
+    """
+    monkeypatch.setenv('UAV_WORLD_KERNEL', request.param)
+    return request.param
+
+
 @pytest.fixture
 def ros_domain():
     """Reserve a ROS_DOMAIN_ID in [1, 100] for this test; yields the id."""

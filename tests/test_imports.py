@@ -67,15 +67,18 @@ def find_circle(graph):
 def test_no_import_circle():
     """Every import points one way: no module imports, through others, one importing it."""
     graph = import_graph()
-    assert 'uav_relay_sim.world_kernel' in graph['uav_relay_sim.world']  # lazy ones count
+    assert 'uav_relay_sim.world_kernel' in graph['uav_relay_sim.world_backend']  # lazy ones
     circle = find_circle(graph)
     assert circle is None, 'import circle: ' + ' -> '.join(circle)
 
 
 def test_the_kernel_reads_constants_and_layout_only():
-    """The compiled world step imports the world's constants and layout, never world.py."""
-    assert import_graph()['uav_relay_sim.world_kernel'] == {
-        'uav_common.world_layout', 'uav_relay_sim.world_constants'}
+    """The compiled world step's modules import the constants and layout, never world.py."""
+    graph = import_graph()
+    kernel = {name for name in graph if name.startswith('uav_relay_sim.world_kernel')}
+    assert len(kernel) >= 2
+    outside = set().union(*(graph[name] for name in kernel)) - kernel
+    assert outside == {'uav_common.world_layout', 'uav_relay_sim.world_constants'}
 
 
 def test_find_circle_finds_one():

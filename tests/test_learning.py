@@ -150,20 +150,22 @@ def test_marginal_credit_is_the_team_loss_without_the_uav(capacity):
 def test_fused_counterfactuals_equal_one_radio_call_per_uav_bit_for_bit(capacity):
     """The N "UAV i silent" radios in one call over N batch copies == N calls, exactly."""
     from uav_relay_sim.world import RelayWorld
-    world = RelayWorld(WorldConfig(credit='marginal', max_pairs_per_uav=capacity), 7)
+    world = RelayWorld(WorldConfig(credit='marginal', max_pairs_per_uav=capacity), 7,
+                       kernel='numpy')
     world.reset(11)
+    backend = world.backend  # world_numpy.NumpyBackend
     rng = np.random.default_rng(2)
     for _ in range(30):
         world.step(rng.integers(0, 21, (7, 5)))
-        alive = world._alive
-        team = world._radio(alive, alive.any(axis=0))['throughput_mbps']
+        alive = backend._alive
+        team = backend.radio(alive, alive.any(axis=0))['throughput_mbps']
         one_by_one = []
         for i in range(5):
             without = alive.copy()
             without[i] = False
-            one_by_one.append(team - world._radio(without, without.any(axis=0))[
+            one_by_one.append(team - backend.radio(without, without.any(axis=0))[
                 'throughput_mbps'])
-        assert np.array_equal(world._marginal_throughput(alive, team), np.stack(one_by_one))
+        assert np.array_equal(backend.marginal_throughput(alive, team), np.stack(one_by_one))
 
 
 def test_curriculum_shifts_to_performance_once_safe_and_back_only_above_the_set_point():

@@ -7,6 +7,9 @@ import pytest
 from uav_relay_sim.world import RelayWorld
 from world_helpers import action, check_invariants, config, rollout
 
+pytestmark = pytest.mark.usefixtures('world_backend')
+"""Every world physics test runs on both backends (numpy and the compiled kernel)."""
+
 STAY, NORTH, SOUTH, EAST, WEST, UP, DOWN = range(7)
 
 

@@ -5,6 +5,9 @@ import pytest
 from uav_relay_sim.world import RelayWorld
 from world_helpers import config
 
+pytestmark = pytest.mark.usefixtures('world_backend')
+"""Every world physics test runs on both backends (numpy and the compiled kernel)."""
+
 FIELDS = ('observations', 'state', 'action_mask', 'global_reward', 'individual_rewards',
           'terminated', 'truncated')
 

@@ -51,8 +51,7 @@ from uav_agent.policy_format import load_agent_actor
 from uav_agent.policy_weights import check_weights, read_weights_message, WeightsRejected
 from uav_agent.schedules import linear_schedule
 from uav_common import graph, scheduling
-from uav_common.auth import (AuthError, DropCounter, mission_key, open_message,
-                             sign_serialized)
+from uav_common.auth import DropCounter, mission_key, sign_serialized
 from uav_common.node_lifecycle import (CANNOT_PROGRESS, CANNOT_PROGRESS_TEXT, executor_for,
                                        publish, QoSWatch, spin_until_stopped,
                                        start_node, stop_node)
@@ -191,12 +190,10 @@ class AgentNode(Node):
     def _on_weights(self, serialized):
         topic = self.policy_sub.topic_name
         self.weights_received += 1
-        try:
-            message = open_message(self.key, serialized, PolicyWeights)
-        except AuthError as error:
-            self.drops.drop(topic, 'auth', f'{error}; still flying v{self.version}')
+        message = self.drops.receive(self.key, topic, serialized, PolicyWeights,
+                                     f'; still flying v{self.version}')
+        if message is None:
             return
-        self._passed(topic, serialized)
         try:
             if (message.architecture, message.obs_dim, message.num_actions) != (
                     self.architecture, self.actor.obs_dim, self.actor.num_actions):
@@ -221,21 +218,11 @@ class AgentNode(Node):
             self._act(*self.pending_obs)
 
     # ------------------------------------------------------------------- acting
-    def _passed(self, topic, serialized):
-        """Note a message that passed its tag (without a key: say if it carried one)."""
-        if self.key is None:
-            self.drops.unkeyed(topic, serialized)
-        else:
-            self.drops.passed(topic)
-
     def _on_world_state(self, serialized):
         topic = self.world_state_topic
-        try:
-            message = open_message(self.key, serialized, WorldState)
-        except AuthError as error:
-            self.drops.drop(topic, 'auth', str(error))
+        message = self.drops.receive(self.key, topic, serialized, WorldState)
+        if message is None:
             return
-        self._passed(topic, serialized)
         if message.tick <= self.newest_state_tick:
             if message.tick < self.newest_state_tick:  # the same one again: a resend
                 self.drops.drop(topic, 'replay', f'tick {message.tick}, after tick '
@@ -258,12 +245,9 @@ class AgentNode(Node):
 
     def _on_observation(self, serialized):
         topic = self.observation_topic
-        try:
-            message = open_message(self.key, serialized, Observation)
-        except AuthError as error:
-            self.drops.drop(topic, 'auth', str(error))
+        message = self.drops.receive(self.key, topic, serialized, Observation)
+        if message is None:
             return
-        self._passed(topic, serialized)
         tag = serialized[4:36]
         if message.tick <= self.newest_tick:
             answered = self.answered

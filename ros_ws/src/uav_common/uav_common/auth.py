@@ -274,6 +274,24 @@ class DropCounter:
                        f'swarm.mission_id), or one of them has none, or only a stranger '
                        f'sends on it')
 
+    def receive(self, key, topic, serialized, msg_type, note=''):
+        """
+        Return the message of bytes received on ``topic``, or None where it fails its tag.
+
+        A failed tag is counted as an 'auth' drop (``note`` appended to its detail); a
+        message that passed is noted (without a key: said once if it carried a tag).
+        """
+        try:
+            message = open_message(key, serialized, msg_type)
+        except AuthError as error:
+            self.drop(topic, 'auth', f'{error}{note}')
+            return None
+        if key is None:
+            self.unkeyed(topic, serialized)
+        else:
+            self.passed(topic)
+        return message
+
     def passed(self, topic):
         """Note that a message of ``topic`` passed its tag."""
         self.verified.add(topic)

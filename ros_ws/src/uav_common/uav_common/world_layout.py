@@ -60,6 +60,32 @@ class ObservationLayout:
     users_at: int
     state_dim: int
 
+    def users_block(self, obs):
+        """Return the view ``(..., K, USER_FEATURES)`` of the observed users in ``obs``."""
+        return _block(obs, self.user_at, self.users, len(USER_FEATURES))
+
+    def extended_block(self, obs):
+        """Return the view ``(..., K, EXTENDED_USER_FEATURES)`` of the extended o_i."""
+        width = len(EXTENDED_USER_FEATURES)
+        extended = (self.uav_at - self.extended_at - PAIR_WIDTH * self.pairs) // width
+        return _block(obs, self.extended_at, extended, width)
+
+    def pairs_block(self, obs):
+        """Return the view ``(..., pairs, PAIR_FEATURES)`` of the 'pairs' o_i."""
+        return _block(obs, self.pair_at, self.pairs, PAIR_WIDTH)
+
+    def uavs_block(self, obs):
+        """Return the view ``(..., M, UAV_FEATURES)`` of the M nearest UAVs in ``obs``."""
+        return _block(obs, self.uav_at, self.uavs, len(UAV_FEATURES))
+
+
+PAIR_WIDTH = len(PAIR_FEATURES)
+
+
+def _block(obs, at, count, width):
+    """Return ``obs[..., at:at + count * width]`` as a ``(..., count, width)`` view."""
+    return obs[..., at:at + count * width].reshape(obs.shape[:-1] + (count, width))
+
 
 @functools.lru_cache(maxsize=64)
 def observation_layout(obs_mode, num_uavs, num_pairs, obs_num_users, obs_uavs):

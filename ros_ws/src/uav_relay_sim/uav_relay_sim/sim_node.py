@@ -44,18 +44,18 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from uav_common import graph
-from uav_common.auth import (AuthError, DropCounter, mission_key, open_message,
-                             sign_message, sign_serialized)
+from uav_common.auth import DropCounter, mission_key, sign_message, sign_serialized
 from uav_common.node_lifecycle import (CANNOT_PROGRESS, CANNOT_PROGRESS_TEXT, CannotProgress,
                                        executor_for, publish, QoSWatch, start_node,
                                        stop_node, stopped)
 from uav_common.params import check, ConfigError
 from uav_common.registry import node_parameters, node_sections
 from uav_common.swarm_messages import (MessageError, metrics_message, observation_bytes,
-                                       OBSERVATION_TAG, read_action, read_metrics,
+                                       OBSERVATION_TAG, read_action,
                                        transition_message, world_state_message)
 from uav_msgs.msg import Action, Metrics, Observation, Transition, WorldState
 from uav_relay_sim.mission_log import MissionLog
+from uav_relay_sim.sim_peers import GraphIncompatible, PeerWatch
 from uav_relay_sim.tick_phases import TickPhases
 from uav_relay_sim.viz_markers import markers_message
 from uav_relay_sim.world import RelayWorld
@@ -82,11 +82,7 @@ class SimNodeParameters:
         check(self.viz_world >= 0, 'viz_world', f'must be >= 0, got {self.viz_world}')
 
 
-class GraphIncompatible(RuntimeError):
-    """A peer's QoS can never match this node's on a graph topic; the text names both."""
-
-
-class SimNode(Node):
+class SimNode(PeerWatch, Node):
     """The simulator: world, clock, lock step with the agents, transitions and metrics."""
 
     def __init__(self):
@@ -193,15 +189,9 @@ class SimNode(Node):
     def _on_action(self, agent, serialized):
         """Take agent ``agent``'s action (the topic says who sent it, not the message)."""
         topic = self.action_subs[agent].topic_name
-        try:
-            message = open_message(self.key, serialized, Action)
-        except AuthError as error:
-            self.drops.drop(topic, 'auth', str(error))
+        message = self.drops.receive(self.key, topic, serialized, Action)
+        if message is None:
             return
-        if self.key is None:
-            self.drops.unkeyed(topic, serialized)
-        else:
-            self.drops.passed(topic)
         if message.tick != self.tick:
             self.counts['late_actions'] += 1
             return
@@ -227,137 +217,6 @@ class SimNode(Node):
             self.pending[agent] = None  # hover now, rather than wait for the timeout
             return
         self.pending[agent] = (actions, message.policy_version, message.policy_name)
-
-    def graph_ready(self):
-        """Return what the graph still lacks (empty when every peer is matched)."""
-        missing = []
-        for i in range(self.num_uavs):
-            if self.obs_pubs[i].get_subscription_count() < 1:
-                missing.append(f'uav_{i}/observation reader')
-            if self.action_subs[i].get_publisher_count() < 1:
-                missing.append(f'uav_{i}/action writer')
-        if self.mode == 'train' and self.transition_pub.get_subscription_count() < 1:
-            missing.append('transition reader (trainer)')
-        if self.mode == 'baseline' and self.state_pub.get_subscription_count() < self.num_uavs:
-            missing.append('world_state readers (baseline agents)')
-        if self.record:
-            missing += self._recorder_missing()
-        return missing
-
-    def _recorder_missing(self):
-        """
-        Return what the recording still lacks before tick 0 may be published.
-
-        The recorder reports its subscriptions matched with every publisher. With the
-        default topics it must hold all of them (world_state, transition, metrics, every
-        agent's observation and action, and in train mode its policy), and, since DDS
-        matching is not symmetric, this side's writers must see its readers too. With a
-        topic list of the user's, it must hold every listed topic that has a publisher.
-        """
-        status = self.recorder_status
-        matched = status.get('recorder/matched_topics', 0)
-        if not status or status.get('recorder/unmatched_topics', 1) > 0 or not matched:
-            return [f'recorder (status {status or "not heard yet"})']
-        if not status.get('recorder/default_topics'):
-            return []
-        expected = len(graph.recorded_topics(self.num_uavs, self.mode))
-        if matched < expected:
-            return [f'recorder ({int(matched)}/{expected} topics matched)']
-        readers = [(self.state_pub, 1 + (self.num_uavs if self.mode == 'baseline' else 0)),
-                   (self.viz_pub, 1),
-                   (self.transition_pub, 1 + (self.mode == 'train'))]
-        readers += [(publisher, 2) for publisher in self.obs_pubs]
-        return [f'{p.topic_name} recorder' for p, count in readers
-                if p.get_subscription_count() < count]
-
-    def _open(self, topic, serialized, msg_type):
-        """Return the message of tagged bytes received on ``topic``, or None (counted)."""
-        try:
-            message = open_message(self.key, serialized, msg_type)
-        except AuthError as error:
-            self.drops.drop(topic, 'auth', str(error))
-            return None
-        if self.key is None:
-            self.drops.unkeyed(topic, serialized)
-        else:
-            self.drops.passed(topic)
-        return message
-
-    def _on_recorder_status(self, serialized):
-        topic = self.recorder_status_topic
-        message = self._open(topic, serialized, Metrics)
-        if message is None:
-            return
-        try:
-            if message.source != 'recorder':
-                raise MessageError(f'status from {message.source!r}, not the recorder')
-            status = read_metrics(message)
-        except MessageError as error:
-            self.drops.drop(topic, 'invalid', str(error))
-            return
-        # The recorder numbers its reports (Metrics.tick): an older one is a replay.
-        if message.tick <= self.recorder_report:
-            self.drops.drop(topic, 'replay', f'report {message.tick}, after report '
-                            f'{self.recorder_report}')
-            return
-        self.recorder_report, self.recorder_status = message.tick, status
-
-    def _on_trainer_progress(self, serialized):
-        message = self._open(self.progress_topic, serialized, Metrics)
-        if message is None:
-            return
-        try:
-            if message.source != 'trainer':
-                raise MessageError(f'progress from {message.source!r}, not the trainer')
-            values = read_metrics(message)
-            learned, owed = int(values['train/learned_tick']), values['train/owed_updates']
-        except (MessageError, KeyError) as error:
-            self.drops.drop(self.progress_topic, 'invalid', str(error))
-            return
-        self.trainer_learned_tick = max(self.trainer_learned_tick, learned)
-        self.trainer_idle_at = time.monotonic() if owed == 0 else None
-
-    def wait_for_trainer(self, executor):
-        """
-        Spin until the trainer has learned from tick ``tick - swarm.trainer_lag_ticks``.
-
-        A trainer that reports nothing owed for half a second while this waits has lost
-        those ticks (a restarted one): the mission goes on (counted in ``trainer_skips``).
-        One that reports no progress for ``swarm.stall_timeout_s`` ends the mission.
-        """
-        wanted = self.tick - self.swarm.trainer_lag_ticks
-        if not self.pace or self.trainer_learned_tick >= wanted:
-            return
-        began = time.monotonic()
-        while self.trainer_learned_tick < wanted:
-            now = time.monotonic()
-            if self.trainer_idle_at is not None and self.trainer_idle_at - began >= 0.5:
-                self.trainer_skips += 1
-                break
-            if now - began >= self.swarm.stall_timeout_s:
-                raise CannotProgress(
-                    f'the trainer learned from no tick after {self.trainer_learned_tick} for '
-                    f'{now - began:.0f} s (swarm.stall_timeout_s '
-                    f'{self.swarm.stall_timeout_s:g}) while tick {self.tick} waited for it '
-                    f'(swarm.trainer_lag_ticks {self.swarm.trainer_lag_ticks})')
-            executor.spin_once(timeout_sec=0.05)
-        self.trainer_wait_s += time.monotonic() - began
-
-    def wait_for_graph(self, executor):
-        """Spin until every peer is matched; raise TimeoutError naming what is missing."""
-        deadline = time.monotonic() + self.swarm.startup_timeout_s
-        missing = self.graph_ready()
-        while missing:
-            if self.qos.failures:
-                raise GraphIncompatible('; '.join(self.qos.failures))
-            if time.monotonic() > deadline:
-                raise TimeoutError(f'graph not connected after {self.swarm.startup_timeout_s} s;'
-                                   f' missing: {", ".join(missing)}')
-            executor.spin_once(timeout_sec=0.05)
-            missing = self.graph_ready()
-        self.phases['graph_connected'] = time.time()
-        self.get_logger().info(f'graph connected: {self.num_uavs} agents'
-                               + (', trainer' if self.mode == 'train' else ''))
 
     # -------------------------------------------------------------------- tick
     def sim_time(self):

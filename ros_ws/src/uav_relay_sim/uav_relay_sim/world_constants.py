@@ -1,10 +1,10 @@
 """
-What the world works out once from its WorldConfig: the constants both step paths read.
+What the world works out once from its WorldConfig: the constants both backends read.
 
-``RelayWorld`` (the numpy reference, ``uav_relay_sim.world``) and the compiled step
+The numpy backend (``uav_relay_sim.world_numpy``) and the compiled step
 (``uav_relay_sim.world_kernel``, which packs them into its vectors) read the same
 ``WorldConstants``, built once per world, and the same ``ObservationLayout``
-(``uav_common.world_layout``); neither path imports the other.
+(``uav_common.world_layout``); neither backend imports the other.
 """
 
 import dataclasses
