@@ -202,7 +202,7 @@ def _step_block(F, K, RULE, JAMMERS, weights, uav, users, tx_power, step_count, 
             load[b, i] = block_load[i, bb]
             relaying += block_load[i, bb] > 0
             uav_throughput[b, i] = uav_rate[i, bb] / 1e6
-        rewards(F, K, weights, d2[:, :, bb], b, relaying, flight, global_reward, global_terms,
+        rewards(F, K, weights, d2, bb, b, relaying, flight, global_reward, global_terms,
                 individual_terms, throughput, uav_throughput, load, out[17], out[18], out[19],
                 out[20])
     if K[K_MARGINAL]:  # what the team would lose without UAV i
@@ -236,9 +236,9 @@ def _step_world(F, K, RULE, JAMMERS, weights, uav, users, tx_power, step_count, 
     for i in range(n):
         relaying += load[b, i] > 0
         uav_throughput[b, i] = uav_rate[i] / 1e6
-    rewards(F, K, weights, scratch[1][:, :, 0], b, relaying, flight, global_reward,
-            global_terms, individual_terms, throughput, uav_throughput, load, collision,
-            penalty, cooperation, weighted)
+    rewards(F, K, weights, scratch[1], 0, b, relaying, flight, global_reward, global_terms,
+            individual_terms, throughput, uav_throughput, load, collision, penalty,
+            cooperation, weighted)
     if K[K_MARGINAL]:  # what the team would lose without UAV i
         for i in range(n):
             individual_terms[b, i, 0] = team - radio_world(

@@ -63,7 +63,7 @@ _MIX2 = np.uint64(0x94D049BB133111EB)
 
 
 # ------------------------------------------------------------------ scalar formulas
-@jit
+@inline
 def gain(d2, min_d2, exponent):
     """max(d^2, d_min^2)^(-alpha / 2), as numpy computes it (x ** -1 is 1 / x there)."""
     x = max(d2, min_d2)
@@ -256,4 +256,4 @@ def forget_stale_cache(cache_dir=None):
     return True
 
 
-forget_stale_cache(getattr(getattr(gain, '_cache', None), '_cache_path', None))
+forget_stale_cache(getattr(getattr(sort_small, '_cache', None), '_cache_path', None))

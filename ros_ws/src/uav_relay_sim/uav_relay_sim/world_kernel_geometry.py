@@ -86,9 +86,19 @@ def mask_world(F, K, RULE, uav, b, offsets, d2, mask):
 # ---------------------------------------------------------------- a block of worlds
 @inline
 def _gain_row(d2, out, w, min_d2, exponent):
-    """``out[:w] = gain(d2[:w])``."""
-    for bb in range(w):
-        out[bb] = gain(d2[bb], min_d2, exponent)
+    """``out[:w] = gain(d2[:w])``, the exponent's case chosen once for the row (SIMD)."""
+    if exponent == -1.0:
+        for bb in range(w):
+            out[bb] = gain(d2[bb], min_d2, -1.0)
+    elif exponent == 1.0:
+        for bb in range(w):
+            out[bb] = gain(d2[bb], min_d2, 1.0)
+    elif exponent == 2.0:
+        for bb in range(w):
+            out[bb] = gain(d2[bb], min_d2, 2.0)
+    else:
+        for bb in range(w):
+            out[bb] = gain(d2[bb], min_d2, exponent)
 
 
 @inline

@@ -140,12 +140,15 @@ def _associate(F, K, gains, tx_power, alive, without, b0, w, radio):
     capacity, max_pairs = K[K_CAPACITY], K[K_MAX_PAIRS]
     for pair in range(c):  # pairs in index order; first best UAV (argmax) on ties
         for i in range(n):
-            for bb in range(w):
-                s = score[i, pair, bb]
-                if capacity and load[i, bb] >= max_pairs:
-                    s = -np.inf
-                assignment[pair, bb], value[bb] = better_relay(i, s, assignment[pair, bb],
-                                                               value[bb])
+            if capacity:
+                for bb in range(w):
+                    s = score[i, pair, bb] if load[i, bb] < max_pairs else -np.inf
+                    assignment[pair, bb], value[bb] = better_relay(
+                        i, s, assignment[pair, bb], value[bb])
+            else:
+                for bb in range(w):
+                    assignment[pair, bb], value[bb] = better_relay(
+                        i, score[i, pair, bb], assignment[pair, bb], value[bb])
         for bb in range(w):
             if (capacity and not np.isfinite(value[bb])) or not (capacity or any_relay[bb]):
                 assignment[pair, bb] = -1
@@ -202,7 +205,7 @@ def _rates(F, K, jam, w, radio):
 
 # -------------------------------------------------------------------------- rewards
 @inline
-def rewards(F, K, weights, d2, b, relaying, flight, global_reward, global_terms,
+def rewards(F, K, weights, d2, bb, b, relaying, flight, global_reward, global_terms,
             individual_terms, throughput, uav_throughput, load, collision, penalty,
             cooperation, weighted):
     """
@@ -210,7 +213,8 @@ def rewards(F, K, weights, d2, b, relaying, flight, global_reward, global_terms,
 
     The credit term is the UAV's own throughput; marginal credit replaces it afterwards.
 
-    :param d2: world b's ``(N, 2C + N)`` squared distances; ``relaying`` how many UAVs relay.
+    :param d2: the ``(N, 2C + N, w)`` squared distances of a block (or one world's, w = 1),
+        world b's in column ``bb``; ``relaying`` how many UAVs relay.
     """
     n, c = K[K_UAVS], K[K_PAIRS]
     users_at = 2 * c
@@ -220,7 +224,7 @@ def rewards(F, K, weights, d2, b, relaying, flight, global_reward, global_terms,
     hit, risk_sum = False, 0.0
     for i in range(n):
         for j in range(i + 1, n):
-            dist = math.sqrt(d2[i, users_at + j])
+            dist = math.sqrt(d2[i, users_at + j, bb])
             hit = hit or dist < F[F_COLLISION]
             risk_sum += min(max((F[F_RISK] - dist) / risk_range, 0.0), 1.0)
     spacing = 1.0
@@ -229,7 +233,7 @@ def rewards(F, K, weights, d2, b, relaying, flight, global_reward, global_terms,
         for i in range(n):
             closest = np.inf
             for j in range(n):
-                closest = min(closest, d2[i, users_at + j])
+                closest = min(closest, d2[i, users_at + j, bb])
             spacing += math.tanh(math.sqrt(closest) / F[F_SPACING])
         spacing /= n
     coop = 0.5 * (relaying / min(n, c) + spacing)
