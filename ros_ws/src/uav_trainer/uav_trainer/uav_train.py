@@ -73,7 +73,8 @@ def parse_args(argv):
     parser = argparse.ArgumentParser(
         prog='uav_train', description=__doc__.splitlines()[1],
         epilog='The world kernel: world.kernel (numpy, the reference, by default and in '
-               'ctde_release.yaml; auto: the compiled numba step where installed); $UAV_WORLD_KERNEL, when set, overrides it '
+               'ctde_release.yaml; auto: the compiled numba step where installed); '
+               '$UAV_WORLD_KERNEL, when set, overrides it '
                f'(here: {os.environ.get("UAV_WORLD_KERNEL", "unset")}). The start-up line '
                'says which kernel runs.')
     add_config_arguments(parser, 'training.total_env_steps=20000')
