@@ -45,8 +45,8 @@ from uav_relay_sim.world_kernel_base import (
     inline, jit, K_CAPACITY, K_CONVOY, K_ENERGY_AT, K_EPISODE_LENGTH,
     K_EXTENDED, K_EXTENDED_AT, K_LEVELS, K_LOW_PAIRS, K_LOW_UAVS, K_LOW_USERS, K_MARGINAL,
     K_MASK, K_MAX_PAIRS, K_OBS_DIM, K_OBS_PAIRS, K_OBS_UAVS, K_OBS_USERS, K_ORDER_BY_INDEX,
-    K_OWN, K_PAIR_AT, K_PAIRS, K_SIZE, K_STATE_DIM, K_TAU_AT, K_UAV_AT, K_UAVS, K_USER_AT,
-    K_USERS_AT, uniform_at, WAYPOINT_STREAM, world_scratch)
+    K_PAIR_AT, K_PAIRS, K_SIZE, K_STATE_DIM, K_TAU_AT, K_UAV_AT, K_UAVS, K_USER_AT,
+    K_USERS_AT, OWN, uniform_at, WAYPOINT_STREAM, world_scratch)
 from uav_relay_sim.world_kernel_observe import observe, observe_block, observe_world
 from uav_relay_sim.world_kernel_radio import (individual_rewards, radio_block, radio_world,
                                               rewards)
@@ -76,10 +76,11 @@ def pack_constants(constants):
         K_MASK: bool(c.safety_mask), K_LOW_USERS: packing(2 * c.num_pairs)[0],
         K_LOW_UAVS: packing(c.num_uavs)[0], K_LOW_PAIRS: packing(c.num_pairs)[0],
         K_EPISODE_LENGTH: c.episode_length, K_OBS_PAIRS: c.obs_mode == 'pairs',
-        K_OBS_DIM: layout.obs_dim, K_STATE_DIM: layout.state_dim, K_OWN: layout.own,
+        K_OBS_DIM: layout.obs_dim, K_STATE_DIM: layout.state_dim,
         K_USER_AT: layout.user_at, K_EXTENDED_AT: layout.extended_at,
         K_PAIR_AT: layout.pair_at, K_UAV_AT: layout.uav_at, K_ENERGY_AT: layout.energy_at,
         K_TAU_AT: layout.tau_stay_at, K_USERS_AT: layout.users_at}
+    assert layout.own == OWN, 'o_i opens with world_layout.OWN_FEATURES'
     f, i = np.zeros(F_SIZE), np.zeros(K_SIZE, dtype=np.int64)
     f[list(floats)] = list(floats.values())
     i[list(integers)] = list(integers.values())
@@ -215,37 +216,46 @@ def _step_block(F, K, RULE, JAMMERS, weights, uav, users, tx_power, step_count, 
 
 
 @inline
-def _step_world(F, K, RULE, JAMMERS, weights, uav, users, tx_power, step_count, alive, flight,
-                b, scratch, radio, out):
-    """``_step_block`` for world b alone, on the per-world scratch and radio scratch."""
-    n = K[K_UAVS]
+def _step_worlds(F, K, RULE, JAMMERS, weights, uav, users, tx_power, step_count, alive,
+                 flight, wide, out):
+    """
+    ``_step_block`` for worlds ``wide ..`` one at a time, on per-world scratch.
+
+    ``out`` and the scratch are unpacked once, before the loop: each array taken out of a
+    tuple is a reference count, and per world those cost ~9 us of a 90 us step (B = 16).
+    """
+    b_count, n, c = uav.shape[2], K[K_UAVS], K[K_PAIRS]
     (obs, state, new_mask, jammer_d2, any_alive, truncated, global_reward, individual,
      global_terms, individual_terms, uplink, downlink, pair_rate, throughput, uav_throughput,
      assignment, load, collision, penalty, cooperation, weighted) = out
-    ul, dl, score, ul_other, dl_heard, uav_rate, scratch_load, scratch_assignment, \
-        scratch_rates = radio
-    gains, jam = scratch[2], scratch[3]
-    any_alive[b] = observe_world(F, K, RULE, JAMMERS, uav, users, b, scratch, jammer_d2, obs,
-                                 state, new_mask)
-    truncated[b] = step_count[b] >= K[K_EPISODE_LENGTH] and any_alive[b]
-    team = radio_world(F, K, gains, jam, tx_power, alive, -1, b, load[b], assignment[b], ul,
-                       dl, score, ul_other, dl_heard, uplink[b], downlink[b], pair_rate[b],
-                       uav_rate)
-    throughput[b] = team
-    relaying = 0
-    for i in range(n):
-        relaying += load[b, i] > 0
-        uav_throughput[b, i] = uav_rate[i] / 1e6
-    rewards(F, K, weights, scratch[1], 0, b, relaying, flight, global_reward, global_terms,
-            individual_terms, throughput, uav_throughput, load, collision, penalty,
-            cooperation, weighted)
-    if K[K_MARGINAL]:  # what the team would lose without UAV i
+    scratch = world_scratch(K)
+    d2, gains, jam = scratch[1], scratch[2], scratch[3]
+    ul, dl, score = np.empty((n, c)), np.empty((n, c)), np.empty((n, c))
+    ul_other, dl_heard, uav_rate = np.empty(n), np.empty(c), np.empty(n)
+    scratch_load = np.empty(n, dtype=np.int64)
+    scratch_assignment, scratch_rates = np.empty(c, dtype=np.int64), np.empty((3, c))
+    for b in range(wide, b_count):
+        any_alive[b] = observe_world(F, K, RULE, JAMMERS, uav, users, b, scratch, jammer_d2,
+                                     obs, state, new_mask)
+        truncated[b] = step_count[b] >= K[K_EPISODE_LENGTH] and any_alive[b]
+        team = radio_world(F, K, gains, jam, tx_power, alive, -1, b, load[b], assignment[b],
+                           ul, dl, score, ul_other, dl_heard, uplink[b], downlink[b],
+                           pair_rate[b], uav_rate)
+        throughput[b] = team
+        relaying = 0
         for i in range(n):
-            individual_terms[b, i, 0] = team - radio_world(
-                F, K, gains, jam, tx_power, alive, i, b, scratch_load, scratch_assignment, ul,
-                dl, score, ul_other, dl_heard, scratch_rates[0], scratch_rates[1],
-                scratch_rates[2], uav_rate)
-    individual_rewards(K, weights, b, individual_terms, individual)
+            relaying += load[b, i] > 0
+            uav_throughput[b, i] = uav_rate[i] / 1e6
+        rewards(F, K, weights, d2, 0, b, relaying, flight, global_reward, global_terms,
+                individual_terms, throughput, uav_throughput, load, collision, penalty,
+                cooperation, weighted)
+        if K[K_MARGINAL]:  # what the team would lose without UAV i
+            for i in range(n):
+                individual_terms[b, i, 0] = team - radio_world(
+                    F, K, gains, jam, tx_power, alive, i, b, scratch_load, scratch_assignment,
+                    ul, dl, score, ul_other, dl_heard, scratch_rates[0], scratch_rates[1],
+                    scratch_rates[2], uav_rate)
+        individual_rewards(K, weights, b, individual_terms, individual)
 
 
 @inline
@@ -282,18 +292,11 @@ def _finish(F, K, RULE, JAMMERS, weights, uav, users, tx_power, step_count, aliv
     :return: ``(jammer_distance, energy)`` ``(B, N)`` of every world (info's
         ``jammer_distance_m`` and ``energy_j``).
     """
-    b_count, n, c = uav.shape[2], K[K_UAVS], K[K_PAIRS]
+    b_count, n = uav.shape[2], K[K_UAVS]
     jammer_d2 = out[3]
-    if wide < b_count:
-        # World by world, inlined into its callers: passing the outputs to a compiled
-        # function as a tuple cost ~0.3 us per world in reference counts (by hand, B = 16).
-        scratch = world_scratch(K)
-        radio = (np.empty((n, c)), np.empty((n, c)), np.empty((n, c)), np.empty(n),
-                 np.empty(c), np.empty(n), np.empty(n, dtype=np.int64),
-                 np.empty(c, dtype=np.int64), np.empty((3, c)))
-        for b in range(wide, b_count):
-            _step_world(F, K, RULE, JAMMERS, weights, uav, users, tx_power, step_count, alive,
-                        flight, b, scratch, radio, out)
+    if wide < b_count:  # world by world, inlined into its callers
+        _step_worlds(F, K, RULE, JAMMERS, weights, uav, users, tx_power, step_count, alive,
+                     flight, wide, out)
     jammer_distance, energy = np.empty((b_count, n)), np.empty((b_count, n))
     for b in range(b_count):  # info's jammer_distance_m and energy_j
         for i in range(n):

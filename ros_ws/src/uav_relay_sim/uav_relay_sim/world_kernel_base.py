@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numba
 import numpy as np
-from uav_common.world_layout import (EXTENDED_USER_FEATURES, PAIR_FEATURES, UAV_FEATURES,
-                                     USER_FEATURES)
+from uav_common.world_layout import (EXTENDED_USER_FEATURES, OWN_FEATURES, PAIR_FEATURES,
+                                     UAV_FEATURES, USER_FEATURES)
 
 jit = numba.njit(cache=True, nogil=True)
 """A compiled function, cached beside its source."""
@@ -39,9 +39,11 @@ F_SIZE = 13
 (K_UAVS, K_PAIRS, K_LEVELS, K_OBS_USERS, K_OBS_UAVS, K_ORDER_BY_INDEX, K_EXTENDED,
  K_CAPACITY, K_MAX_PAIRS, K_MARGINAL, K_CONVOY, K_MASK, K_LOW_USERS, K_LOW_UAVS,
  K_EPISODE_LENGTH, K_OBS_DIM, K_STATE_DIM, K_OBS_PAIRS, K_LOW_PAIRS, K_EXTENDED_AT,
- K_UAV_AT, K_ENERGY_AT, K_TAU_AT, K_USERS_AT, K_OWN, K_USER_AT, K_PAIR_AT) = range(27)
-K_SIZE = 27
-# The widths of o_i's blocks and the places of the features in them (world_layout).
+ K_UAV_AT, K_ENERGY_AT, K_TAU_AT, K_USERS_AT, K_USER_AT, K_PAIR_AT) = range(26)
+K_SIZE = 26
+# The widths of o_i's blocks and the places of the features in them (world_layout); o_i
+# opens with the OWN own features in every mode (a constant: its loop unrolls).
+OWN = len(OWN_FEATURES)
 USER_WIDTH, PAIR_WIDTH, UAV_WIDTH = len(USER_FEATURES), len(PAIR_FEATURES), len(UAV_FEATURES)
 EXTENDED_WIDTH = len(EXTENDED_USER_FEATURES)
 U_GAIN = USER_FEATURES.index('gain_db')
@@ -77,27 +79,38 @@ def gain(d2, min_d2, exponent):
 
 
 @inline
-def jammed(JAMMERS, j, x, y, z, min_d2, exponent):
-    """Jammer j's power received at ``(x, y, z)`` and its squared distance from there."""
-    ox, oy, oz = x - JAMMERS[j, 0], y - JAMMERS[j, 1], z - JAMMERS[j, 2]
+def jammed(jammer, x, y, z, min_d2, exponent):
+    """
+    One jammer's power received at ``(x, y, z)`` and its squared distance from there.
+
+    :param jammer: its row of JAMMERS, ``(x, y, z, power)``, read by the caller (once, out
+        of a loop that stores: the compiler reloads an array after any store).
+    """
+    ox, oy, oz = x - jammer[0], y - jammer[1], z - jammer[2]
     squared = ox * ox + oy * oy + oz * oz
-    return gain(squared, min_d2, exponent) * JAMMERS[j, 3], squared
+    return gain(squared, min_d2, exponent) * jammer[3], squared
 
 
 @inline
-def within_bounds(RULE, move, position):
-    """Whether ``move`` keeps a UAV inside the area and band (``position``: on its axis)."""
-    return position * RULE[move, 1] + RULE[move, 2] <= RULE[move, 3]
+def within_bounds(bound, position):
+    """
+    Whether a move keeps a UAV inside the area and band.
+
+    :param bound: the move's ``(sign, step, limit)`` (RULE's columns 1 to 3, read by the
+        caller as ``jammed``'s jammer); ``position`` the UAV's on the bound's axis.
+    """
+    return position * bound[0] + bound[1] <= bound[2]
 
 
 @inline
-def moved_squared(RULE, move, offset, squared):
+def moved_squared(factor, v2, offset, squared):
     """
-    Return the squared distance to another UAV after ``move``: ``d^2 - 2 v o + v^2``.
+    Return the squared distance to another UAV after a move: ``d^2 - 2 v o + v^2``.
 
-    :param offset: the offset o to it along the move's axis; ``squared`` d^2 now.
+    :param factor: the move's ``-2 v`` and ``v2`` its ``v^2`` (RULE's columns 5 and 6, read
+        by the caller); ``offset`` o to the other UAV along the move's axis, ``squared`` d^2.
     """
-    return offset * RULE[move, 5] + (squared + RULE[move, 6])
+    return offset * factor + (squared + v2)
 
 
 @inline

@@ -50,7 +50,8 @@ def jamming_world(F, K, JAMMERS, uav, users, b, jam, jammer_d2):
             x, y, z = uav[0, node - nu, b], uav[1, node - nu, b], uav[2, node - nu, b]
         total, closest = 0.0, np.inf
         for j in range(JAMMERS.shape[0]):
-            received, squared = jammed(JAMMERS, j, x, y, z, min_d2, exponent)
+            jammer = (JAMMERS[j, 0], JAMMERS[j, 1], JAMMERS[j, 2], JAMMERS[j, 3])
+            received, squared = jammed(jammer, x, y, z, min_d2, exponent)
             total = received if j == 0 else total + received
             closest = min(closest, squared)
         jam[node - c] = total
@@ -69,13 +70,14 @@ def mask_world(F, K, RULE, uav, b, offsets, d2, mask):
         for a in range(p):
             mask[b, i, a] = True  # Stay, at any power
         for move in range(6):
-            allowed = within_bounds(RULE, move, uav[int(RULE[move, 0]), i, b])
+            bound = (RULE[move, 1], RULE[move, 2], RULE[move, 3])
+            allowed = within_bounds(bound, uav[int(RULE[move, 0]), i, b])
             if allowed and K[K_MASK] and n > 1:
-                along = int(RULE[move, 4])
+                along, factor, v2 = int(RULE[move, 4]), RULE[move, 5], RULE[move, 6]
                 closest = np.inf
                 for other in range(n):
                     closest = min(closest, moved_squared(
-                        RULE, move, offsets[i, nu + other, along, 0], d2[i, nu + other, 0]))
+                        factor, v2, offsets[i, nu + other, along, 0], d2[i, nu + other, 0]))
                 allowed = closest >= F[F_CLEARANCE]
             allowed = allowed and alive
             for a in range(p):
@@ -110,9 +112,10 @@ def _jamming(F, JAMMERS, points, index, b0, w, total, closest):
             total[bb] = 0.0
             closest[bb] = np.inf
     for j in range(JAMMERS.shape[0]):  # jammer by jammer, as the numpy backend adds them
+        jammer = (JAMMERS[j, 0], JAMMERS[j, 1], JAMMERS[j, 2], JAMMERS[j, 3])
         for bb in range(w):
             b = b0 + bb
-            received, squared = jammed(JAMMERS, j, points[0, index, b], points[1, index, b],
+            received, squared = jammed(jammer, points[0, index, b], points[1, index, b],
                                        points[2, index, b], min_d2, exponent)
             if j == 0:
                 total[bb] = received
@@ -165,7 +168,7 @@ def mask_block(F, K, RULE, uav, b0, w, geometry, flags, mask, any_alive):
     offsets, d2 = geometry[0], geometry[1]
     alive, allowed, closest = flags
     n, p, nu = K[K_UAVS], K[K_LEVELS], 2 * K[K_PAIRS]
-    check_spacing = K[K_MASK] != 0 and n > 1
+    check_spacing, clearance = K[K_MASK] != 0 and n > 1, F[F_CLEARANCE]
     for bb in range(w):
         any_alive[b0 + bb] = False
     for i in range(n):
@@ -176,18 +179,19 @@ def mask_block(F, K, RULE, uav, b0, w, geometry, flags, mask, any_alive):
                 mask[b0 + bb, i, a] = True  # Stay, at any power
         for move in range(6):
             axis = int(RULE[move, 0])
+            bound = (RULE[move, 1], RULE[move, 2], RULE[move, 3])
             for bb in range(w):
-                allowed[bb] = within_bounds(RULE, move, uav[axis, i, b0 + bb])
+                allowed[bb] = within_bounds(bound, uav[axis, i, b0 + bb])
             if check_spacing:
-                along = int(RULE[move, 4])
+                along, factor, v2 = int(RULE[move, 4]), RULE[move, 5], RULE[move, 6]
                 for bb in range(w):
                     closest[bb] = np.inf
                 for other in range(n):
                     for bb in range(w):
                         closest[bb] = min(closest[bb], moved_squared(
-                            RULE, move, offsets[i, nu + other, along, bb], d2[i, nu + other, bb]))
+                            factor, v2, offsets[i, nu + other, along, bb], d2[i, nu + other, bb]))
                 for bb in range(w):
-                    allowed[bb] = allowed[bb] & (closest[bb] >= F[F_CLEARANCE])
+                    allowed[bb] = allowed[bb] & (closest[bb] >= clearance)
             for bb in range(w):
                 ok = allowed[bb] & alive[bb]
                 for a in range(p):

@@ -15,10 +15,10 @@ from uav_relay_sim.world_kernel_base import (BLOCK, block_scratch, E_PARTNER, E_
                                              EXTENDED_WIDTH, inline, jit, K_ENERGY_AT,
                                              K_EXTENDED, K_EXTENDED_AT, K_LEVELS, K_LOW_PAIRS,
                                              K_LOW_UAVS, K_LOW_USERS, K_OBS_DIM, K_OBS_PAIRS,
-                                             K_OBS_UAVS, K_OBS_USERS, K_ORDER_BY_INDEX, K_OWN,
+                                             K_OBS_UAVS, K_OBS_USERS, K_ORDER_BY_INDEX,
                                              K_PAIR_AT, K_PAIRS, K_STATE_DIM, K_TAU_AT,
                                              K_UAV_AT, K_UAVS, K_USER_AT, K_USERS_AT, nearest,
-                                             P_DST, P_DST_GAIN, P_HORIZONTAL, P_MID, P_SRC,
+                                             OWN, P_DST, P_DST_GAIN, P_HORIZONTAL, P_MID, P_SRC,
                                              P_SRC_GAIN, PAIR_WIDTH, sort_small, U_GAIN,
                                              UAV_WIDTH, USER_WIDTH, world_scratch)
 from uav_relay_sim.world_kernel_geometry import (geometry_block, geometry_world, jamming_world,
@@ -34,18 +34,18 @@ def write_users(K, obs, b, i, offsets, gains, bb, order):
     The extended o_i then holds each one's role and its partner's offsets.
     """
     c, nk = K[K_PAIRS], K[K_OBS_USERS]
-    user_at = K[K_USER_AT]
+    # Read once: a store into obs may alias K for the compiler, which reloads K after it.
+    user_at, extended, extended_at = K[K_USER_AT], K[K_EXTENDED], K[K_EXTENDED_AT]
     for slot in range(nk):
         user, at = order[slot], user_at + USER_WIDTH * slot
         for axis in range(3):
             obs[b, i, at + axis] = offsets[i, user, axis, bb]
         obs[b, i, at + U_GAIN] = 10.0 * math.log10(gains[i, user, bb])
-    if K[K_EXTENDED]:
-        start = K[K_EXTENDED_AT]
+    if extended:
         for slot in range(nk):
             user = order[slot]
             partner = user + c if user < c else user - c
-            at = start + EXTENDED_WIDTH * slot
+            at = extended_at + EXTENDED_WIDTH * slot
             obs[b, i, at + E_ROLE] = 1.0 if user < c else -1.0
             for axis in range(3):
                 obs[b, i, at + E_PARTNER + axis] = offsets[i, partner, axis, bb]
@@ -112,22 +112,19 @@ def observe_world(F, K, RULE, JAMMERS, uav, users, b, scratch, jammer_d2, obs, s
     Writes the scratch (``world_kernel_base.world_scratch``: offsets (N, 2C + N, 3, 1), d2
     (N, 2C + N, 1), gains (N, 2C, 1): the user links, jam (C + N,): at the destinations,
     then the UAVs) and world b's rows of ``jammer_d2``, ``obs``, ``state`` and ``mask``.
-    Returns whether any UAV is alive.
+    Returns whether any UAV is alive. The 'pairs' and the UAVs' entries are calls, not
+    inlined: this function's code stays that of the 'paper' o_i (smaller, faster).
     """
     offsets, d2, gains, jam, row, keys = scratch
     geometry_world(F, K, uav, users, b, offsets, d2, gains)
     jamming_world(F, K, JAMMERS, uav, users, b, jam, jammer_d2)
     any_alive = mask_world(F, K, RULE, uav, b, offsets, d2, mask)
-    n, c, nk = K[K_UAVS], K[K_PAIRS], K[K_OBS_USERS]
-    nu = 2 * c
+    n, nu, nk = K[K_UAVS], 2 * K[K_PAIRS], K[K_OBS_USERS]
     for i in range(n):
-        for f in range(K[K_OWN]):  # own state, then the users (or pairs), then the UAVs
+        for f in range(OWN):  # own state, then the users (or pairs), then the UAVs
             obs[b, i, f] = uav[f, i, b]
         if K[K_OBS_PAIRS]:
-            for pair in range(c):
-                row[pair] = midpoint_distance(offsets, i, c, pair, 0)
-            nearest(row, keys, c, K[K_LOW_PAIRS])
-            write_pairs(K, obs, b, i, offsets, gains, 0, keys)
+            _pairs_world(K, obs, b, i, offsets, gains, row, keys)
         else:
             for u in range(nu):
                 row[u] = d2[i, u, 0]
@@ -136,12 +133,29 @@ def observe_world(F, K, RULE, JAMMERS, uav, users, b, scratch, jammer_d2, obs, s
                 sort_small(keys, nk)
             write_users(K, obs, b, i, offsets, gains, 0, keys)
         if K[K_OBS_UAVS] > 0 and (K[K_OBS_PAIRS] or K[K_EXTENDED]):
-            for other in range(n):
-                row[other] = d2[i, nu + other, 0]
-            nearest(row, keys, n, K[K_LOW_UAVS])
-            write_uavs(K, obs, b, i, offsets, 0, keys)
+            _uavs_world(K, obs, b, i, offsets, d2, row, keys)
     write_state(K, uav, users, b, state)
     return any_alive
+
+
+@jit
+def _pairs_world(K, obs, b, i, offsets, gains, row, keys):
+    """UAV i's pairs in world b, nearest midpoint first (called, not inlined: see above)."""
+    c = K[K_PAIRS]
+    for pair in range(c):
+        row[pair] = midpoint_distance(offsets, i, c, pair, 0)
+    nearest(row, keys, c, K[K_LOW_PAIRS])
+    write_pairs(K, obs, b, i, offsets, gains, 0, keys)
+
+
+@jit
+def _uavs_world(K, obs, b, i, offsets, d2, row, keys):
+    """UAV i's M nearest other UAVs in world b (called, not inlined: see above)."""
+    n, nu = K[K_UAVS], 2 * K[K_PAIRS]
+    for other in range(n):
+        row[other] = d2[i, nu + other, 0]
+    nearest(row, keys, n, K[K_LOW_UAVS])
+    write_uavs(K, obs, b, i, offsets, 0, keys)
 
 
 # ---------------------------------------------------------------- a block of worlds
@@ -206,7 +220,7 @@ def _observe_uav(K, i, b, bb, geometry, sort, obs, uav, see_uavs):
     rank, rank_uavs, order = sort[1], sort[2], sort[5]
     n, c = K[K_UAVS], K[K_PAIRS]
     nu, nk = 2 * c, K[K_OBS_USERS]
-    for f in range(K[K_OWN]):  # own state, then the users (or pairs), then the UAVs
+    for f in range(OWN):  # own state, then the users (or pairs), then the UAVs
         obs[b, i, f] = uav[f, i, b]
     if K[K_OBS_PAIRS]:
         for pair in range(c):
