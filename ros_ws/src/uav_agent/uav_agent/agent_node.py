@@ -224,9 +224,7 @@ class AgentNode(Node):
         if message is None:
             return
         if message.tick <= self.newest_state_tick:
-            if message.tick < self.newest_state_tick:  # the same one again: a resend
-                self.drops.drop(topic, 'replay', f'tick {message.tick}, after tick '
-                                f'{self.newest_state_tick}')
+            self._drop_if_replay(topic, message.tick, self.newest_state_tick)
             return
         try:
             snapshot = read_world_state(message)
@@ -243,6 +241,11 @@ class AgentNode(Node):
         if self.pending_obs is not None and self.pending_obs[0].tick == message.tick:
             self._act(*self.pending_obs)
 
+    def _drop_if_replay(self, topic, tick, newest):
+        """Count a message of ``tick`` older than the ``newest`` taken as a replay."""
+        if tick < newest:  # (the newest one again is a resend, not a replay)
+            self.drops.drop(topic, 'replay', f'tick {tick}, after tick {newest}')
+
     def _on_observation(self, serialized):
         topic = self.observation_topic
         message = self.drops.receive(self.key, topic, serialized, Observation)
@@ -254,10 +257,9 @@ class AgentNode(Node):
             if answered is not None and answered[0] == message.tick and answered[1] == tag:
                 # The simulator sent it again: its answer was lost. The same bytes again.
                 publish(self, self.action_pub, answered[2])
-            elif message.tick < self.newest_tick:
-                self.drops.drop(topic, 'replay', f'tick {message.tick}, after tick '
-                                f'{self.newest_tick}')
-            return  # (the newest one again, not answered yet: it is pending)
+            else:  # (the newest one again, not answered yet, is pending: not dropped)
+                self._drop_if_replay(topic, message.tick, self.newest_tick)
+            return
         try:
             observations, mask = read_observation(message, self.agent_id,
                                                   self.world_config.obs_dim,

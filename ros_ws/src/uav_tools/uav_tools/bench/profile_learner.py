@@ -79,37 +79,34 @@ class Timers:
 def instrument(timers, trainer):
     """Wrap the parts of ``trainer``'s loop in timers (methods of its own objects)."""
     core, learner, replay, world = trainer.core, trainer.learner, trainer.replay, trainer.world
-    timers.patch(world, 'step', 'world step')
-    if world.kernel == 'numpy':
-        timers.patch(world.backend, 'observe', 'observation building')
-    timers.patch(world, 'reset_worlds', 'world step')
-    timers.patch(learner, 'act', 'acting (actors forward, epsilon-greedy)')
-    timers.patch(replay, 'add', 'replay insert')
-    timers.patch(learner, 'observe', 'replay insert')
-    timers.patch(core.curriculum, 'update', 'replay insert')
-    timers.patch(replay, 'sample', 'sampling (sum tree, gather)')
-    timers.patch(learning, 'weighted_rewards', 'reward weighting')
-    timers.patch(learner, 'update', 'update forward (targets, losses)')
-    timers.patch(learner, 'update_tensors', 'update forward (targets, losses)')
-    timers.patch(torch.Tensor, 'backward', 'backward')
-    timers.patch(torch.nn.utils, 'clip_grad_norm_', 'gradient clipping')
-    timers.patch(torch.nn.utils, 'get_total_norm', 'finiteness check')
-    timers.patch(torch.nn.utils, 'clip_grads_with_norm_', 'gradient clipping')
-    timers.patch(learner, '_finite', 'finiteness check')
-    for optimizer in (learner.actor_optimizer, learner.critic_optimizer):
-        timers.patch(optimizer, 'step', 'optimizer step')
-        timers.patch(optimizer, 'zero_grad', 'optimizer step')
-    timers.patch(learner, 'soft_update', 'target updates')
-    timers.patch(replay, 'update_priorities', 'priority write-back')
-    timers.patch(core, 'learn_one', 'statistics (window sums)')
-    timers.patch(core, 'take_window', 'metrics/logging')
-    timers.patch(trainer, '_log_row', 'metrics/logging')
-    timers.patch(trainer, '_append_csv', 'metrics/logging')
-    timers.patch(trainer, '_tensorboard', 'metrics/logging')
-    timers.patch(trainer, 'evaluate_greedy', 'evaluation episodes')
-    timers.patch(trainer, 'save_checkpoint', 'checkpoints')
-    timers.patch(trainer.accumulator, 'add', 'episode records')
-    timers.patch(trainer, 'iterate', 'loop (rest)')
+    nn_utils = torch.nn.utils
+    optimizers = (learner.actor_optimizer, learner.critic_optimizer)
+    parts = {  # part: (owner, its methods timed as that part), ...
+        'world step': ((world, 'step', 'reset_worlds'),),
+        'observation building': ((world.backend, 'observe'),) if world.kernel == 'numpy' else (),
+        'acting (actors forward, epsilon-greedy)': ((learner, 'act'),),
+        'replay insert': ((replay, 'add'), (learner, 'observe'), (core.curriculum, 'update')),
+        'sampling (sum tree, gather)': ((replay, 'sample'),),
+        'reward weighting': ((learning, 'weighted_rewards'),),
+        'update forward (targets, losses)': ((learner, 'update', 'update_tensors'),),
+        'backward': ((torch.Tensor, 'backward'),),
+        'gradient clipping': ((nn_utils, 'clip_grad_norm_', 'clip_grads_with_norm_'),),
+        'finiteness check': ((nn_utils, 'get_total_norm'), (learner, '_finite')),
+        'optimizer step': tuple((optimizer, 'step', 'zero_grad') for optimizer in optimizers),
+        'target updates': ((learner, 'soft_update'),),
+        'priority write-back': ((replay, 'update_priorities'),),
+        'statistics (window sums)': ((core, 'learn_one'),),
+        'metrics/logging': ((core, 'take_window'),
+                            (trainer, '_log_row', '_append_csv', '_tensorboard')),
+        'evaluation episodes': ((trainer, 'evaluate_greedy'),),
+        'checkpoints': ((trainer, 'save_checkpoint'),),
+        'episode records': ((trainer.accumulator, 'add'),),
+        'loop (rest)': ((trainer, 'iterate'),),
+    }
+    for part, places in parts.items():
+        for owner, *names in places:
+            for name in names:
+                timers.patch(owner, name, part)
 
 
 def release_counts(sections):
