@@ -87,6 +87,8 @@
       alpha_assign: 0.2
       # Weight of the shared collision-risk penalty in r_i.
       alpha_col: 1.0
+      # How a step is computed: 'numpy' (the reference), 'numba' (compiled) or 'auto'.
+      kernel: numpy
     baselines:
       # Safe-Greedy: UAVs closer than this, in m, push each other away.
       repulsion_radius_m: 20.0
@@ -122,6 +124,25 @@
       action_timeout_s: 1.0
       # Wall time to wait for the graph (and for the first actions) before giving up.
       startup_timeout_s: 60.0
+      # A training agent that holds no valid trainer weights this long after its first
+      # observation ends the mission, naming why (what it dropped): it cannot fly without them.
+      weights_timeout_s: 10.0
+      # A tick in which more than this fraction of the actions fell back counts as stalled.
+      stall_fraction: 0.5
+      # The simulator ends the mission, naming the silent agents, when every tick for this long
+      # (wall time, after tick 0) was stalled: a mission that cannot progress fails.
+      stall_timeout_s: 30.0
+      # In train mode the simulator steps tick t only once the trainer has learned from tick t -
+      # trainer_lag_ticks (paid every update owed for it; ``trainer/progress``), so the agents'
+      # data keeps pace with the learner and training.update_to_data_ratio holds during the
+      # mission, as in uav_train. 0 = never wait: the simulator runs ahead and the trainer pays
+      # what it owes after the last tick, on data of ever older weights.
+      trainer_lag_ticks: 4
+      # Wall time after which the simulator sends a tick's observation again (the same bytes) to
+      # an agent whose action has not come, and then again as often until action_timeout_s: a
+      # stranger flooding a topic can push a message out of a reader's queue, and the agent
+      # answers a repeat with the action it sent for that tick.
+      resend_s: 0.25
       # What a missing action becomes: 'hover' = Stay at the power level that UAV used last (the
       # lowest level before its first action). Every fallback is counted in sim/fallbacks.
       fallback: hover
@@ -132,15 +153,23 @@
       # History depth of /transition (reliable, keep_last): ticks a slow trainer may lag.
       transition_depth: 1000
       # The trainer node also checkpoints this often (wall time, when it has new data), on top
-      # of ``training.checkpoint_every`` env steps: a crashed trainer loses no more work.
+      # of ``training.checkpoint_every`` env steps: a crashed trainer loses no more work. These
+      # replace checkpoints/latest.pt; step_<n>.pt files come at checkpoint_every only.
       checkpoint_period_s: 60.0
-      # The mission key (32 random bytes, mode 0600) that tags weights, actions and transitions
+      # The mission key (32 random bytes, mode 0600) that tags every message a node acts on
       # (uav_common.auth); run_swarm.sh makes one per mission or takes --key-file. '' =
       # unauthenticated (nodes started by hand; each logs a warning).
       key_file: ''
       # The mission's id, inside every tag: the same on every host of one mission, new for each
       # mission (run_swarm.sh draws one or takes --mission-id).
       mission_id: ''
+      # Linux scheduling policy of the threads of the agents, the trainer and the recorder
+      # (uav_common.scheduling; the simulator keeps the launcher's): 'inherit' = leave the
+      # threads as started (e.g. under chrt); 'batch' = SCHED_BATCH, a node woken by the tick's
+      # messages does not preempt the simulator still publishing them (a shorter tick on an
+      # otherwise idle machine, the same results); 'normal' = SCHED_OTHER. Both 'batch' and
+      # 'normal' replace a policy set from outside.
+      scheduling: inherit
     learner:
       # *paper*: discount factor.
       gamma: 0.95
@@ -158,6 +187,11 @@
       target_update_clock: env_steps
       # lambda: weight of the global advantage A in the actor target (paper: a hyperparameter).
       advantage_weight: 0.0
+      # 'v' = the paper's centralized critic V_phi(s), trained on R_t, feeding lambda A and the
+      # replay's priorities; 'none' = no critic update (independent double-DQN actors on their
+      # r_i, priorities from their TD errors alone: the ablation of what the critic buys; needs
+      # advantage_weight 0).
+      critic: v
       # Hidden layer widths of every actor MLP.
       actor_hidden: [64, 64]
       # Hidden layer widths of the critic MLP.
@@ -191,9 +225,11 @@
       teacher_weight_end: 0.0
       # Fraction of training.total_env_steps over which the teacher's weight moves.
       teacher_fraction: 0.5
+      # Adam: false, for-each (the per-tensor loop's bits); true, fused (faster, to rounding).
+      fused_adam: false
     training:
       # *paper*: environment steps of the whole run (summed over worlds).
-      total_env_steps: 600000
+      total_env_steps: 1200000
       # B: worlds stepped together per iteration (per tick of a mission through the graph).
       num_worlds: 16
       # Learner updates per environment step (1/16: one per iteration of 16 worlds), any B.
@@ -222,3 +258,7 @@
       checkpoint_every: 400000
       # 'cpu', 'cuda' or 'auto' (cuda when available).
       device: auto
+      # uav_train's torch threads (0: torch's default); trainer_node sets its own.
+      torch_threads: 1
+      # uav_train: 2 runs an update's critic half on a thread beside the actors' (same bits).
+      update_threads: 1

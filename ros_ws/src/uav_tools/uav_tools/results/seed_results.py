@@ -213,7 +213,8 @@ def markdown(payload):
     for name in seeds:
         lines.append(f'| {name} | {cells(name)} |'
                      + ratio(results[name]['throughput_mbps']['mean']))
-    lines.append(f'| **{payload["label"]}, {len(seeds)} seeds** | ' + ' | '.join(
+    count = f'{len(seeds)} seed' + 's' * (len(seeds) != 1)
+    lines.append(f'| **{payload["label"]}, {count}** | ' + ' | '.join(
         cell(*combined[k]) for k in KEYS) + ' |' + ratio(combined['throughput_mbps'][0]))
     for name in payload['references']:
         label = f'{name} (reference)' if name == PLANNER_NAME else name
