@@ -76,7 +76,7 @@ def test_curves_read_both_metrics_layouts(tmp_path):
 
 
 def test_labels_name_the_method(tmp_path):
-    """A run's method: ctde, its critic ablation by config, a peer by benchmarl.json."""
+    """A run's method: ctde, its critic ablation by config, a peer and its reward by its JSON."""
     release = ctde_run(tmp_path / 'release')
     assert seed_results.run_label(release) == 'ctde'
     ablation = ctde_run(tmp_path / 'ablation')
@@ -88,6 +88,11 @@ def test_labels_name_the_method(tmp_path):
     (normalized / 'benchmarl.json').write_text(json.dumps(
         {'algorithm': 'qmix', 'changes': {'task.state': 'normalized'}}))
     assert seed_results.run_label(normalized) == 'qmix'
+    individual = peer_run(tmp_path / 'individual', 'mappo')
+    (individual / 'benchmarl.json').write_text(json.dumps(
+        {'algorithm': 'mappo', 'changes': {'task.state': 'normalized'},
+         'task': {'scenario': 'paper', 'reward': 'individual'}}))
+    assert seed_results.run_label(individual) == 'mappo_individual_reward'
 
 
 def test_mixed_methods_without_a_label_are_refused(tmp_path, capsys):

@@ -68,14 +68,17 @@ def run_label(run):
     Return the method a run folder trained: a peer's algorithm, ctde or its ablation.
 
     A MAPPO or QMIX run made before the global state was normalized for BenchMARL is
-    ``<algorithm>_raw_state``: another input, so another method.
+    ``<algorithm>_raw_state``: another input, so another method; a peer trained on each
+    UAV's r_i (``task.reward=individual``) is ``<algorithm>_individual_reward``.
     """
     peer = run / 'benchmarl.json'
     if peer.is_file():
         used = json.loads(peer.read_text())
         # Before the state was normalized, the mixer and the critic got the raw s.
         raw = used['algorithm'] in STATE_USERS and 'task.state' not in used.get('changes', {})
-        return used['algorithm'] + ('_raw_state' if raw else '')
+        reward = used.get('task', {}).get('reward', 'global')
+        return (used['algorithm'] + ('_raw_state' if raw else '')
+                + ('' if reward == 'global' else f'_{reward}_reward'))
     document = yaml.safe_load((run / 'config.yaml').read_text()) or {}
     learner = document.get('/**', {}).get('ros__parameters', {}).get('learner', {})
     return 'ctde' if learner.get('critic', 'v') == 'v' else f'ctde_critic_{learner["critic"]}'
