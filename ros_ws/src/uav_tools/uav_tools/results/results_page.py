@@ -38,8 +38,8 @@ from uav_tools.results import seed_results  # noqa: E402
 from uav_trainer.policy_file import load_actors  # noqa: E402
 
 SCENARIO_ORDER = ('paper', 'one_pair_per_uav', 'contested', 'convoy', 'crowded', 'large')
-METHOD_ORDER = ('ctde', 'ctde_critic_none', 'mappo', 'mappo_raw_state',
-                'mappo_individual_reward', 'ippo', 'qmix', 'qmix_raw_state', 'vdn', 'iql')
+METHOD_ORDER = ('ctde', 'ctde_critic_none', 'mappo', 'mappo_raw_state', 'ippo', 'qmix',
+                'qmix_raw_state', 'vdn', 'iql')
 EVAL_KEY = 'eval/throughput_mbps'
 DEFAULT_RUNS = ('docs/runs/release/seed_*', 'docs/runs/ablations/critic_none_seed_*',
                 'docs/runs/peers/*_seed_*', 'docs/runs/scenarios/*/seed_*',
