@@ -50,9 +50,8 @@ def fly(kind, run_dir, domain_id, processes=None, attack=None, after='graph conn
                                         attack, domain_id=domain_id, name=f'stranger_{attack}')
             if attack == 'fuzz':
                 rss['before'] = node_rss(run_dir)
-                assert wait_for_line(stranger.log_path, 'flood:', patience(120)), (
-                    processes.logs())
-                rss['after'] = node_rss(run_dir)
+                assert set(rss['before']) == set(NODES), rss
+                rss['peak'] = peak_rss_until_flood_ends(run_dir, stranger.log_path)
         output, _ = launcher.communicate(timeout=patience(300))
     finally:
         if launcher.poll() is None:
@@ -69,13 +68,38 @@ def fly(kind, run_dir, domain_id, processes=None, attack=None, after='graph conn
             'stranger': stranger}
 
 
-def node_rss(run_dir):
-    """Return every node's resident memory (MiB) now."""
+NODES = ('sim', 'recorder', 'monitor', *(f'agent_{i}' for i in range(5)))
+
+
+def node_rss(run_dir, field='VmRSS', names=NODES):
+    """Return ``{node: MiB}`` of ``field`` (``VmRSS`` now, ``VmHWM`` peak) of the live nodes."""
     rss = {}
-    for name in ('sim', 'recorder', 'monitor', *(f'agent_{i}' for i in range(5))):
-        status = open(f'/proc/{node_pid(run_dir, name)}/status').read()
-        rss[name] = int(status.split('VmRSS:')[1].split()[0]) / 1024
+    for name in names:
+        try:
+            status = open(f'/proc/{node_pid(run_dir, name)}/status').read()
+        except FileNotFoundError:  # the node finished its mission and left
+            continue
+        if f'{field}:' not in status:  # a zombie, its memory already given back
+            continue
+        rss[name] = int(status.split(f'{field}:')[1].split()[0]) / 1024
     return rss
+
+
+def peak_rss_until_flood_ends(run_dir, stranger_log):
+    """
+    Return each node's peak resident memory (MiB) over the flood, sampled while it lives.
+
+    A fast machine may finish the mission before the flood ends; the nodes then leave and
+    their last sample (the peak of their whole life, ``VmHWM``) stands.
+    """
+    peak, deadline = {}, time.monotonic() + patience(120)
+    while not (stranger_log.exists() and 'flood:' in stranger_log.read_text()):
+        assert time.monotonic() < deadline, 'the stranger never finished its flood'
+        peak.update(node_rss(run_dir, 'VmHWM'))
+        time.sleep(0.2)
+    peak.update(node_rss(run_dir, 'VmHWM'))
+    assert set(peak) == set(NODES), peak
+    return peak
 
 
 @pytest.fixture(scope='module')
@@ -175,7 +199,7 @@ def test_fuzz_and_flood_on_every_topic_change_nothing(clean, processes, ros_doma
     flood = stranger_log.split('flood: ')[1].split(' messages')[0]
     assert int(flood) > 0, stranger_log[-2000:]
     for name, before in rss['before'].items():
-        assert rss['after'][name] - before < 100, rss  # MiB
+        assert rss['peak'][name] - before < 100, rss  # MiB
     for i in range(5):
         assert summary['dropped_messages'][f'/uav_{i}/action']['auth'] > 0, summary
     assert min(summary['agent_dropped_messages']) > 0, summary
