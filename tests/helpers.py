@@ -14,6 +14,7 @@ import sys
 import time
 
 from uav_common import fastdds_shm, scheduling
+from uav_common.node_lifecycle import teardown_hung
 from workspace import REPO_ROOT
 
 # How many times longer than written a whole mission may take before a test calls it hung.
@@ -113,13 +114,14 @@ def assert_no_segment_left(run_dir, killed=None):
 
     :param killed: the nodes killed in the run (SIGKILL), whose segments the launcher must
         have known (read while they ran) and which must be gone; ``[]``: no node may have
-        needed removing (each destroyed its own on a stop). With a kill, who removed the
+        needed removing (each destroyed its own on a stop) but one whose DDS teardown hung
+        and that its watchdog ended (``teardown_hung`` in its log). With a kill, who removed the
         killed node's segment is not fixed: a live peer that had it open unlinks it within
         seconds, which on a slow minute (a fresh clone's test run) came before the launcher,
         so that it removed none. And the removed ones may hold more than the killed: once the
         monitor's segment was left as well (a train mission whose agent was killed; the run's
-        logs were not kept, and eight later runs removed only the killed agent's), so why is
-        not known. None: no check of what was removed (a stop while nodes were still being
+        logs were not kept, and eight later runs removed only the killed agent's), most
+        likely such a hung teardown. None: no check of what was removed (a stop while nodes were still being
         built).
     """
     record = json.loads((Path(run_dir) / 'logs' / 'shm_segments.json').read_text())
@@ -129,8 +131,12 @@ def assert_no_segment_left(run_dir, killed=None):
         assert record['segments'], record
         known = {e['node'] for e in record['segments']}
         removed = {e['node'] for e in record['removed']}
-        assert known >= set(killed) and known >= removed if killed else removed == set(), \
-            record
+        # A node whose DDS teardown hung exits 1 by its watchdog (node_lifecycle's
+        # TEARDOWN_LIMIT_S) with its participant's segment still there: the launcher's to remove.
+        hung = {name for name in known if teardown_hung(
+            (Path(run_dir) / 'logs' / f'{name}.log').read_text(errors='replace'))}
+        assert (known >= set(killed) and known >= removed if killed
+                else removed <= hung), (record, hung)
     return record
 
 
