@@ -121,8 +121,8 @@ def assert_no_segment_left(run_dir, killed=None):
         so that it removed none. And the removed ones may hold more than the killed: once the
         monitor's segment was left as well (a train mission whose agent was killed; the run's
         logs were not kept, and eight later runs removed only the killed agent's), most
-        likely such a hung teardown. None: no check of what was removed (a stop while nodes were still being
-        built).
+        likely such a hung teardown. None: no check of what was removed (a stop while nodes
+        were still being built).
     """
     record = json.loads((Path(run_dir) / 'logs' / 'shm_segments.json').read_text())
     for entry in record['segments']:
