@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from uav_common.params import ConfigError
 from uav_relay_sim.world import RelayWorld
 from world_helpers import action, check_invariants, config, rollout
 
@@ -283,6 +284,44 @@ def test_step_before_reset_and_bad_seed():
         world.reset(-1)
     with pytest.raises(ValueError, match='num_worlds'):
         RelayWorld(config(), 0)
+
+
+def test_relayed_flags_say_which_pairs_each_uav_relays(world_backend):
+    """obs_relayed: one flag per pair slot of the 'pairs' o_i, 1 where the UAV relays it."""
+    from uav_common.world_layout import PAIR_FEATURES
+    base, c = config(obs_mode='pairs'), config(obs_mode='pairs', obs_relayed=True)
+    assert c.obs_dim == base.obs_dim + c.num_pairs
+    if world_backend == 'numba':  # the compiled kernel does not compute them: named
+        with pytest.raises(ValueError, match='obs_relayed'):
+            RelayWorld(c, 2)
+        return
+    world, plain = RelayWorld(c, 3), RelayWorld(base, 3)
+    assert RelayWorld(c, 3, kernel='auto').kernel == 'numpy'
+    layout, src_at = c.layout, PAIR_FEATURES.index('src_dx')
+    seen = (world.reset(11).observations, plain.reset(11).observations)
+    rng = np.random.default_rng(0)
+    relaying = []
+    for _ in range(12):
+        actions = rng.integers(0, c.num_actions, (3, c.num_uavs))
+        step, other = world.step(actions), plain.step(actions)
+        obs, flags = step.observations, layout.relayed_block(step.observations)
+        # Everything else is the plain 'pairs' o_i's, to the bit: the flags only add.
+        np.testing.assert_array_equal(np.delete(obs, np.s_[layout.relayed_at:layout.uav_at],
+                                                axis=-1), other.observations)
+        np.testing.assert_array_equal(step.global_reward, other.global_reward)
+        users = world.snapshot()['source_positions']
+        pairs, uav = layout.pairs_block(obs), world.snapshot()['uav_positions']
+        for b in range(3):
+            for i in range(c.num_uavs):
+                sources = uav[b, i, :2] + pairs[b, i, :, src_at:src_at + 2]  # slot order
+                slot_pair = [np.argmin(np.abs(users[b, :, :2] - x).sum(-1)) for x in sources]
+                expected = step.info['assignment'][b, slot_pair] == i
+                np.testing.assert_array_equal(flags[b, i], expected.astype(np.float32))
+        relaying.append(flags.sum(axis=(1, 2)))
+    assert np.all(np.concatenate(relaying) == c.num_pairs)  # every pair served, once
+    assert seen[0].shape[-1] == c.obs_dim and layout.relayed_block(seen[0]).sum() > 0
+    with pytest.raises(ConfigError, match='obs_relayed'):
+        config(obs_mode='extended', obs_relayed=True)
 
 
 def test_pairs_observation_lists_every_pair_nearest_midpoint_first():

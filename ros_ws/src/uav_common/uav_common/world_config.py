@@ -99,6 +99,8 @@ class WorldConfig:
     'pairs' (every pair, nearest midpoint first, + M UAVs; K and obs_order unused)."""
     obs_num_uavs: int = 2
     """M: other UAVs (nearest first) whose relative positions the 'extended'/'pairs' o_i holds."""
+    obs_relayed: bool = False
+    """'pairs' o_i only: also one flag per pair slot, 1 where the UAV itself relays the pair."""
     credit: str = 'relay'
     """R_i of r_i: 'relay' (what UAV i relays; paper) or 'marginal' (team - team without i)."""
     ideal_spacing_m: float = 30.0
@@ -163,6 +165,8 @@ class WorldConfig:
         check(self.obs_mode in OBS_MODES, 'obs_mode',
               f'must be one of {", ".join(OBS_MODES)}, got {self.obs_mode!r}')
         check(self.obs_num_uavs >= 0, 'obs_num_uavs', f'must be >= 0, got {self.obs_num_uavs}')
+        check(not self.obs_relayed or self.obs_mode == 'pairs', 'obs_relayed',
+              f"needs obs_mode 'pairs', got {self.obs_mode!r}")
         check(self.user_mobility in ('independent', 'convoy'), 'user_mobility',
               f"must be 'independent' or 'convoy', got {self.user_mobility!r}")
         check(0 <= self.convoy_spacing_m <= self.area_size_m, 'convoy_spacing_m',
@@ -205,10 +209,11 @@ class WorldConfig:
         'extended' o_i appends, per observed user, its role (+1 source, -1 destination) and
         its partner's dx, dy, dz; then dx, dy, dz of the M nearest other UAVs. The 'pairs'
         o_i has, after the own five, one entry of PAIR_FEATURES per ground pair (every pair,
-        the nearest midpoint first; no per-user part), then the M UAVs.
+        the nearest midpoint first; no per-user part), with ``obs_relayed`` one flag per
+        pair slot (1: this UAV relays that pair at these positions), then the M UAVs.
         """
         return observation_layout(self.obs_mode, self.num_uavs, self.num_pairs,
-                                  self.obs_num_users, self.obs_uavs)
+                                  self.obs_num_users, self.obs_uavs, self.obs_relayed)
 
     @property
     def obs_dim(self):

@@ -5,7 +5,9 @@ o_i starts with the UAV's own ``OWN_FEATURES``. The 'paper' and 'extended' o_i t
 per observed user (the K nearest, ``obs_num_users``), its ``USER_FEATURES``; the
 'extended' one next, per observed user again, its ``EXTENDED_USER_FEATURES``. The 'pairs'
 o_i holds instead one entry of ``PAIR_FEATURES`` per ground pair (nearest midpoint first).
-The 'extended' and 'pairs' o_i end with the ``UAV_FEATURES`` of the M nearest other UAVs.
+With ``world.obs_relayed`` the 'pairs' o_i next holds one flag per pair slot (1.0 where the
+UAV itself relays that slot's pair). The 'extended' and 'pairs' o_i end with the
+``UAV_FEATURES`` of the M nearest other UAVs.
 s holds every UAV's position, then every energy, every tau_stay, then every ground
 user's position (sources, then destinations).
 """
@@ -36,7 +38,8 @@ class ObservationLayout:
     (``users``; 0 in the 'pairs' o_i) ``USER_FEATURES`` start at ``user_at`` (user k's at
     ``user_at + 4 k``), their ``EXTENDED_USER_FEATURES`` (the 'extended' o_i only) at
     ``extended_at``; the ``pairs`` ground pairs' ``PAIR_FEATURES`` (the 'pairs' o_i only,
-    else 0 pairs) at ``pair_at`` (slot j's at ``pair_at + 12 j``); the M nearest other UAVs'
+    else 0 pairs) at ``pair_at`` (slot j's at ``pair_at + 12 j``); the ``relayed`` flags of
+    those slots (``obs_relayed`` only, else 0) at ``relayed_at``; the M nearest other UAVs'
     (``uavs``; 0 in the paper's o_i) ``UAV_FEATURES`` at ``uav_at``, the last ``3 M``
     entries of the ``obs_dim``.
 
@@ -51,6 +54,8 @@ class ObservationLayout:
     extended_at: int
     pairs: int
     pair_at: int
+    relayed: int
+    relayed_at: int
     uavs: int
     uav_at: int
     obs_dim: int
@@ -67,12 +72,16 @@ class ObservationLayout:
     def extended_block(self, obs):
         """Return the view ``(..., K, EXTENDED_USER_FEATURES)`` of the extended o_i."""
         width = len(EXTENDED_USER_FEATURES)
-        extended = (self.uav_at - self.extended_at - PAIR_WIDTH * self.pairs) // width
+        extended = (self.relayed_at - self.extended_at - PAIR_WIDTH * self.pairs) // width
         return _block(obs, self.extended_at, extended, width)
 
     def pairs_block(self, obs):
         """Return the view ``(..., pairs, PAIR_FEATURES)`` of the 'pairs' o_i."""
         return _block(obs, self.pair_at, self.pairs, PAIR_WIDTH)
+
+    def relayed_block(self, obs):
+        """Return the view ``(..., relayed)`` of the relayed flags (one per pair slot)."""
+        return obs[..., self.relayed_at:self.relayed_at + self.relayed]
 
     def uavs_block(self, obs):
         """Return the view ``(..., M, UAV_FEATURES)`` of the M nearest UAVs in ``obs``."""
@@ -88,21 +97,26 @@ def _block(obs, at, count, width):
 
 
 @functools.lru_cache(maxsize=64)
-def observation_layout(obs_mode, num_uavs, num_pairs, obs_num_users, obs_uavs):
+def observation_layout(obs_mode, num_uavs, num_pairs, obs_num_users, obs_uavs,
+                       obs_relayed=False):
     """
     Return the ObservationLayout of a world (``WorldConfig.layout`` calls this).
 
     :param obs_mode: ``'paper'``, ``'extended'`` or ``'pairs'``.
     :param obs_uavs: M, the other UAVs observed (``WorldConfig.obs_uavs``).
+    :param obs_relayed: the 'pairs' o_i's relayed flags (``WorldConfig.obs_relayed``).
     """
     own = len(OWN_FEATURES)
     pairs = num_pairs if obs_mode == 'pairs' else 0
     users = 0 if obs_mode == 'pairs' else obs_num_users
     extended_at = own + len(USER_FEATURES) * users
     extended = len(EXTENDED_USER_FEATURES) * users if obs_mode == 'extended' else 0
-    uav_at = extended_at + extended + len(PAIR_FEATURES) * pairs
+    relayed_at = extended_at + extended + len(PAIR_FEATURES) * pairs
+    relayed = pairs if obs_relayed else 0
+    uav_at = relayed_at + relayed
     return ObservationLayout(
         own=own, users=users, user_at=own, extended_at=extended_at, pairs=pairs, pair_at=own,
-        uavs=obs_uavs, uav_at=uav_at, obs_dim=uav_at + len(UAV_FEATURES) * obs_uavs,
+        relayed=relayed, relayed_at=relayed_at, uavs=obs_uavs, uav_at=uav_at,
+        obs_dim=uav_at + len(UAV_FEATURES) * obs_uavs,
         num_uavs=num_uavs, energy_at=3 * num_uavs, tau_stay_at=4 * num_uavs,
         users_at=5 * num_uavs, state_dim=5 * num_uavs + 6 * num_pairs)

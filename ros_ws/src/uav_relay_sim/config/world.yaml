@@ -71,6 +71,8 @@
       obs_mode: paper
       # M: other UAVs (nearest first) whose relative positions the 'extended'/'pairs' o_i holds.
       obs_num_uavs: 2
+      # 'pairs' o_i only: also one flag per pair slot, 1 where the UAV itself relays the pair.
+      obs_relayed: false
       # R_i of r_i: 'relay' (what UAV i relays; paper) or 'marginal' (team - team without i).
       credit: relay
       # Inter-UAV distance at which the spacing part of R_coop saturates, in m.

@@ -84,7 +84,8 @@ class RelayWorld:
         """
         if not isinstance(num_worlds, int) or isinstance(num_worlds, bool) or num_worlds < 1:
             raise ValueError(f'num_worlds must be an integer >= 1, got {num_worlds!r}')
-        self.kernel = choose_kernel(kernel, getattr(config, 'kernel', 'numpy'))
+        self.kernel = choose_kernel(kernel, getattr(config, 'kernel', 'numpy'),
+                                    compiled=not getattr(config, 'obs_relayed', False))
         self.threads = choose_threads(threads)
         self.config = config
         self.num_worlds = num_worlds
@@ -336,15 +337,17 @@ def choose_threads(threads):
     return threads
 
 
-def choose_kernel(kernel, configured='numpy'):
+def choose_kernel(kernel, configured='numpy', compiled=True):
     """
     Resolve ``RelayWorld``'s kernel argument to ``'numba'`` or ``'numpy'``.
 
     :param kernel: the argument; None takes ``$UAV_WORLD_KERNEL`` where it is set, else
         ``configured``.
     :param configured: the world's ``world.kernel``.
+    :param compiled: False for a world the compiled kernel does not compute
+        (``world.obs_relayed``): ``'auto'`` is then numpy.
     :raises ValueError: for an unknown kernel (naming ``$UAV_WORLD_KERNEL`` if it came from
-        there), or ``'numba'`` without numba installed.
+        there), or ``'numba'`` without numba installed or for a world it does not compute.
     """
     source = 'kernel'
     if kernel is None and 'UAV_WORLD_KERNEL' in os.environ:
@@ -355,6 +358,11 @@ def choose_kernel(kernel, configured='numpy'):
         raise ValueError(f'{source} must be one of {", ".join(KERNELS)}, got {kernel!r}')
     if kernel == 'numpy':
         return kernel
+    if not compiled:
+        if kernel == 'numba':
+            raise ValueError(f'{source} is numba, but the compiled world has no '
+                             'world.obs_relayed: use numpy or auto')
+        return 'numpy'
     if importlib.util.find_spec('numba') is None:  # found, not imported: that takes ~0.7 s
         if kernel == 'numba':
             raise ValueError(f'{source} is numba, but numba is not installed')

@@ -237,6 +237,11 @@ class NumpyBackend(NumpyRadio):
         order = nearest_indices(horizontal.transpose(0, 2, 1), p).transpose(0, 2, 1)
         features = np.take_along_axis(features, order[None], axis=2)
         self.constants.layout.pairs_block(obs)[...] = features.transpose(3, 1, 2, 0)
+        if self.config.obs_relayed:  # the association the radio makes at these positions
+            assignment = self.associate(self._alive, self._any_alive)  # (C, B)
+            mine = assignment[None] == np.arange(n)[:, None, None]  # (N, C, B)
+            self.constants.layout.relayed_block(obs)[...] = np.take_along_axis(
+                mine, order, axis=1).transpose(2, 0, 1)
         self._nearest_uavs(obs, offsets)
 
     def _nearest_uavs(self, obs, offsets):

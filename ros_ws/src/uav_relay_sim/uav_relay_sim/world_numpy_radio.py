@@ -42,11 +42,7 @@ class NumpyRadio:
         ul_signal, dl_signal = signal
         np.multiply(c.user_tx_power_w, g_su, out=ul_signal)
         np.multiply(tx_power[:, None, :], g_ud, out=dl_signal)
-        score = np.where(alive[:, None, :], np.minimum(ul_signal, dl_signal), -np.inf)
-        if c.max_pairs_per_uav >= n_pairs:
-            assignment = np.where(any_alive, score.argmax(axis=0), -1)  # (N_C, B)
-        else:
-            assignment = self._assign_with_capacity(score)
+        assignment = self._associate(ul_signal, dl_signal, alive, any_alive)  # (N_C, B)
         relays = assignment == self._uav_index  # (N_U, N_C, B) one-hot, none if unserved
         load = relays.sum(axis=1)  # (N_U, B)
         relaying = load > 0
@@ -77,6 +73,21 @@ class NumpyRadio:
         return Radio(radio['uplink'].T, radio['downlink'].T, radio['pair_rate'].T,
                      radio['throughput_mbps'], radio['uav_throughput_mbps'].T,
                      radio['assignment'].T, radio['pairs_per_uav'].T)
+
+    def associate(self, alive, any_alive):
+        """Return the pair -> UAV association at the current positions and powers, (N_C, B)."""
+        n_pairs, n = self.num_pairs, self.num_uavs
+        gain = self._gain[:n, :2 * n_pairs]
+        ul_signal = self.config.user_tx_power_w * gain[:, :n_pairs]
+        dl_signal = self._tx_power[:, None, :] * gain[:, n_pairs:]
+        return self._associate(ul_signal, dl_signal, alive, any_alive)
+
+    def _associate(self, ul_signal, dl_signal, alive, any_alive):
+        """Each pair's UAV of the best bottleneck signal (-1: unserved), ``(N_C, columns)``."""
+        score = np.where(alive[:, None, :], np.minimum(ul_signal, dl_signal), -np.inf)
+        if self.config.max_pairs_per_uav >= self.num_pairs:
+            return np.where(any_alive, score.argmax(axis=0), -1)
+        return self._assign_with_capacity(score)
 
     def _assign_with_capacity(self, score):
         """Pairs in index order each take their best UAV that still has capacity."""
