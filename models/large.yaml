@@ -245,7 +245,7 @@
       # Fraction of the run over which epsilon decays linearly.
       epsilon_fraction: 0.5
       # Seed of the run (world, networks, exploration, replay; a mission's worlds).
-      seed: 0
+      seed: 1
       # Environment steps between two rows of metrics.csv.
       log_every: 5000
       # Environment steps between two greedy evaluations (also done at the end).
