@@ -324,6 +324,39 @@ def test_relayed_flags_say_which_pairs_each_uav_relays(world_backend):
         config(obs_mode='extended', obs_relayed=True)
 
 
+def test_pairs_in_pair_order_hold_the_same_entries_slot_n_pair_n(world_backend):
+    """obs_pair_order index: the 'pairs' o_i's entries, slot n always pair n, rest equal."""
+    from uav_common.world_layout import PAIR_FEATURES
+    near = config(obs_mode='pairs')
+    indexed = config(obs_mode='pairs', obs_pair_order='index')
+    assert indexed.obs_dim == near.obs_dim
+    worlds = RelayWorld(near, 3), RelayWorld(indexed, 3)
+    for world in worlds:
+        world.reset(11)
+    rng = np.random.default_rng(0)
+    layout, mid_at = indexed.layout, PAIR_FEATURES.index('mid_dx')
+    for _ in range(6):
+        actions = rng.integers(0, near.num_actions, (3, near.num_uavs))
+        a, b = (world.step(actions) for world in worlds)
+        np.testing.assert_array_equal(a.global_reward, b.global_reward)  # the same world
+        snap = worlds[1].snapshot()
+        mid = 0.5 * (snap['source_positions'] + snap['destination_positions'])
+        got = layout.pairs_block(b.observations)  # (B, N, C, F)
+        want = mid[:, None, :, :] - snap['uav_positions'][:, :, None, :]  # pair order
+        np.testing.assert_allclose(got[..., mid_at:mid_at + 3], want, atol=1e-4)
+        # The same slots, only reordered: sorted by distance they are the nearest-first o_i.
+        near_first = np.take_along_axis(
+            got, np.argsort(got[..., PAIR_FEATURES.index('mid_horizontal_m')], axis=-1,
+                            kind='stable')[..., None], axis=2)
+        np.testing.assert_allclose(near_first, layout.pairs_block(a.observations), atol=1e-5)
+        rest = np.s_[layout.uav_at:]
+        np.testing.assert_array_equal(b.observations[..., rest], a.observations[..., rest])
+    with pytest.raises(ConfigError, match='obs_pair_order'):
+        config(obs_mode='extended', obs_pair_order='index')
+    with pytest.raises(ConfigError, match='obs_pair_order'):
+        config(obs_mode='pairs', obs_pair_order='random')
+
+
 def test_pairs_observation_lists_every_pair_nearest_midpoint_first():
     """obs_mode pairs: own five, then per pair (nearest midpoint first) PAIR_FEATURES, UAVs."""
     from uav_common.world_layout import PAIR_FEATURES

@@ -27,6 +27,8 @@ CASES = {
                              'collision_distance_m': 8.0, 'risk_distance_m': 40.0},
     'pairs o_i, marginal credit (released)': {'obs_mode': 'pairs', 'credit': 'marginal'},
     'pairs o_i, one UAV, 3 pairs': {'obs_mode': 'pairs', 'num_uavs': 1, 'num_pairs': 3},
+    'pairs o_i in pair order, capacity 1': {'obs_mode': 'pairs', 'obs_pair_order': 'index',
+                                            'max_pairs_per_uav': 1, 'credit': 'marginal'},
 }
 
 

@@ -55,8 +55,8 @@ def scenario_description(name):
 
 
 LEARNER_FIELDS = ('obs_num_users', 'obs_order', 'obs_mode', 'obs_num_uavs', 'obs_relayed',
-                  'credit', 'ideal_spacing_m', 'w_thr', 'w_coop', 'w_col', 'w_fly',
-                  'alpha_thr', 'alpha_assign', 'alpha_col', 'kernel')
+                  'obs_pair_order', 'credit', 'ideal_spacing_m', 'w_thr', 'w_coop', 'w_col',
+                  'w_fly', 'alpha_thr', 'alpha_assign', 'alpha_col', 'kernel')
 """World fields that shape what a learner sees and is rewarded for, not the world itself."""
 
 

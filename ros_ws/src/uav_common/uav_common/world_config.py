@@ -101,6 +101,9 @@ class WorldConfig:
     """M: other UAVs (nearest first) whose relative positions the 'extended'/'pairs' o_i holds."""
     obs_relayed: bool = False
     """'pairs' o_i only: also one flag per pair slot, 1 where the UAV itself relays the pair."""
+    obs_pair_order: str = 'distance'
+    """'pairs' o_i only: its pair slots nearest midpoint first ('distance') or in pair order
+    ('index': slot n is always pair n, so an actor can tell the pairs apart)."""
     credit: str = 'relay'
     """R_i of r_i: 'relay' (what UAV i relays; paper) or 'marginal' (team - team without i)."""
     ideal_spacing_m: float = 30.0
@@ -167,6 +170,10 @@ class WorldConfig:
         check(self.obs_num_uavs >= 0, 'obs_num_uavs', f'must be >= 0, got {self.obs_num_uavs}')
         check(not self.obs_relayed or self.obs_mode == 'pairs', 'obs_relayed',
               f"needs obs_mode 'pairs', got {self.obs_mode!r}")
+        check(self.obs_pair_order in ('distance', 'index'), 'obs_pair_order',
+              f"must be 'distance' or 'index', got {self.obs_pair_order!r}")
+        check(self.obs_pair_order == 'distance' or self.obs_mode == 'pairs', 'obs_pair_order',
+              f"'index' needs obs_mode 'pairs', got {self.obs_mode!r}")
         check(self.user_mobility in ('independent', 'convoy'), 'user_mobility',
               f"must be 'independent' or 'convoy', got {self.user_mobility!r}")
         check(0 <= self.convoy_spacing_m <= self.area_size_m, 'convoy_spacing_m',

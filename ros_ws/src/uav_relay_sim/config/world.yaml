@@ -73,6 +73,9 @@
       obs_num_uavs: 2
       # 'pairs' o_i only: also one flag per pair slot, 1 where the UAV itself relays the pair.
       obs_relayed: false
+      # 'pairs' o_i only: its pair slots nearest midpoint first ('distance') or in pair order
+      # ('index': slot n is always pair n, so an actor can tell the pairs apart).
+      obs_pair_order: distance
       # R_i of r_i: 'relay' (what UAV i relays; paper) or 'marginal' (team - team without i).
       credit: relay
       # Inter-UAV distance at which the spacing part of R_coop saturates, in m.

@@ -45,8 +45,8 @@ from uav_relay_sim.world_kernel_base import (
     inline, jit, K_CAPACITY, K_CONVOY, K_ENERGY_AT, K_EPISODE_LENGTH,
     K_EXTENDED, K_EXTENDED_AT, K_LEVELS, K_LOW_PAIRS, K_LOW_UAVS, K_LOW_USERS, K_MARGINAL,
     K_MASK, K_MAX_PAIRS, K_OBS_DIM, K_OBS_PAIRS, K_OBS_UAVS, K_OBS_USERS, K_ORDER_BY_INDEX,
-    K_PAIR_AT, K_PAIRS, K_SIZE, K_STATE_DIM, K_TAU_AT, K_UAV_AT, K_UAVS, K_USER_AT,
-    K_USERS_AT, OWN, uniform_at, WAYPOINT_STREAM, world_scratch)
+    K_PAIR_AT, K_PAIRS, K_PAIRS_BY_INDEX, K_SIZE, K_STATE_DIM, K_TAU_AT, K_UAV_AT, K_UAVS,
+    K_USER_AT, K_USERS_AT, OWN, uniform_at, WAYPOINT_STREAM, world_scratch)
 from uav_relay_sim.world_kernel_observe import observe, observe_block, observe_world
 from uav_relay_sim.world_kernel_radio import (individual_rewards, radio_block, radio_world,
                                               rewards)
@@ -79,7 +79,8 @@ def pack_constants(constants):
         K_OBS_DIM: layout.obs_dim, K_STATE_DIM: layout.state_dim,
         K_USER_AT: layout.user_at, K_EXTENDED_AT: layout.extended_at,
         K_PAIR_AT: layout.pair_at, K_UAV_AT: layout.uav_at, K_ENERGY_AT: layout.energy_at,
-        K_TAU_AT: layout.tau_stay_at, K_USERS_AT: layout.users_at}
+        K_TAU_AT: layout.tau_stay_at, K_USERS_AT: layout.users_at,
+        K_PAIRS_BY_INDEX: c.obs_pair_order == 'index'}
     assert layout.own == OWN, 'o_i opens with world_layout.OWN_FEATURES'
     f, i = np.zeros(F_SIZE), np.zeros(K_SIZE, dtype=np.int64)
     f[list(floats)] = list(floats.values())

@@ -39,8 +39,9 @@ F_SIZE = 13
 (K_UAVS, K_PAIRS, K_LEVELS, K_OBS_USERS, K_OBS_UAVS, K_ORDER_BY_INDEX, K_EXTENDED,
  K_CAPACITY, K_MAX_PAIRS, K_MARGINAL, K_CONVOY, K_MASK, K_LOW_USERS, K_LOW_UAVS,
  K_EPISODE_LENGTH, K_OBS_DIM, K_STATE_DIM, K_OBS_PAIRS, K_LOW_PAIRS, K_EXTENDED_AT,
- K_UAV_AT, K_ENERGY_AT, K_TAU_AT, K_USERS_AT, K_USER_AT, K_PAIR_AT) = range(26)
-K_SIZE = 26
+ K_UAV_AT, K_ENERGY_AT, K_TAU_AT, K_USERS_AT, K_USER_AT, K_PAIR_AT,
+ K_PAIRS_BY_INDEX) = range(27)
+K_SIZE = 27
 # The widths of o_i's blocks and the places of the features in them (world_layout); o_i
 # opens with the OWN own features in every mode (a constant: its loop unrolls).
 OWN = len(OWN_FEATURES)

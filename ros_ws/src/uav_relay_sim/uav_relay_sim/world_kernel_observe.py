@@ -16,8 +16,9 @@ from uav_relay_sim.world_kernel_base import (BLOCK, block_scratch, E_PARTNER, E_
                                              K_EXTENDED, K_EXTENDED_AT, K_LEVELS, K_LOW_PAIRS,
                                              K_LOW_UAVS, K_LOW_USERS, K_OBS_DIM, K_OBS_PAIRS,
                                              K_OBS_UAVS, K_OBS_USERS, K_ORDER_BY_INDEX,
-                                             K_PAIR_AT, K_PAIRS, K_STATE_DIM, K_TAU_AT,
-                                             K_UAV_AT, K_UAVS, K_USER_AT, K_USERS_AT, nearest,
+                                             K_PAIR_AT, K_PAIRS, K_PAIRS_BY_INDEX, K_STATE_DIM,
+                                             K_TAU_AT, K_UAV_AT, K_UAVS, K_USER_AT, K_USERS_AT,
+                                             nearest,
                                              OWN, P_DST, P_DST_GAIN, P_HORIZONTAL, P_MID, P_SRC,
                                              P_SRC_GAIN, PAIR_WIDTH, sort_small, U_GAIN,
                                              UAV_WIDTH, USER_WIDTH, world_scratch)
@@ -53,7 +54,7 @@ def write_users(K, obs, b, i, offsets, gains, bb, order):
 
 @inline
 def write_pairs(K, obs, b, i, offsets, gains, bb, order):
-    """UAV i's PAIR_FEATURES of every pair, in ``order`` (nearest midpoint first)."""
+    """UAV i's PAIR_FEATURES of every pair, in ``order`` (nearest first, or pair order)."""
     c = K[K_PAIRS]
     pair_at = K[K_PAIR_AT]
     for slot in range(c):
@@ -140,11 +141,15 @@ def observe_world(F, K, RULE, JAMMERS, uav, users, b, scratch, jammer_d2, obs, s
 
 @jit
 def _pairs_world(K, obs, b, i, offsets, gains, row, keys):
-    """UAV i's pairs in world b, nearest midpoint first (called, not inlined: see above)."""
+    """UAV i's pairs in world b, nearest first or in pair order (called, not inlined)."""
     c = K[K_PAIRS]
-    for pair in range(c):
-        row[pair] = midpoint_distance(offsets, i, c, pair, 0)
-    nearest(row, keys, c, K[K_LOW_PAIRS])
+    if K[K_PAIRS_BY_INDEX]:
+        for pair in range(c):
+            keys[pair] = pair
+    else:
+        for pair in range(c):
+            row[pair] = midpoint_distance(offsets, i, c, pair, 0)
+        nearest(row, keys, c, K[K_LOW_PAIRS])
     write_pairs(K, obs, b, i, offsets, gains, 0, keys)
 
 
@@ -223,8 +228,9 @@ def _observe_uav(K, i, b, bb, geometry, sort, obs, uav, see_uavs):
     for f in range(OWN):  # own state, then the users (or pairs), then the UAVs
         obs[b, i, f] = uav[f, i, b]
     if K[K_OBS_PAIRS]:
+        by_index = K[K_PAIRS_BY_INDEX]
         for pair in range(c):
-            order[rank[pair, bb]] = pair
+            order[pair if by_index else rank[pair, bb]] = pair
         write_pairs(K, obs, b, i, offsets, gains, bb, order)
     else:
         if K[K_ORDER_BY_INDEX]:  # the K nearest, in index order

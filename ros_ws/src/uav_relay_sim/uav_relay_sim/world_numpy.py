@@ -222,6 +222,8 @@ class NumpyBackend(NumpyRadio):
         """
         Fill the 'pairs' o_i: every pair's PAIR_FEATURES, the nearest midpoint first.
 
+        With ``obs_pair_order: index`` they stand in pair order instead.
+
         A UAV then finds the pair it would fly to in the first entry (Safe-Greedy's choice,
         which a 64x64 actor imitated to 73 % from this layout and 29 % from the extended
         o_i's pair-index layout, where it has to compute the distances and their argmin).
@@ -234,8 +236,11 @@ class NumpyBackend(NumpyRadio):
         db = channel.to_db(gain[:n, :2 * p])
         features = np.concatenate((mid, horizontal[None], src, dst, db[None, :, :p],
                                    db[None, :, p:]), axis=0)  # (F, N, C, B)
-        order = nearest_indices(horizontal.transpose(0, 2, 1), p).transpose(0, 2, 1)
-        features = np.take_along_axis(features, order[None], axis=2)
+        if self.config.obs_pair_order == 'index':  # slot n is pair n
+            order = np.broadcast_to(np.arange(p)[None, :, None], horizontal.shape)
+        else:
+            order = nearest_indices(horizontal.transpose(0, 2, 1), p).transpose(0, 2, 1)
+            features = np.take_along_axis(features, order[None], axis=2)
         self.constants.layout.pairs_block(obs)[...] = features.transpose(3, 1, 2, 0)
         if self.config.obs_relayed:  # the association the radio makes at these positions
             assignment = self.associate(self._alive, self._any_alive)  # (C, B)
