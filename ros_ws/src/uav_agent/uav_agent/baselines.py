@@ -14,6 +14,10 @@ each policy reads (none of them is a CTDE actor, so they may read global positio
   within twice the ideal inter-UAV distance (``ideal_spacing_m`` of the world) that pushes
   each pair toward that distance.
 * ``safe_greedy_p1``, ``spacing_coop_p1``: the same moves at the lowest power (0.05 W).
+* ``fixed_pair``: as safe_greedy, but UAV i always flies toward pair i's midpoint (pair
+  i mod C): a division of the pairs fixed in advance, so the UAVs never chase the same
+  pair, at the cost of not choosing the nearest. It reads the same positions as
+  safe_greedy; the pairs' numbering is its only shared knowledge.
 
 Moves are chosen by projecting the desired direction on the 7 moves; a move whose
 projection is below ``stay_threshold`` loses to Stay, and moves the mask forbids are skipped.
@@ -40,16 +44,19 @@ class RandomPolicy:
 class GreedyRelayPolicy:
     """Safe-Greedy / Spacing-Coop: fly toward the closest pair's midpoint, keep apart."""
 
-    def __init__(self, world_config, baseline_config, seed, spacing, low_power):
+    def __init__(self, world_config, baseline_config, seed, spacing, low_power,
+                 fixed_pair=False):
         """
-        Configure one of the four heuristic variants.
+        Configure one of the heuristic variants.
 
         :param spacing: use the tanh spacing term (Spacing-Coop) instead of repulsion.
         :param low_power: transmit at the lowest level (the ``_p1`` variants), else highest.
+        :param fixed_pair: UAV i flies toward pair i mod C, not the closest pair.
         """
         self.world = world_config
         self.config = baseline_config
         self.spacing = spacing
+        self.fixed_pair = fixed_pair
         self.power_level = 0 if low_power else len(world_config.power_levels_w) - 1
         moves = move_vectors(1.0, 1.0)
         self.directions = moves  # unit vectors (stay is zero)
@@ -60,7 +67,10 @@ class GreedyRelayPolicy:
         pos = snapshot['uav_positions']  # (B, N, 3)
         mid = 0.5 * (snapshot['source_positions'] + snapshot['destination_positions'])
         horizontal = pos[:, :, None, :2] - mid[:, None, :, :2]  # (B, N, C, 2)
-        closest = (horizontal ** 2).sum(-1).argmin(axis=2)  # (B, N)
+        if self.fixed_pair:
+            closest = np.broadcast_to(np.arange(pos.shape[1]) % mid.shape[1], pos.shape[:2])
+        else:
+            closest = (horizontal ** 2).sum(-1).argmin(axis=2)  # (B, N)
         target = np.take_along_axis(mid, closest[..., None], axis=1)  # (B, N, 3)
         target[..., 2] = self.world.altitude_min_m
         attraction = target - pos
@@ -103,6 +113,8 @@ BASELINES = {
     'spacing_coop': lambda w, b, s: GreedyRelayPolicy(w, b, s, spacing=True, low_power=False),
     'safe_greedy_p1': lambda w, b, s: GreedyRelayPolicy(w, b, s, spacing=False, low_power=True),
     'spacing_coop_p1': lambda w, b, s: GreedyRelayPolicy(w, b, s, spacing=True, low_power=True),
+    'fixed_pair': lambda w, b, s: GreedyRelayPolicy(w, b, s, spacing=False, low_power=False,
+                                                    fixed_pair=True),
 }
 
 
