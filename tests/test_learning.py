@@ -419,8 +419,9 @@ def test_a_teacher_needs_labels_and_its_weight_follows_the_budget():
 def test_bad_teacher_settings_name_the_field():
     """An unknown teacher or one combined with n-step targets is a ConfigError."""
     from uav_common.params import ConfigError
-    with pytest.raises(ConfigError, match='teacher'):
+    with pytest.raises(ConfigError, match='teacher.*fixed_pair'):
         LearnerConfig(teacher='planer')
+    assert LearnerConfig(teacher='fixed_pair').teacher == 'fixed_pair'  # any heuristic
     with pytest.raises(ConfigError, match='n_step'):
         LearnerConfig(teacher='safe_greedy', n_step=3)
     with pytest.raises(ConfigError, match='teacher_fraction'):

@@ -4,7 +4,7 @@ import dataclasses
 
 from uav_common.params import build_config, check
 
-TEACHERS = ('none', 'safe_greedy', 'spacing_coop')
+TEACHERS = ('none', 'safe_greedy', 'spacing_coop', 'fixed_pair')
 """The values of ``learner.teacher``: none (the paper's learner) or a heuristic's name."""
 
 
@@ -54,10 +54,10 @@ class LearnerConfig:
     dueling: bool = False
     """*paper*: false, a plain MLP Q head; true: Q = V + A - mean(A) (Wang et al.'s dueling)."""
     teacher: str = 'none'
-    """*paper*: 'none'. A heuristic's name ('safe_greedy'): in-process training labels every
-    stored transition with that heuristic's actions (the trainer sees the world; the actors
-    still fly on o_i alone) and the actors' loss adds a large-margin term (Hester et al.'s
-    DQfD): max_a [Q_i(o_i, a) + margin [a != a_E]] - Q_i(o_i, a_E)."""
+    """*paper*: 'none'. A heuristic's name (safe_greedy, spacing_coop, fixed_pair): in-process
+    training labels every stored transition with that heuristic's actions (the trainer sees
+    the world; the actors still fly on o_i alone) and the actors' loss adds a large-margin
+    term (Hester et al.'s DQfD): max_a [Q_i(o_i, a) + margin [a != a_E]] - Q_i(o_i, a_E)."""
     teacher_margin: float = 0.8
     """The margin of the teacher term: how far Q(o, a_E) must stand above every other action."""
     teacher_weight: float = 1.0

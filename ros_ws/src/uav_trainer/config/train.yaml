@@ -45,10 +45,10 @@
       n_step: 1
       # *paper*: false, a plain MLP Q head; true: Q = V + A - mean(A) (Wang et al.'s dueling).
       dueling: false
-      # *paper*: 'none'. A heuristic's name ('safe_greedy'): in-process training labels every
-      # stored transition with that heuristic's actions (the trainer sees the world; the actors
-      # still fly on o_i alone) and the actors' loss adds a large-margin term (Hester et al.'s
-      # DQfD): max_a [Q_i(o_i, a) + margin [a != a_E]] - Q_i(o_i, a_E).
+      # *paper*: 'none'. A heuristic's name (safe_greedy, spacing_coop, fixed_pair): in-process
+      # training labels every stored transition with that heuristic's actions (the trainer sees
+      # the world; the actors still fly on o_i alone) and the actors' loss adds a large-margin
+      # term (Hester et al.'s DQfD): max_a [Q_i(o_i, a) + margin [a != a_E]] - Q_i(o_i, a_E).
       teacher: none
       # The margin of the teacher term: how far Q(o, a_E) must stand above every other action.
       teacher_margin: 0.8
