@@ -62,9 +62,19 @@ def test_the_page_groups_evaluates_once_and_draws(tmp_path, monkeypatch):
         assert (figures / name).stat().st_size > 1000
         assert f'figures/{name}' in page
     # A second drawing takes every group from the cache: nothing is flown again.
+    real_main = seed_results.main
     monkeypatch.setattr(seed_results, 'main', lambda argv: pytest.fail('evaluated again'))
     assert results_page.main(argv) == 0
     assert out.read_text() == page
+    # A heuristic registered after the cache was written: the group with the references is
+    # evaluated again (and shows it), the peer's is not.
+    flown = []
+    monkeypatch.setattr(seed_results, 'main', lambda argv: flown.append(argv) or real_main(argv))
+    monkeypatch.setitem(seed_results.BASELINES, 'safe_greedy_again',
+                        seed_results.BASELINES['safe_greedy'])
+    assert results_page.main(argv) == 0
+    assert len(flown) == 1 and '--no-references' not in flown[0]
+    assert '| safe_greedy_again |' in out.read_text()
 
 
 def test_curves_read_both_metrics_layouts(tmp_path):

@@ -66,8 +66,9 @@ def fingerprint(runs, episodes, seed, references):
     digest = hashlib.sha256()
     for run in runs:
         digest.update(str(run).encode() + (run / 'policy.pt').read_bytes())
+    # The references are every registered heuristic: a new one is evaluated, not missed.
     return {'policies_sha256': digest.hexdigest(), 'episodes': episodes, 'seed': seed,
-            'references': references}
+            'references': list(seed_results.BASELINES) if references else False}
 
 
 def evaluated(scenario, method, runs, args, references):
