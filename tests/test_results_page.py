@@ -58,6 +58,8 @@ def test_the_page_groups_evaluates_once_and_draws(tmp_path, monkeypatch):
     assert f'| **ctde** | 2 | {thr:.3f} ± 0.000 | {thr:.3f}, {thr:.3f} |' in page
     assert f'| **iql** | 1 | {thr:.3f} | {thr:.3f} ± ' in page and '(over episodes)' in page
     assert '| planner (reference) |' in page and '| safe_greedy |' in page
+    best = ctde['best_heuristic']  # its ratio, and the paper's safe_greedy's where it differs
+    assert f'| thr / {best} |' in page and '| thr / safe_greedy |' in page
     for name in ('results_paper.png', 'learning_curves_paper.png'):
         assert (figures / name).stat().st_size > 1000
         assert f'figures/{name}' in page

@@ -12,7 +12,8 @@ by ``uav_results seeds`` (its JSON kept in ``--cache``/<scenario>/<method>.json,
 when the group's policy files or the episodes change), and every scenario's heuristics and
 planner reference once beside the first group. Writes the page (``--out``): per scenario a
 table of every method (mean and 95 % CI over the seeds' means, the seeds' own means, the
-collision penalty and rate, the throughput over the best heuristic's, the wall time per run)
+collision penalty and rate, the throughput over the best heuristic's and over safe_greedy's,
+the wall time per run)
 and the references (95 % CI over episodes); ``--figures``/results_<scenario>.png (the same
 numbers as bars) and learning_curves_<scenario>.png (the greedy throughput of each method's
 training-time evaluations against env steps: mean over seeds, band from the lowest to the
@@ -41,6 +42,8 @@ SCENARIO_ORDER = ('paper', 'one_pair_per_uav', 'contested', 'convoy', 'crowded',
 METHOD_ORDER = ('ctde', 'ctde_critic_none', 'mappo', 'mappo_raw_state', 'ippo', 'qmix',
                 'qmix_raw_state', 'vdn', 'iql')
 EVAL_KEY = 'eval/throughput_mbps'
+PAPER_BASELINE = 'safe_greedy'
+"""The paper's strongest heuristic: every ratio is also given to it."""
 DEFAULT_RUNS = ('docs/runs/release/seed_*', 'docs/runs/ablations/critic_none_seed_*',
                 'docs/runs/peers/*_seed_*', 'docs/runs/scenarios/*/seed_*',
                 'docs/runs/scenarios/*/critic_none_seed_*')
@@ -116,11 +119,18 @@ def fmt(mean, ci95, digits=3):
 def scenario_section(scenario, payloads, references):
     """Return the markdown lines of one scenario."""
     best = references['best_heuristic'] if references else None
-    best_thr = references['results'][best]['throughput_mbps']['mean'] if best else None
+    bases = [best] if best else []  # the best heuristic's ratio, and the paper's baseline's
+    if best and best != PAPER_BASELINE and PAPER_BASELINE in references['results']:
+        bases.append(PAPER_BASELINE)
+    base_thr = [references['results'][b]['throughput_mbps']['mean'] for b in bases]
+
+    def ratios(mean):
+        return ' | '.join(f'{mean / b:.2f}x' for b in base_thr) or '-'
+    header = ' | '.join(f'thr / {b}' for b in bases) or 'thr / best heuristic'
     lines = [f'### `{scenario}`', '',
              '| method | seeds | throughput (Mbit/s) | per seed | collision penalty | '
-             'collision rate | thr / ' + (best or 'best heuristic') + ' | wall per run (min) |',
-             '|---|---:|---|---|---|---|---:|---:|']
+             f'collision rate | {header} | wall per run (min) |',
+             '|---|---:|---|---|---|---|' + '---:|' * max(len(bases), 1) + '---:|']
     for method, payload in payloads:
         summary = payload['ctde_across_seeds']
         thr = summary['throughput_mbps']
@@ -131,18 +141,17 @@ def scenario_section(scenario, payloads, references):
             seeds = f'{fmt(**only)} (over episodes)'
         walls = [r['wall_s'] for r in payload['runs'] if r.get('wall_s')]
         wall = f'{np.mean(walls) / 60:.0f}' if walls else '-'
-        ratio = f'{thr["mean"] / best_thr:.2f}x' if best_thr else '-'
         lines.append(f'| **{method}** | {len(payload["seeds"])} | {fmt(thr["mean"], thr["ci95"])}'
                      f' | {seeds} | {fmt(**summary["collision_penalty"])} | '
-                     f'{fmt(**summary["collision_rate"])} | {ratio} | {wall} |')
+                     f'{fmt(**summary["collision_rate"])} | {ratios(thr["mean"])} | {wall} |')
     if references:
         for name in references['references']:
             result = references['results'][name]
             label = f'{name} (reference)' if name == 'planner' else name
-            ratio = f'{result["throughput_mbps"]["mean"] / best_thr:.2f}x'
             lines.append(f'| {label} | - | {fmt(**result["throughput_mbps"])} | - | '
                          f'{fmt(**result["collision_penalty"])} | '
-                         f'{fmt(**result["collision_rate"])} | {ratio} | - |')
+                         f'{fmt(**result["collision_rate"])} | '
+                         f'{ratios(result["throughput_mbps"]["mean"])} | - |')
     return lines + ['']
 
 
