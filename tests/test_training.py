@@ -8,6 +8,7 @@ import subprocess
 import numpy as np
 import pytest
 import torch
+from uav_agent.baselines import BASELINES
 from uav_common.registry import resolve_sections
 from uav_trainer.checkpoint_io import load_checkpoint
 from uav_trainer.policy_file import load_actors
@@ -125,7 +126,8 @@ def test_uav_train_and_evaluate_checkpoint_smoke(tmp_path):
         png = tmp_path / 'figures' / f'{name}.png'
         assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n', name
     table = (tmp_path / 'figures' / 'results.md').read_text()
-    assert table.count('\n') == 2 + 1 + 5 and '| ctde |' in table and '| safe_greedy |' in table
+    assert table.count('\n') == 2 + 1 + len(BASELINES)  # header, ctde, every heuristic
+    assert '| ctde |' in table and '| safe_greedy |' in table and '| fixed_pair |' in table
 
 
 @pytest.mark.parametrize('args, message', [
