@@ -63,3 +63,19 @@ def test_the_command_resumes_an_interrupted_seed(tmp_path):
     latest.write_bytes(b'')
     assert train_scenario.command('paper', [], [], 4, tmp_path / 'b') == [
         'uav_train', '--resume', str(latest)]
+
+
+def test_a_scenario_with_tuned_values_gets_them_over_the_recipe(tmp_path, monkeypatch):
+    """scenarios/<NAME>.yaml goes after the recipe and before the user's own files."""
+    tuned = tmp_path / 'scenarios'
+    tuned.mkdir()
+    (tuned / 'crowded.yaml').write_text('/**:\n  ros__parameters:\n    learner:\n'
+                                        '      n_step: 3\n')
+    monkeypatch.setattr(train_scenario, 'TUNED', tuned)
+    mine = tmp_path / 'mine.yaml'
+    assert train_scenario.recipe('crowded', [mine]) == [
+        *train_scenario.RECIPE, tuned / 'crowded.yaml', mine]
+    assert train_scenario.recipe('paper', [mine]) == [*train_scenario.RECIPE, mine]
+    fresh = train_scenario.command('crowded', [], [], 0, tmp_path / 'run')
+    configs = [fresh[i + 1] for i, a in enumerate(fresh) if a == '--config']
+    assert configs[-1] == str(tuned / 'crowded.yaml')
