@@ -69,6 +69,11 @@
       obs_mode: pairs
       # M: other UAVs (nearest first) whose relative positions the 'extended'/'pairs' o_i holds.
       obs_num_uavs: 2
+      # 'pairs' o_i only: also one flag per pair slot, 1 where the UAV itself relays the pair.
+      obs_relayed: false
+      # 'pairs' o_i only: its pair slots nearest midpoint first ('distance') or in pair order
+      # ('index': slot n is always pair n, so an actor can tell the pairs apart).
+      obs_pair_order: index
       # R_i of r_i: 'relay' (what UAV i relays; paper) or 'marginal' (team - team without i).
       credit: marginal
       # Inter-UAV distance at which the spacing part of R_coop saturates, in m.
@@ -102,7 +107,7 @@
       stay_threshold: 0.3
     curriculum:
       # Run the controller at all (off: the world's initial weights throughout).
-      enabled: true
+      enabled: false
       # *paper*: fraction of the training steps after which the controller starts.
       enable_fraction: 0.8
       # 'measured': set_point_margin x the P_col average at the start; 'fixed': set_point.
@@ -212,17 +217,17 @@
       n_step: 1
       # *paper*: false, a plain MLP Q head; true: Q = V + A - mean(A) (Wang et al.'s dueling).
       dueling: false
-      # *paper*: 'none'. A heuristic's name ('safe_greedy'): in-process training labels every
-      # stored transition with that heuristic's actions (the trainer sees the world; the actors
-      # still fly on o_i alone) and the actors' loss adds a large-margin term (Hester et al.'s
-      # DQfD): max_a [Q_i(o_i, a) + margin [a != a_E]] - Q_i(o_i, a_E).
-      teacher: none
+      # *paper*: 'none'. A heuristic's name (safe_greedy, spacing_coop, fixed_pair): in-process
+      # training labels every stored transition with that heuristic's actions (the trainer sees
+      # the world; the actors still fly on o_i alone) and the actors' loss adds a large-margin
+      # term (Hester et al.'s DQfD): max_a [Q_i(o_i, a) + margin [a != a_E]] - Q_i(o_i, a_E).
+      teacher: fixed_pair
       # The margin of the teacher term: how far Q(o, a_E) must stand above every other action.
       teacher_margin: 0.8
       # Weight of the teacher term at the start, moved linearly to teacher_weight_end.
       teacher_weight: 1.0
       # Weight of the teacher term from teacher_fraction of the budget on.
-      teacher_weight_end: 0.0
+      teacher_weight_end: 0.1
       # Fraction of training.total_env_steps over which the teacher's weight moves.
       teacher_fraction: 0.5
       # Adam: false, for-each (the per-tensor loop's bits); true, fused (faster, to rounding).

@@ -95,6 +95,10 @@ def test_labels_name_the_method(tmp_path):
     text = CONFIG.read_text().replace('    learner:\n', '    learner:\n      critic: none\n', 1)
     (ablation / 'config.yaml').write_text(text)
     assert seed_results.run_label(ablation) == 'ctde_critic_none'
+    taught = ctde_run(tmp_path / 'taught')
+    text = CONFIG.read_text().replace('      teacher: none\n', '      teacher: fixed_pair\n', 1)
+    (taught / 'config.yaml').write_text(text)
+    assert seed_results.run_label(taught) == 'ctde_teacher_fixed_pair'
     assert seed_results.run_label(peer_run(tmp_path / 'peer', 'qmix')) == 'qmix_raw_state'
     normalized = peer_run(tmp_path / 'normalized', 'qmix')
     (normalized / 'benchmarl.json').write_text(json.dumps(

@@ -110,6 +110,22 @@ def test_a_checkpoint_flies_a_scenario_in_its_own_observation():
         mission_sections(args, 'execute', POLICY)
 
 
+def test_a_scenario_model_flies_in_its_own_pair_order():
+    """The one_pair_per_uav model keeps its pair-ordered o_i; a named scenario is the world."""
+    from uav_bringup.mission import mission_sections
+    from uav_bringup.uav_swarm import parse_args
+    model = REPO_ROOT / 'models' / 'one_pair_per_uav.pt'
+    paper = WorldConfig().max_pairs_per_uav
+    for scenario, max_pairs in (('one_pair_per_uav', 1), ('paper', paper), (None, 1)):
+        named = [] if scenario is None else ['--scenario', scenario]
+        args = parse_args(['execute', *named, '--checkpoint', str(model)])
+        world = mission_sections(args, 'execute', model)['world']
+        assert (world.obs_pair_order, world.max_pairs_per_uav) == ('index', max_pairs)
+    default = mission_sections(parse_args(['execute', '--checkpoint', str(POLICY)]), 'execute',
+                               POLICY)['world']
+    assert default.obs_pair_order == 'distance'
+
+
 def test_a_checkpoint_older_than_the_published_policy_flies_exported(tmp_path):
     """A v2 training checkpoint carries no policy agents read: the launcher exports one."""
     from uav_agent.policy_format import load_agent_actor

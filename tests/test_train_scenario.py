@@ -79,3 +79,18 @@ def test_a_scenario_with_tuned_values_gets_them_over_the_recipe(tmp_path, monkey
     fresh = train_scenario.command('crowded', [], [], 0, tmp_path / 'run')
     configs = [fresh[i + 1] for i, a in enumerate(fresh) if a == '--config']
     assert configs[-1] == str(tuned / 'crowded.yaml')
+
+
+def test_every_tuned_overlay_names_a_scenario_and_resolves_over_the_recipe():
+    """A tuned file is a known scenario's, and the recipe with it is a valid configuration."""
+    from uav_common.registry import resolve_sections
+    from uav_common.scenarios import scenario_names
+    tuned = sorted(train_scenario.TUNED.glob('*.yaml'))
+    assert [p.stem for p in tuned] == ['one_pair_per_uav']
+    for path in tuned:
+        assert path.stem in scenario_names()
+        sections = resolve_sections([str(p) for p in train_scenario.recipe(path.stem, [])],
+                                    scenario=path.stem)
+        assert sections['world'].obs_pair_order == 'index'
+        assert sections['learner'].teacher == 'fixed_pair'
+        assert not sections['curriculum'].enabled

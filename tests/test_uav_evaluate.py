@@ -84,6 +84,12 @@ def test_a_model_flies_another_scenario_of_its_shape_and_says_so(tmp_path):
     home = run('--checkpoint', 'models/ctde_default.pt', '--episodes', '1')
     assert home.returncode == 0, home.stderr
     assert 'trained on scenario paper, flies scenario paper' in home.stderr
+    # A scenario model flown on paper flies paper's world (not its own with paper's
+    # overrides, which are none), in its own observation layout.
+    back = run('--checkpoint', 'models/one_pair_per_uav.pt', '--scenario', 'paper',
+               '--episodes', '1')
+    assert back.returncode == 0, back.stderr
+    assert 'trained on scenario one_pair_per_uav, flies scenario paper' in back.stderr
 
 
 def test_a_model_on_a_world_of_another_shape_is_refused_naming_what_differs(tmp_path):

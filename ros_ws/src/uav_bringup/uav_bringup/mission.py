@@ -15,7 +15,7 @@ from pathlib import Path
 
 from uav_common.params import ConfigError
 from uav_common.registry import resolve_sections
-from uav_common.scenarios import model_misfit
+from uav_common.scenarios import model_misfit, trained_layer
 import yaml
 
 NODES = ('sim', 'agents', 'trainer', 'monitor')
@@ -88,9 +88,10 @@ def mission_sections(args, mode, checkpoint, key_file=None, mission_id=None):
     actors, base = None, None
     if mode == 'execute' and checkpoint is not None:
         actors, trained_world, _ = checkpoint_actors(checkpoint)
-        # Fly it in the world it was trained in, as uav_evaluate does: that world is the
-        # layer under the files, the scenario and the flags.
-        base = {'world': trained_world}
+        # Fly it in the world it was trained in, as uav_evaluate does: that world (with a
+        # scenario named, its observation layout only) is the layer under the files, the
+        # scenario and the flags.
+        base = trained_layer(trained_world, args.scenario)
     for flag, key in (('uavs', 'world.num_uavs'), ('seed', 'training.seed')):
         if getattr(args, flag) is not None:
             overrides.append(f'{key}={getattr(args, flag)}')

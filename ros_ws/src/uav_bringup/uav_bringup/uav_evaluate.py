@@ -14,7 +14,8 @@ Prints a table (mean +- 95 % CI half-width per metric); the JSON holds, per poli
 those for ``--policy all``). Every policy flies the same episodes (same seed). The world is
 the defaults, then the ``--config`` files, then ``--scenario NAME`` (``uav_common.scenarios``);
 a checkpoint (a policy file or a training checkpoint) is flown greedily, with the
-world it was trained in as the layer under those. ``--animate OUT.gif`` draws the first
+world it was trained in as the layer under those (with ``--scenario``, only its observation
+layout and rewards: the scenario is the world). ``--animate OUT.gif`` draws the first
 episode of the (first) policy as an animation (``uav_bringup.mission_plots``).
 """
 
@@ -28,7 +29,7 @@ from uav_agent.baselines import BASELINES, make_baseline
 from uav_agent.planner import PLANNER_NAME, PlannerPolicy
 from uav_common.params import ConfigError
 from uav_common.registry import add_config_arguments, resolve_sections
-from uav_common.scenarios import identify_scenario, model_misfit
+from uav_common.scenarios import identify_scenario, model_misfit, trained_layer
 from uav_common.world_config import load_world_config
 from uav_relay_sim.episode_metrics import METRIC_KEYS
 from uav_relay_sim.evaluation import evaluate, MissionTrace
@@ -88,7 +89,7 @@ def resolve_policies(args):
     if args.checkpoint:
         actors, trained_world = load_actors(args.checkpoint)
         sections = resolve_sections(args.config, args.set, scenario=args.scenario,
-                                    base={'world': trained_world})
+                                    base=trained_layer(trained_world, args.scenario))
         world_config = sections['world']
         misfit = model_misfit(actors.num_agents, actors.obs_dim, actors.num_actions,
                               world_config)

@@ -60,6 +60,20 @@ LEARNER_FIELDS = ('obs_num_users', 'obs_order', 'obs_mode', 'obs_num_uavs', 'obs
 """World fields that shape what a learner sees and is rewarded for, not the world itself."""
 
 
+def trained_layer(trained_world, scenario):
+    """
+    Return the layer a trained policy flies over: ``{'world': ...}`` for ``resolve_sections``.
+
+    With no scenario named it is the whole world the policy was trained in (it flies where
+    it was trained); with one, only the learner's view of it (``LEARNER_FIELDS``: the
+    observation layout and rewards the actors were made for), so that the named scenario
+    is laid over the defaults, not over another scenario's world.
+    """
+    if scenario is None:
+        return {'world': dict(trained_world)}
+    return {'world': {k: v for k, v in trained_world.items() if k in LEARNER_FIELDS}}
+
+
 def identify_scenario(world_config):
     """
     Return the name of the scenario whose world ``world_config`` is, or ``'custom'``.

@@ -39,15 +39,23 @@ from uav_tools.results import seed_results  # noqa: E402
 from uav_trainer.policy_file import load_actors  # noqa: E402
 
 SCENARIO_ORDER = ('paper', 'one_pair_per_uav', 'contested', 'convoy', 'crowded', 'large')
-METHOD_ORDER = ('ctde', 'ctde_critic_none', 'mappo', 'mappo_raw_state', 'ippo', 'qmix',
-                'qmix_raw_state', 'vdn', 'iql')
+METHOD_ORDER = ('ctde', 'ctde_teacher_fixed_pair', 'ctde_critic_none', 'mappo',
+                'mappo_raw_state', 'ippo', 'qmix', 'qmix_raw_state', 'vdn', 'iql')
 EVAL_KEY = 'eval/throughput_mbps'
 PAPER_BASELINE = 'safe_greedy'
 """The paper's strongest heuristic: every ratio is also given to it."""
 DEFAULT_RUNS = ('docs/runs/release/seed_*', 'docs/runs/ablations/critic_none_seed_*',
                 'docs/runs/peers/*_seed_*', 'docs/runs/scenarios/*/seed_*',
-                'docs/runs/scenarios/*/critic_none_seed_*')
+                'docs/runs/scenarios/*/critic_none_seed_*',
+                'docs/runs/scenarios/*/tuned/seed_*')
 """The committed run folders the page is drawn from (globs, from the repository root)."""
+METHODS = ('Methods: `ctde` is the released recipe (`ctde_release.yaml`), `ctde_critic_none` '
+           'its independent learners (`learner.critic: none`), `ctde_teacher_<heuristic>` '
+           "the recipe with a scenario's own values that show the actors a heuristic "
+           '(`learner.teacher`, `uav_trainer/config/scenarios/<scenario>.yaml`, the '
+           "scenario's model where there is one); the others are BenchMARL's algorithms "
+           '([peers.md](peers.md)).')
+"""The page's key to the method names."""
 
 
 def group_runs(runs):
@@ -262,7 +270,7 @@ def main(argv=None):
             'The learning curves are the greedy evaluations each trainer makes while it '
             "trains (ctde: `training.eval_episodes` of `training.eval_seed`; BenchMARL's "
             'peers: its own evaluation episodes), so their levels are not held-out numbers.',
-            '', 'Drawn by', '', '```bash', command, '```', '']
+            '', METHODS, '', 'Drawn by', '', '```bash', command, '```', '']
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text('\n'.join(head + body))
     print(f'results_page: wrote {args.out} and {2 * len(scenarios)} figures in {args.figures}',

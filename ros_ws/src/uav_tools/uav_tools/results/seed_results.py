@@ -69,7 +69,8 @@ def run_label(run):
 
     A MAPPO or QMIX run made before the global state was normalized for BenchMARL is
     ``<algorithm>_raw_state``: another input, so another method; a peer trained on each
-    UAV's r_i (``task.reward=individual``) is ``<algorithm>_individual_reward``.
+    UAV's r_i (``task.reward=individual``) is ``<algorithm>_individual_reward``; a ctde run
+    with demonstrations (``learner.teacher``) is ``ctde_teacher_<heuristic>``.
     """
     peer = run / 'benchmarl.json'
     if peer.is_file():
@@ -81,7 +82,9 @@ def run_label(run):
                 + ('' if reward == 'global' else f'_{reward}_reward'))
     document = yaml.safe_load((run / 'config.yaml').read_text()) or {}
     learner = document.get('/**', {}).get('ros__parameters', {}).get('learner', {})
-    return 'ctde' if learner.get('critic', 'v') == 'v' else f'ctde_critic_{learner["critic"]}'
+    label = 'ctde' if learner.get('critic', 'v') == 'v' else f'ctde_critic_{learner["critic"]}'
+    teacher = learner.get('teacher', 'none')
+    return label if teacher == 'none' else f'{label}_teacher_{teacher}'
 
 
 def run_wall_s(run):
