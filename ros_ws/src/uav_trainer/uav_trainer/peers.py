@@ -56,7 +56,7 @@ CHANGES = {
     'model': 'learner.actor_hidden with ReLU: our actor, at equal capacity',
     'critic_model': 'learner.critic_hidden with ReLU: our critic width',
     'experiment.max_n_frames': 'training.total_env_steps, the budget of every method',
-    'experiment.loggers': 'csv only (no wandb on these machines)',
+    'experiment.loggers': 'csv only (no wandb account or network needed)',
     'experiment.render': 'false (no display)',
     'experiment.checkpoint_at_end': 'true (the policy is exported from it)',
     'task.observation': 'normalized by fixed random-rollout statistics, clipped as ours',

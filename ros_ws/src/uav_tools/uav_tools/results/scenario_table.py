@@ -29,7 +29,8 @@ from tqdm import tqdm  # noqa: E402
 from uav_agent.baselines import BASELINES, make_baseline  # noqa: E402
 from uav_agent.planner import PLANNER_NAME, PlannerPolicy  # noqa: E402
 from uav_common.registry import resolve_sections  # noqa: E402
-from uav_common.scenarios import scenario_description, scenario_names  # noqa: E402
+from uav_common.scenarios import (  # noqa: E402
+    scenario_description, scenario_names, trained_layer)
 from uav_relay_sim.evaluation import evaluate  # noqa: E402
 from uav_tools.harness import REPO  # noqa: E402
 from uav_trainer.policy_file import GreedyActorPolicy, load_actors  # noqa: E402
@@ -55,7 +56,8 @@ def policies_for(scenario):
     if trained is not None:
         label, path = trained
         actors, trained_world = load_actors(path)
-        own = resolve_sections([], scenario=scenario, base={'world': trained_world})['world']
+        own = resolve_sections([], scenario=scenario,
+                               base=trained_layer(trained_world, scenario))['world']
         if (own.num_uavs, own.obs_dim) == (actors.num_agents, actors.obs_dim):
             chosen.insert(0, (label, (GreedyActorPolicy(actors), own)))
         else:

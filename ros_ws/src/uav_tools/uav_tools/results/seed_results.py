@@ -32,7 +32,7 @@ from uav_agent.baselines import BASELINES, make_baseline
 from uav_agent.planner import PLANNER_NAME, PlannerPolicy
 from uav_common.baseline_config import BaselineConfig
 from uav_common.registry import resolve_sections
-from uav_common.scenarios import identify_scenario, model_misfit
+from uav_common.scenarios import identify_scenario, model_misfit, trained_layer
 from uav_common.world_config import load_world_config
 from uav_relay_sim.evaluation import evaluate
 from uav_trainer.policy_file import GreedyActorPolicy, load_actors
@@ -107,7 +107,8 @@ def load_runs(runs, scenario=None):
         if not policy.is_file():
             raise ValueError(f'{policy} is missing (is {run} a finished run?)')
         actors, world = load_actors(policy)
-        config = resolve_sections([], scenario=scenario, base={'world': world})['world']
+        config = resolve_sections([], scenario=scenario,
+                                  base=trained_layer(world, scenario))['world']
         misfit = model_misfit(actors.num_agents, actors.obs_dim, actors.num_actions, config)
         if misfit:
             raise ValueError(f'{policy}: the model does not fit scenario {scenario} ({misfit})')
