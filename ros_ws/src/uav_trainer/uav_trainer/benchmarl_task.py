@@ -7,6 +7,7 @@ builds one vectorized ``RelayTorchEnv`` of ``num_envs`` worlds per collector fro
 """
 
 import csv
+from pathlib import Path
 import time
 
 from benchmarl.environments.common import TaskClass
@@ -110,14 +111,34 @@ class Progress(Callback):
         :param progress: callable ``(env_steps, total, status)`` after every collection.
         """
         super().__init__()
-        self.path, self.total, self.progress = path, total, progress
+        self.path, self.total, self.progress = Path(path).resolve(), total, progress
         self.started = time.monotonic()
-        with open(path, 'w', newline='') as f:
+        with open(self.path, 'w', newline='') as f:
             csv.writer(f).writerow(self.COLUMNS)
 
     def __getstate__(self):
-        """Pickle without the progress function (BenchMARL pickles its callbacks)."""
-        return {**self.__dict__, 'progress': None}
+        """Pickle without the progress function or the experiment (into config.pkl)."""
+        return {**{key: value for key, value in self.__dict__.items() if key != 'experiment'},
+                'progress': None}
+
+    def resume(self, path, frames, total, progress=None):
+        """
+        Go on from a checkpoint at ``frames`` env steps: drop the rows logged after it.
+
+        The wall clock goes on from the last row kept.
+        """
+        self.path, self.total, self.progress = Path(path).resolve(), total, progress
+        with open(self.path, newline='') as f:
+            rows = list(csv.reader(f))
+        kept = [rows[0]] + [row for row in rows[1:] if int(row[0]) <= frames]
+        with open(self.path, 'w', newline='') as f:
+            csv.writer(f).writerows(kept)
+        before = float(kept[-1][1]) if len(kept) > 1 else 0.0
+        self.started = time.monotonic() - before
+
+    def elapsed(self):
+        """Return the run's wall time in seconds (over every resumption)."""
+        return time.monotonic() - self.started
 
     def frames(self):
         """Return the env steps collected so far."""

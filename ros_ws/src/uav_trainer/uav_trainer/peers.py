@@ -19,7 +19,9 @@ shipped configs, and why (``CHANGES``):
   learner normalizes online, and BenchMARL has no normalization of its own for a new task;
   the statistics go into the exported actors (``obs_norm``); the global state s (the input
   of QMIX's mixer and MAPPO's critic) likewise, from the same rollout;
-* loggers: csv only (no wandb), no rendering, a checkpoint at the end.
+* loggers: csv only (no wandb), no rendering; a checkpoint every tenth of the budget (the
+  last two kept) and at the end, so that an interrupted run resumes (``resume_peer``,
+  ``uav_train --resume RUN``) from its last whole checkpoint.
 
 Every team member gets the global reward R_t (``task.reward=individual``: each its own
 r_i); the reward weights are the world's, fixed (no curriculum). ``--peer-set
@@ -36,7 +38,9 @@ evaluation episodes, as ``uav_train``).
 import copy
 import dataclasses
 import json
-import time
+import math
+from pathlib import Path
+import zipfile
 
 import numpy as np
 import torch
@@ -50,6 +54,8 @@ from uav_trainer.q_network import StackedQNetwork
 
 ALGORITHMS = ('mappo', 'ippo', 'qmix', 'vdn', 'iql')
 NORM_SEED = 987_654
+CHECKPOINTS_KEPT = 2
+"""BenchMARL checkpoints a run keeps: one is whole even when a run dies while writing."""
 """Seed of the random-policy rollout whose statistics normalize the peers' observations."""
 CHANGES = {
     'experiment.gamma': 'learner.gamma (the paper: 0.95), the task every method solves',
@@ -59,6 +65,8 @@ CHANGES = {
     'experiment.loggers': 'csv only (no wandb account or network needed)',
     'experiment.render': 'false (no display)',
     'experiment.checkpoint_at_end': 'true (the policy is exported from it)',
+    'experiment.checkpoint_interval': 'a tenth of the budget in whole collections, the last '
+                                      f'{CHECKPOINTS_KEPT} kept: an interrupted run resumes',
     'task.observation': 'normalized by fixed random-rollout statistics, clipped as ours',
     'task.state': 'normalized likewise: the input of the mixers and centralized critics (raw, '
                   'its battery entries in J reach 2e4)',
@@ -141,9 +149,32 @@ def experiment_config(sections, run_dir):
     config.loggers = ['csv']
     config.render = False
     config.checkpoint_at_end = True
-    config.save_folder = str(run_dir)
+    config.keep_checkpoints_num = CHECKPOINTS_KEPT
+    config.save_folder = str(run_dir.resolve())
     config.sampling_device = config.train_device = config.buffer_device = 'cpu'
     return config
+
+
+def checkpoint_interval(config, on_policy):
+    """Return a tenth of ``config.max_n_frames``, rounded up to whole collections."""
+    batch = (config.on_policy_collected_frames_per_batch if on_policy
+             else config.off_policy_collected_frames_per_batch)
+    return batch * max(1, math.ceil(0.1 * config.max_n_frames / batch))
+
+
+def latest_checkpoint(run_dir):
+    """
+    Return the peer run's newest whole BenchMARL checkpoint, or None if it has none.
+
+    A file cut short by a run that died while writing it is not a whole zip archive
+    (torch's format) and is passed over for the one before it.
+    """
+    found = []
+    for path in run_dir.glob('*/checkpoints/checkpoint_*.pt'):
+        frames = path.stem.rpartition('_')[2]
+        if frames.isdigit() and zipfile.is_zipfile(path):
+            found.append((int(frames), path))
+    return max(found)[1] if found else None
 
 
 def export_actors(experiment, world_config, obs_norm, hidden):
@@ -220,6 +251,8 @@ def train_peer(name, sections, run_dir, progress=None, peer_sets=(), scenario=No
     config = experiment_config(sections, run_dir)
     task_values = {'reward': 'global'}
     apply_peer_sets(config, algorithm, task_values, peer_sets)
+    if not any(item.startswith('experiment.checkpoint_interval=') for item in peer_sets):
+        config.checkpoint_interval = checkpoint_interval(config, algorithm.on_policy())
     obs_norm, state_norm = rollout_statistics(world)
     from uav_trainer.benchmarl_task import Progress, RelayTask
     task = RelayTask(scenario or 'paper', world, task_values['reward'], obs_norm, state_norm)
@@ -236,9 +269,54 @@ def train_peer(name, sections, run_dir, progress=None, peer_sets=(), scenario=No
                             model_config=mlp_config(sections['learner'].actor_hidden),
                             critic_model_config=mlp_config(sections['learner'].critic_hidden),
                             seed=training.seed, config=config, callbacks=[callback])
-    started = time.monotonic()
+    return _run_and_export(name, experiment, callback, sections, run_dir)
+
+
+def resume_peer(sections, run_dir, checkpoint, progress=None):
+    """
+    Continue an interrupted peer run from a BenchMARL checkpoint; return the summary.
+
+    BenchMARL rebuilds the experiment from the run's own ``config.pkl`` (algorithm, task,
+    seed, every value) and the checkpoint (networks, optimizers, replay buffer, collector,
+    env steps); ``sections['training'].total_env_steps`` may raise the budget. Rows of
+    metrics.csv logged after the checkpoint are dropped (those steps run again) and its
+    wall clock goes on from the checkpoint's.
+
+    :raises ConfigError: if the checkpoint is not one of this run's or the run is done.
+    """
+    from benchmarl.experiment import Experiment
+    from uav_trainer.benchmarl_task import Progress
+    checkpoint = Path(checkpoint).resolve()
+    if checkpoint.parents[1].parent != run_dir.resolve() or not zipfile.is_zipfile(checkpoint):
+        raise ConfigError(f'{checkpoint} is not a whole BenchMARL checkpoint of {run_dir}')
+    total = int(sections['training'].total_env_steps)
+    frames = int(checkpoint.stem.rpartition('_')[2])
+    if frames >= total:
+        raise ConfigError(f'{run_dir} has run its {total} env steps: raise '
+                          'training.total_env_steps to go on')
+    experiment = Experiment.reload_from_file(
+        str(checkpoint), experiment_patch={'save_folder': str(run_dir.resolve()),
+                                           'max_n_frames': total})
+    callbacks = [c for c in experiment.callbacks if isinstance(c, Progress)]
+    if len(callbacks) != 1:
+        raise ConfigError(f'{checkpoint}: the run has no metrics.csv callback')
+    callbacks[0].resume(run_dir / 'metrics.csv', int(experiment.total_frames), total, progress)
+    return _run_and_export(json.loads((run_dir / 'benchmarl.json').read_text())['algorithm'],
+                           experiment, callbacks[0], sections, run_dir)
+
+
+def _run_and_export(name, experiment, callback, sections, run_dir):
+    """Run BenchMARL's loop; export the actors; fly them greedily; write summary.json."""
+    world, training = sections['world'], sections['training']
+    obs_norm = experiment.task.obs_norm
     experiment.run()
-    wall = time.monotonic() - started
+    wall = callback.elapsed()
+    # BenchMARL rotates only the checkpoints its own process wrote: those from before a
+    # resumption go here.
+    written = sorted(run_dir.glob('*/checkpoints/checkpoint_*.pt'),
+                     key=lambda path: int(path.stem.rpartition('_')[2]))
+    for path in written[:-CHECKPOINTS_KEPT]:
+        path.unlink()
     mlp, actors = export_actors(experiment, world, obs_norm, sections['learner'].actor_hidden)
     difference = export_difference(mlp, actors, world, obs_norm)
     if difference > 1e-3:

@@ -7,6 +7,7 @@ uav_train: train the CTDE actors and critic in-process over the batched world.
     uav_train --resume runs/ctde/checkpoints/latest.pt --set training.total_env_steps=2e6
     uav_train --from-bag runs/mission/bag [runs/other/bag ...] --run-dir runs/offline
     uav_train --algorithm mappo --scenario paper --set training.seed=0 --run-dir runs/mappo
+    uav_train --resume runs/mappo            # an interrupted run, from its last checkpoint
 
 The run folder gets the resolved config (config.yaml), metrics.csv and TensorBoard events
 with namespaced keys, the baselines' evaluation on the same episodes (baselines.json),
@@ -16,7 +17,9 @@ checkpoints, and at the end the actors alone (policy.pt) and summary.json. With
 budget is what they hold, and the config is the recording run's (``BAG/../config.yaml``,
 every section) unless ``--config`` files are given. ``--algorithm`` trains one of
 BenchMARL's algorithms on the same world and budget instead (``uav_trainer.peers``: MAPPO,
-IPPO, QMIX, VDN, IQL); ``ctde``, the paper's method, is the default.
+IPPO, QMIX, VDN, IQL); ``ctde``, the paper's method, is the default. ``--resume`` takes a
+checkpoint or a run folder (its last checkpoint: ``checkpoints/latest.pt``, or for a
+BenchMARL run the newest whole one it keeps) and goes on in that folder with its own config.
 
 The start-up line names the world's kernel (``world.kernel``: numpy, the reference, by
 default; ctde_release.yaml takes 'auto', the compiled one where numba is installed;
@@ -79,10 +82,11 @@ def parse_args(argv):
                'says which kernel runs.')
     add_config_arguments(parser, 'training.total_env_steps=20000')
     parser.add_argument('--run-dir', type=Path, help='run folder (default: runs/<time>-train)')
-    parser.add_argument('--resume', type=Path, help='continue from this checkpoint')
+    parser.add_argument('--resume', type=Path, metavar='CHECKPOINT_OR_RUN',
+                        help='continue from this checkpoint or run folder')
     parser.add_argument('--from-bag', type=Path, nargs='+', metavar='BAG',
                         help='train offline from the transitions of recorded bags')
-    parser.add_argument('--algorithm', default='ctde', metavar='NAME',
+    parser.add_argument('--algorithm', metavar='NAME',
                         help=f"ctde (the paper's, default) or BenchMARL's "
                              f'{", ".join(ALGORITHMS)} (uav_trainer.peers)')
     parser.add_argument('--peer-set', action='append', default=[], metavar='PART.KEY=VALUE',
@@ -91,11 +95,25 @@ def parse_args(argv):
     parser.add_argument('--device', choices=('auto', 'cpu', 'cuda'),
                         help="the learner's device (training.device; after --set)")
     args = parser.parse_args(argv)
-    if args.algorithm not in ('ctde', *ALGORITHMS):
+    if args.algorithm not in (None, 'ctde', *ALGORITHMS):
         parser.error(f'unknown --algorithm {args.algorithm!r} (known: ctde, '
                      f'{", ".join(ALGORITHMS)})')
-    if args.algorithm != 'ctde' and (args.resume or args.from_bag):
-        parser.error('--algorithm trains in-process from scratch: no --resume or --from-bag')
+    if args.algorithm not in (None, 'ctde') and args.from_bag:
+        parser.error('--algorithm trains in-process: no --from-bag')
+    if args.resume:
+        try:
+            args.run_dir, args.resume, run_algorithm = resume_source(args.resume, args.run_dir)
+        except ConfigError as error:
+            parser.error(str(error))
+        if args.algorithm not in (None, run_algorithm):
+            parser.error(f'--resume: {args.run_dir} is a {run_algorithm} run, not '
+                         f'--algorithm {args.algorithm}')
+        args.algorithm = run_algorithm
+        if args.algorithm != 'ctde' and (args.config or args.peer_set or any(
+                not item.startswith('training.total_env_steps=') for item in args.set)):
+            parser.error(f'--resume of a {args.algorithm} run keeps every value of its own '
+                         "(BenchMARL's config.pkl): only --set training.total_env_steps")
+    args.algorithm = args.algorithm or 'ctde'
     if args.peer_set and args.algorithm == 'ctde':
         parser.error('--peer-set is for a BenchMARL --algorithm')
     if args.resume and args.from_bag:
@@ -103,6 +121,40 @@ def parse_args(argv):
     if args.scenario and args.resume:
         parser.error('--scenario and --resume cannot be combined (the run keeps its world)')
     return args
+
+
+def resume_source(path, run_dir=None):
+    """
+    Return ``(run folder, checkpoint, algorithm)`` of a ``--resume`` checkpoint or run folder.
+
+    Our runs keep ``RUN/checkpoints/latest.pt``; a BenchMARL run (``RUN/benchmarl.json``) keeps
+    ``RUN/<experiment>/checkpoints/checkpoint_<env steps>.pt``, its newest whole one taken.
+
+    :raises ConfigError: naming the path where there is no checkpoint to go on from.
+    """
+    from uav_trainer.peers import latest_checkpoint
+    path = path.resolve()
+    if path.is_dir():
+        folder = path
+    elif len(path.parents) > 2 and (path.parents[2] / 'benchmarl.json').exists():
+        folder = path.parents[2]
+    else:
+        folder = path.parent.parent
+    if run_dir is not None and run_dir.resolve() != folder:
+        raise ConfigError(f'--resume {path} goes on in its own run folder {folder}, not '
+                          f'--run-dir {run_dir}')
+    if (folder / 'benchmarl.json').exists():
+        algorithm = json.loads((folder / 'benchmarl.json').read_text())['algorithm']
+        checkpoint = path if path.is_file() else latest_checkpoint(folder)
+        if checkpoint is None:
+            raise ConfigError(f'--resume {path}: the {algorithm} run has no whole checkpoint '
+                              'yet (one every tenth of the budget): start it again')
+    else:
+        algorithm = 'ctde'
+        checkpoint = path if path.is_file() else folder / 'checkpoints' / 'latest.pt'
+    if not checkpoint.is_file():
+        raise ConfigError(f'--resume {path}: no checkpoint {checkpoint}')
+    return folder, checkpoint, algorithm
 
 
 def main(argv=None):
@@ -118,7 +170,8 @@ def main(argv=None):
         print(f'uav_train: error: {error}', file=sys.stderr)
         return 2
     if not args.resume and (run_dir / 'metrics.csv').exists():
-        print(f'uav_train: error: {run_dir} already holds a run (use --resume)',
+        print(f'uav_train: error: {run_dir} already holds a run (go on with: uav_train '
+              f'--resume {run_dir})',
               file=sys.stderr)
         return 2
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -214,12 +267,16 @@ def train_ctde(args, sections, run_dir, progress, bar, device):
 
 def train_peer_run(args, sections, run_dir, progress, bar):
     """Train BenchMARL's ``args.algorithm`` (``uav_trainer.peers``); 2 on bad input."""
-    from uav_trainer.peers import train_peer
+    from uav_trainer.peers import resume_peer, train_peer
     try:
-        dump_params(sections, run_dir / 'config.yaml',
-                    header=f'Resolved config of this training run (uav_train --algorithm '
-                           f'{args.algorithm}).')
-        train_peer(args.algorithm, sections, run_dir, progress, args.peer_set, args.scenario)
+        if args.resume:
+            resume_peer(sections, run_dir, args.resume, progress)
+        else:
+            dump_params(sections, run_dir / 'config.yaml',
+                        header=f'Resolved config of this training run (uav_train --algorithm '
+                               f'{args.algorithm}).')
+            train_peer(args.algorithm, sections, run_dir, progress, args.peer_set,
+                       args.scenario)
     except ConfigError as error:
         print(f'uav_train: error: {error}', file=sys.stderr)
         return 2
