@@ -94,3 +94,54 @@ def test_every_tuned_overlay_names_a_scenario_and_resolves_over_the_recipe():
         assert sections['world'].obs_pair_order == 'index'
         assert sections['learner'].teacher == 'fixed_pair'
         assert not sections['curriculum'].enabled
+
+
+def test_a_peer_gets_the_recipe_without_tuned_values_and_resumes(tmp_path, capsys):
+    """--algorithm: no scenario overlay; a checkpoint resumes; none moves the seed aside."""
+    fresh = train_scenario.command('one_pair_per_uav', [], [], 2, tmp_path / 'a', 'qmix',
+                                   ['task.reward=individual'])
+    assert fresh[:5] == ['uav_train', '--scenario', 'one_pair_per_uav', '--algorithm', 'qmix']
+    configs = [fresh[i + 1] for i, a in enumerate(fresh) if a == '--config']
+    assert configs == [str(p) for p in train_scenario.RECIPE]
+    assert fresh[fresh.index('--peer-set') + 1] == 'task.reward=individual'
+    assert 'training.seed=2' in fresh
+    run = tmp_path / 'seed_2'
+    (run / 'qmix_x' / 'checkpoints').mkdir(parents=True)
+    (run / 'metrics.csv').write_text('env_steps\n6000\n')
+    started = train_scenario.command('paper', [], [], 2, run, 'qmix')
+    assert started[-2:] == ['--run-dir', str(run)] and not (run / 'metrics.csv').exists()
+    assert (tmp_path / 'seed_2.interrupted' / 'metrics.csv').exists()
+    assert 'stopped before its first checkpoint' in capsys.readouterr().out
+    import zipfile
+    (run / 'qmix_x' / 'checkpoints').mkdir(parents=True)
+    with zipfile.ZipFile(run / 'qmix_x' / 'checkpoints' / 'checkpoint_6000.pt', 'w') as z:
+        z.writestr('data.pkl', b'x')
+    assert train_scenario.command('paper', [], [], 2, run, 'qmix') == [
+        'uav_train', '--resume', str(run)]
+
+
+def test_peer_options_are_checked(capsys):
+    """An unknown algorithm is listed; --release and --peer-set only where they mean something."""
+    for argv, message in ((['--algorithm', 'maddpg'], 'known: ctde, mappo'),
+                          (['--algorithm', 'qmix', '--release'], '--release publishes ctde'),
+                          (['--peer-set', 'experiment.lr=1'], '--peer-set is for a BenchMARL')):
+        with pytest.raises(SystemExit):
+            train_scenario.main(['--scenario', 'paper', *argv])
+        assert message in capsys.readouterr().err
+
+
+def test_a_peer_recipe_trains_and_is_held_out(tmp_path):
+    """uav_train_scenario --algorithm iql: one tiny seed, its folder, its held-out row."""
+    out = tmp_path / 'iql'
+    argv = ['--scenario', 'crowded', '--algorithm', 'iql', '--seeds', '3', '--out', str(out),
+            '--episodes', '2', '--set', 'training.total_env_steps=400',
+            '--set', 'training.eval_episodes=2']
+    for item in ('off_policy_collected_frames_per_batch=200', 'off_policy_n_envs_per_worker=2',
+                 'off_policy_n_optimizer_steps=2', 'off_policy_train_batch_size=32',
+                 'evaluation_interval=200', 'evaluation_episodes=1'):
+        argv += ['--peer-set', f'experiment.{item}']
+    assert train_scenario.main(argv) == 0
+    assert json.loads((out / 'seed_3' / 'summary.json').read_text())['algorithm'] == 'iql'
+    heldout = json.loads((out / 'heldout.json').read_text())
+    assert heldout['seeds'] == ['iql (seed_3)'] and heldout['scenario'] == 'crowded'
+    assert json.loads((out / 'choice.json').read_text())['chosen_seed'] == 3

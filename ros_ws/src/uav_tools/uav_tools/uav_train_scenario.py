@@ -4,6 +4,7 @@ The recipe for a scenario: train it at several seeds, choose its model, evaluate
     uav_train_scenario --scenario contested                  # 3 seeds, 2 at once
     uav_train_scenario --scenario my_world --config my_world.yaml --release
     uav_train_scenario --scenario crowded --seeds 0 1 2 --set learner.n_step=3
+    uav_train_scenario --scenario paper --algorithm qmix     # a peer's 3 seeds, held out
 
 1. Trains ``ctde`` with the released recipe (``world.yaml``, ``train.yaml``,
    ``ctde_release.yaml``, then ``uav_trainer/config/scenarios/<NAME>.yaml`` where a scenario
@@ -21,6 +22,13 @@ The recipe for a scenario: train it at several seeds, choose its model, evaluate
 4. With ``--release``, copies the chosen ``policy.pt`` to ``models/<NAME>.pt`` and its
    resolved config to ``models/<NAME>.yaml``.
 
+With ``--algorithm`` one of BenchMARL's algorithms (``uav_trainer.peers``) trains instead,
+on the recipe without the scenario's tuned values (those tune ``ctde``'s learner) and with
+``--peer-set`` values, into ``--out``/seed_<S> (default ``runs/scenarios/<NAME>/<ALGORITHM>``);
+an interrupted seed resumes from its newest whole BenchMARL checkpoint (one without any is
+moved aside to ``seed_<S>.interrupted`` and trained again). Steps 1-3 are the same; there is
+no ``--release`` for a peer (``models/`` holds the released ``ctde`` policies).
+
 Every minute it prints one line: each seed's env steps so far (from its metrics.csv).
 """
 
@@ -37,6 +45,7 @@ from uav_common.params import ConfigError
 from uav_common.scenarios import scenario_names
 from uav_tools.harness import REPO
 from uav_tools.results import seed_results
+from uav_trainer.peers import ALGORITHMS, latest_checkpoint
 
 ROOT = REPO
 RECIPE = [ROOT / 'ros_ws/src/uav_relay_sim/config/world.yaml',
@@ -53,16 +62,35 @@ def recipe(scenario, configs):
     return [*RECIPE, *([tuned] if tuned.is_file() else []), *configs]
 
 
-def command(scenario, configs, sets, seed, run_dir):
-    """Return the uav_train command of one seed (a resume where it was interrupted)."""
-    latest = run_dir / 'checkpoints' / 'latest.pt'
-    if latest.is_file():
-        return ['uav_train', '--resume', str(latest)]
+def command(scenario, configs, sets, seed, run_dir, algorithm='ctde', peer_sets=()):
+    """
+    Return the uav_train command of one seed (a resume where it was interrupted).
+
+    A peer's seed that stopped before its first whole checkpoint is moved aside to
+    ``seed_<S>.interrupted`` (replacing an older one) and starts again.
+    """
+    if algorithm == 'ctde':
+        latest = run_dir / 'checkpoints' / 'latest.pt'
+        if latest.is_file():
+            return ['uav_train', '--resume', str(latest)]
+    elif latest_checkpoint(run_dir) is not None:
+        return ['uav_train', '--resume', str(run_dir)]
+    elif (run_dir / 'metrics.csv').exists():
+        aside = run_dir.with_name(f'{run_dir.name}.interrupted')
+        shutil.rmtree(aside, ignore_errors=True)
+        run_dir.rename(aside)
+        print(f'train_scenario: seed {seed} stopped before its first checkpoint: moved to '
+              f'{aside}, starting again', flush=True)
+        run_dir.mkdir(parents=True)
     argv = ['uav_train', '--scenario', scenario]
-    for path in recipe(scenario, configs):
+    if algorithm != 'ctde':
+        argv += ['--algorithm', algorithm]
+    for path in (recipe(scenario, configs) if algorithm == 'ctde' else [*RECIPE, *configs]):
         argv += ['--config', str(path)]
     for item in [*sets, f'training.seed={seed}', 'training.torch_threads=1']:
         argv += ['--set', item]
+    for item in peer_sets:
+        argv += ['--peer-set', item]
     return argv + ['--run-dir', str(run_dir)]
 
 
@@ -85,8 +113,9 @@ def train(args, seeds):
             seed = pending.pop(0)
             run_dir = args.out / f'seed_{seed}'
             run_dir.mkdir(parents=True, exist_ok=True)
+            argv = command(args.scenario, args.config, args.set, seed, run_dir,
+                           args.algorithm, args.peer_set)
             log = open(run_dir / 'train.log', 'a')
-            argv = command(args.scenario, args.config, args.set, seed, run_dir)
             print(f'train_scenario: seed {seed}: {" ".join(argv)}', flush=True)
             running[seed] = (subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT), log)
         for seed, (process, log) in list(running.items()):
@@ -130,7 +159,12 @@ def main(argv=None):
     parser.add_argument('--config', type=Path, action='append', default=[],
                         help='more parameter files over the recipe (repeatable)')
     parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE')
-    parser.add_argument('--out', type=Path, help='default: runs/scenarios/<NAME>')
+    parser.add_argument('--algorithm', default='ctde',
+                        help=f"ctde (default) or BenchMARL's {', '.join(ALGORITHMS)}")
+    parser.add_argument('--peer-set', action='append', default=[], metavar='PART.KEY=VALUE',
+                        help='one BenchMARL value for a peer --algorithm (repeatable)')
+    parser.add_argument('--out', type=Path,
+                        help='default: runs/scenarios/<NAME>, for a peer .../<ALGORITHM>')
     parser.add_argument('--episodes', type=int, default=64, help='held-out episodes')
     parser.add_argument('--heldout-seed', type=int, default=5000)
     parser.add_argument('--release', action='store_true',
@@ -145,7 +179,16 @@ def main(argv=None):
         parser.error(f'unknown scenario {args.scenario!r} (known: {", ".join(names)})')
     if args.parallel < 1:
         parser.error('--parallel must be >= 1')
-    args.out = args.out or Path('runs') / 'scenarios' / args.scenario
+    if args.algorithm not in ('ctde', *ALGORITHMS):
+        parser.error(f'unknown --algorithm {args.algorithm!r} (known: ctde, '
+                     f'{", ".join(ALGORITHMS)})')
+    if args.algorithm == 'ctde' and args.peer_set:
+        parser.error('--peer-set is for a BenchMARL --algorithm')
+    if args.algorithm != 'ctde' and args.release:
+        parser.error(f'--release publishes ctde models; {args.algorithm} runs stay in --out')
+    if args.out is None:
+        args.out = Path('runs') / 'scenarios' / args.scenario
+        args.out = args.out if args.algorithm == 'ctde' else args.out / args.algorithm
     failed = train(args, args.seeds)
     if failed:
         print(f'train_scenario: error: seeds {failed} did not finish; nothing chosen',
