@@ -192,7 +192,7 @@ def resolve_run(args):
     """
     stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
     if args.resume:
-        run_dir = args.run_dir or args.resume.resolve().parent.parent
+        run_dir = args.run_dir  # the checkpoint's own folder (resume_source)
         config_paths = [run_dir / 'config.yaml', *args.config]
     elif args.from_bag:
         run_dir = args.run_dir or Path('runs') / f'{stamp}-offline'
